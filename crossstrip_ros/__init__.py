@@ -1,0 +1,1 @@
+"""ROS 2 driver and kinematics stack for the crossed-elastic-strip continuum robot."""

@@ -1,0 +1,200 @@
+"""The crossed-strip robot's kinematic model: joints (q1, q2) to backbone and tip."""
+
+import math
+
+from crossstrip_ros.kinematics import arcs
+from crossstrip_ros.kinematics import inverse as _inverse
+import numpy as np
+
+DEFAULT_Q1_LIMITS = (-0.004, 0.004)
+DEFAULT_Q2_LIMITS = (0.020, 0.050)
+
+
+def _finite_array(name, value):
+    array = np.asarray(value, dtype=float)
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f'{name} must be finite, got {value!r}')
+    return array
+
+
+def _finite_scalar(name, value):
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f'{name} must be a finite number, got {value!r}') from None
+    if not math.isfinite(number):
+        raise ValueError(f'{name} must be finite, got {value!r}')
+    return number
+
+
+def _positive(name, value):
+    value = float(value)
+    if not (math.isfinite(value) and value > 0.0):
+        raise ValueError(f'{name} must be a positive finite number, got {value!r}')
+    return value
+
+
+class CrossStripModel:
+    """
+    Constant-curvature model of the crossed-elastic-strip robot (Remirez & Webster 2015).
+
+    Two tangent circular arcs leave the base along +z: section 1 (s from 0 to q2) with curvature
+    +kappa, section 2 (s from q2 to L) with -kappa, where kappa = 2 q1 / (d L) (paper eq. 4).
+    q1 > 0 bends the proximal section toward +x. All lengths in metres, angles in radians.
+
+    Parameters
+    ----------
+    length : float
+        Centreline length L of the sheath (m).
+    sheath_inner_diameter : float
+        Inner diameter d of the sheath (m).
+
+    """
+
+    def __init__(self, length=0.078, sheath_inner_diameter=0.004):
+        self.length = _positive('length', length)
+        self.sheath_inner_diameter = _positive('sheath_inner_diameter', sheath_inner_diameter)
+
+    def __repr__(self):
+        return (f'CrossStripModel(length={self.length!r}, '
+                f'sheath_inner_diameter={self.sheath_inner_diameter!r})')
+
+    # -- joint space ---------------------------------------------------------------------------
+
+    def curvature(self, q1):
+        """Return the curvature kappa = 2 q1 / (d L) of both sections (1/m)."""
+        return 2.0 * _finite_array('q1', q1) / (self.sheath_inner_diameter * self.length)
+
+    def insertion(self, kappa):
+        """Return q1 for a curvature kappa (the inverse of :meth:`curvature`)."""
+        return 0.5 * _finite_array('kappa', kappa) * self.sheath_inner_diameter * self.length
+
+    def _joints(self, q1, q2):
+        q1 = _finite_array('q1', q1)
+        q2 = _finite_array('q2', q2)
+        if np.any((q2 < 0.0) | (q2 > self.length)):
+            raise ValueError(f'q2 must lie in [0, length={self.length}] m, got {q2!r}')
+        return 2.0 * q1 / (self.sheath_inner_diameter * self.length), q2
+
+    # -- forward kinematics --------------------------------------------------------------------
+
+    def tip(self, q1, q2):
+        """
+        Return the tip position.
+
+        Parameters
+        ----------
+        q1, q2 : array_like
+            Joint values (m); they broadcast against each other.
+
+        Returns
+        -------
+        ndarray, shape (..., 2)
+            (x, z) of the tip in metres.
+
+        """
+        kappa, q2 = self._joints(q1, q2)
+        position = arcs.tip_complex(kappa, q2, self.length)
+        return np.stack((position.imag, position.real), axis=-1)
+
+    def tip_heading(self, q1, q2):
+        """Return the tip tangent angle phi(L) = kappa (2 q2 - L), from +z toward +x (rad)."""
+        kappa, q2 = self._joints(q1, q2)
+        return arcs.tip_heading(kappa, q2, self.length)
+
+    def tip_jacobian(self, q1, q2):
+        """
+        Return the analytic Jacobian of the tip with respect to the joints.
+
+        Returns
+        -------
+        ndarray, shape (..., 2, 2)
+            ``J[..., i, j] = d tip_i / d q_j`` with tip = (x, z) and q = (q1, q2).
+
+        """
+        kappa, q2 = self._joints(q1, q2)
+        d_kappa, d_q2 = arcs.tip_partials(kappa, q2, self.length)
+        d_q1 = d_kappa * (2.0 / (self.sheath_inner_diameter * self.length))
+        return np.stack((np.stack((d_q1.imag, d_q2.imag), axis=-1),
+                         np.stack((d_q1.real, d_q2.real), axis=-1)), axis=-2)
+
+    def backbone(self, q1, q2, n=50):
+        """
+        Return n equally spaced backbone points of one configuration.
+
+        Returns
+        -------
+        ndarray, shape (n, 3)
+            (x, z, phi) at s = 0 ... L inclusive; phi is the tangent angle from +z toward +x.
+
+        """
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
+            raise ValueError(f'n must be an integer >= 2, got {n!r}')
+        kappa, q2 = self._joints(q1, q2)
+        if kappa.ndim or q2.ndim:
+            raise ValueError('backbone takes one configuration: q1 and q2 must be scalars')
+        s = np.linspace(0.0, self.length, int(n))
+        position, phi = arcs.backbone_complex(float(kappa), float(q2), s)
+        return np.stack((position.imag, position.real, phi), axis=-1)
+
+    def workspace(self, q1_limits=DEFAULT_Q1_LIMITS, q2_limits=DEFAULT_Q2_LIMITS, n1=41, n2=31):
+        """
+        Sample the tip over a grid of joint values.
+
+        Returns
+        -------
+        q1 : ndarray, shape (n1,)
+        q2 : ndarray, shape (n2,)
+        tips : ndarray, shape (n1, n2, 2)
+            ``tips[i, j]`` is (x, z) at (q1[i], q2[j]).
+
+        """
+        q1_limits = self._limits('q1_limits', q1_limits)
+        q2_limits = self._limits('q2_limits', q2_limits, lower=0.0, upper=self.length)
+        q1 = np.linspace(*q1_limits, int(n1))
+        q2 = np.linspace(*q2_limits, int(n2))
+        return q1, q2, self.tip(q1[:, None], q2[None, :])
+
+    # -- inverse kinematics --------------------------------------------------------------------
+
+    def inverse(self, x, z, q1_limits=DEFAULT_Q1_LIMITS, q2_limits=DEFAULT_Q2_LIMITS,
+                current=None):
+        """
+        Find the joints that put the tip at (x, z), within the joint limits.
+
+        Every solution inside the limits is found; the one nearest ``current`` (q1, q2), or
+        the middle of the limits when ``current`` is None, is returned. A goal outside the
+        workspace comes back with ``reachable = False``, the nearest reachable tip point in
+        ``nearest`` and the joints that reach it in ``q1``, ``q2``.
+
+        Returns
+        -------
+        IKSolution
+
+        """
+        x, z = _finite_scalar('x', x), _finite_scalar('z', z)
+        q1_limits = self._limits('q1_limits', q1_limits)
+        q2_limits = self._limits('q2_limits', q2_limits, lower=0.0, upper=self.length)
+        if current is None:
+            current = (0.5 * sum(q1_limits), 0.5 * sum(q2_limits))
+        elif len(current) != 2:
+            raise ValueError(f'current must be (q1, q2), got {current!r}')
+        current = (_finite_scalar('current q1', current[0]),
+                   _finite_scalar('current q2', current[1]))
+        kappa_scale = 2.0 / (self.sheath_inner_diameter * self.length)
+        return _inverse.solve(
+            goal=(x, z), length=self.length, kappa_per_q1=kappa_scale,
+            q1_limits=q1_limits, q2_limits=q2_limits, current=current)
+
+    @staticmethod
+    def _limits(name, limits, lower=-math.inf, upper=math.inf):
+        try:
+            low, high = limits
+        except (TypeError, ValueError):
+            raise ValueError(f'{name} must be (lower, upper), got {limits!r}') from None
+        low, high = _finite_scalar(name, low), _finite_scalar(name, high)
+        if not low <= high:
+            raise ValueError(f'{name} must be (lower, upper) with lower <= upper, got {limits!r}')
+        if low < lower or high > upper:
+            raise ValueError(f'{name} must lie within [{lower}, {upper}], got {limits!r}')
+        return low, high

@@ -1,0 +1,30 @@
+"""Package set-up for crossstrip_ros (ament_python)."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = 'crossstrip_ros'
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
+        ('share/' + PACKAGE, ['package.xml']),
+        ('share/' + PACKAGE + '/config', glob('config/*')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='crossstrip_ros maintainers',
+    maintainer_email='maintainers@crossstrip-ros.org',
+    description='ROS 2 driver and kinematics for the crossed-elastic-strip continuum robot',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            'paper_experiment = crossstrip_ros.paper_experiment:main',
+        ],
+    },
+)

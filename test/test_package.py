@@ -1,0 +1,82 @@
+"""
+The package as ROS sees it: a colcon build, the ament index, and what `ros2 run` would start.
+
+`ros2 run crossstrip_ros EXE` looks the package prefix up in the ament index and runs
+<prefix>/lib/crossstrip_ros/EXE; this test does exactly that after a real colcon build.
+"""
+
+import os
+from pathlib import Path
+import subprocess
+import sys
+
+from catkin_pkg.package import parse_package
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+# The executables the contract names (shared/CONTRACT.md), and our own additions.
+CONTRACT_EXECUTABLES = {'driver', 'kinematics', 'trajectory', 'slide_sim', 'testbed',
+                        'model_report', 'plot_workspace'}
+EXTRA_EXECUTABLES = {'paper_experiment'}
+
+
+def test_package_xml_is_format_3_and_parses():
+    package = parse_package(str(ROOT / 'package.xml'))
+    assert package.package_format == 3
+    assert package.name == 'crossstrip_ros'
+    assert package.get_build_type() == 'ament_python'
+    assert package.licenses == ['Apache-2.0']
+    package.validate()
+
+
+@pytest.fixture(scope='module')
+def installed(tmp_path_factory):
+    """Build the package with colcon into a fresh tree; return (prefix, environment)."""
+    base = tmp_path_factory.mktemp('colcon')
+    colcon = Path(sys.executable).with_name('colcon')
+    subprocess.run(
+        [str(colcon), '--log-base', str(base / 'log'), 'build', '--base-paths', str(ROOT),
+         '--build-base', str(base / 'build'), '--install-base', str(base / 'install')],
+        check=True, cwd=base, capture_output=True, text=True, timeout=300)
+    env = dict(os.environ)
+    # What `source install/setup.bash` does for this one package.
+    env['AMENT_PREFIX_PATH'] = str(base / 'install' / 'crossstrip_ros')
+    site = next((base / 'install').glob('crossstrip_ros/lib/python*/site-packages'))
+    env['PYTHONPATH'] = str(site)
+    prefix = subprocess.run(
+        [sys.executable, '-c', 'from ament_index_python.packages import get_package_prefix; '
+                               'print(get_package_prefix("crossstrip_ros"))'],
+        check=True, env=env, capture_output=True, text=True, cwd=base).stdout.strip()
+    return Path(prefix), env
+
+
+@pytest.mark.slow
+def test_ament_index_registers_the_package(installed):
+    prefix, _ = installed
+    assert (prefix / 'share' / 'ament_index' / 'resource_index' / 'packages' /
+            'crossstrip_ros').is_file()
+    assert (prefix / 'share' / 'crossstrip_ros' / 'package.xml').is_file()
+    assert (prefix / 'share' / 'crossstrip_ros' / 'config' / 'crossstrip.yaml').is_file()
+
+
+@pytest.mark.slow
+def test_every_executable_answers_help_from_the_ament_index_path(installed):
+    prefix, env = installed
+    executables = {path.name for path in (prefix / 'lib' / 'crossstrip_ros').iterdir()}
+    assert 'paper_experiment' in executables
+    assert executables <= CONTRACT_EXECUTABLES | EXTRA_EXECUTABLES
+    for name in sorted(executables):
+        done = subprocess.run([str(prefix / 'lib' / 'crossstrip_ros' / name), '--help'],
+                              env=env, capture_output=True, text=True, timeout=60,
+                              cwd=prefix)
+        assert done.returncode == 0, f'{name} --help: {done.stderr}'
+        assert f'usage: {name}' in done.stdout
+
+
+@pytest.mark.slow
+def test_installed_main_job_prints_the_grid(installed):
+    prefix, env = installed
+    done = subprocess.run([str(prefix / 'lib' / 'crossstrip_ros' / 'paper_experiment')],
+                          env=env, capture_output=True, text=True, timeout=60, cwd=prefix)
+    assert done.returncode == 0, done.stderr
+    assert len(done.stdout.splitlines()) == 37
