@@ -1,0 +1,76 @@
+"""Object dictionary indices, PDO and NMT constants of CiA 301 / CiA 402 used here."""
+
+# CiA 301 communication objects.
+ERROR_REGISTER = 0x1001
+CONSUMER_HEARTBEAT_TIME = 0x1016
+PRODUCER_HEARTBEAT_TIME = 0x1017
+RPDO1_COMMUNICATION = 0x1400
+RPDO1_MAPPING = 0x1600
+TPDO1_COMMUNICATION = 0x1800
+TPDO1_MAPPING = 0x1A00
+
+# CiA 402 drive objects.
+CONTROLWORD = 0x6040
+STATUSWORD = 0x6041
+QUICK_STOP_OPTION_CODE = 0x605A
+MODES_OF_OPERATION = 0x6060
+MODES_OF_OPERATION_DISPLAY = 0x6061
+POSITION_ACTUAL_VALUE = 0x6064
+FOLLOWING_ERROR_WINDOW = 0x6065
+TARGET_POSITION = 0x607A
+HOME_OFFSET = 0x607C
+SOFTWARE_POSITION_LIMIT = 0x607D
+PROFILE_VELOCITY = 0x6081
+PROFILE_ACCELERATION = 0x6083
+PROFILE_DECELERATION = 0x6084
+QUICK_STOP_DECELERATION = 0x6085
+HOMING_METHOD = 0x6098
+HOMING_SPEEDS = 0x6099
+HOMING_ACCELERATION = 0x609A
+
+# Objects without which the master cannot drive a slide (contract: stop with an error).
+MANDATORY_OBJECTS = (CONTROLWORD, STATUSWORD, MODES_OF_OPERATION, MODES_OF_OPERATION_DISPLAY,
+                     POSITION_ACTUAL_VALUE, TARGET_POSITION)
+
+# Modes of operation (0x6060).
+PROFILE_POSITION_MODE = 1
+HOMING_MODE = 6
+
+# Homing methods the simulated drive implements.
+HOMING_ON_CURRENT_POSITION = 35
+HOMING_ON_NEGATIVE_LIMIT_SWITCH = 17
+
+# PDO mapping entries: index << 16 | subindex << 8 | bit length.
+RPDO1_ENTRIES = ((CONTROLWORD, 0, 16), (TARGET_POSITION, 0, 32))
+TPDO1_ENTRIES = ((STATUSWORD, 0, 16), (POSITION_ACTUAL_VALUE, 0, 32))
+RPDO1_FORMAT = '<Hi'      # controlword u16, target position i32
+TPDO1_FORMAT = '<Hi'      # statusword u16, position actual i32
+PDO_INVALID = 0x80000000
+TRANSMISSION_EVENT = 255   # asynchronous, event timer / on change (manufacturer specific 254)
+TRANSMISSION_SYNC = 1      # on every SYNC
+
+# COB-ID bases (CiA 301 predefined connection set).
+NMT_COB_ID = 0x000
+SYNC_COB_ID = 0x080
+EMCY_BASE = 0x080
+TPDO1_BASE = 0x180
+RPDO1_BASE = 0x200
+SDO_TX_BASE = 0x580        # server -> client
+SDO_RX_BASE = 0x600        # client -> server
+HEARTBEAT_BASE = 0x700
+
+# NMT commands and states (heartbeat byte).
+NMT_START = 0x01
+NMT_STOP = 0x02
+NMT_PRE_OPERATIONAL = 0x80
+NMT_RESET_NODE = 0x81
+NMT_RESET_COMMUNICATION = 0x82
+NMT_BOOT_UP = 0x00
+NMT_STOPPED = 0x04
+NMT_OPERATIONAL = 0x05
+NMT_PRE_OPERATIONAL_STATE = 0x7F
+
+
+def mapping_entry(index, subindex, bits):
+    """Return the 32-bit PDO mapping entry for one object."""
+    return index << 16 | subindex << 8 | bits

@@ -1,0 +1,92 @@
+"""Configuration of the master and of each axis, validated at construction."""
+
+from dataclasses import dataclass, field
+import math
+
+from crossstrip_ros.cia402.scaling import JointScaling
+
+
+def _require(condition, message):
+    if not condition:
+        raise ValueError(message)
+
+
+@dataclass(frozen=True)
+class AxisConfig:
+    """One slide: its drive, its units and its motion limits (SI units)."""
+
+    joint: str
+    node_id: int
+    eds: str
+    counts_per_meter: float = 1e6
+    offset: float = 0.0
+    limits: tuple = (-0.004, 0.004)
+    velocity: float = 0.01            # m/s
+    acceleration: float = 0.1         # m/s^2
+    deceleration: float = 0.1         # m/s^2
+    homing_method: int = 35
+    homing_speed: float = 0.002       # m/s, search for the switch
+    homing_zero_speed: float = 0.0005  # m/s, search for zero
+    homing_acceleration: float = 0.05  # m/s^2
+
+    def __post_init__(self):
+        _require(isinstance(self.node_id, int) and 1 <= self.node_id <= 127,
+                 f'{self.joint}: node id must be 1 ... 127, got {self.node_id!r}')
+        _require(len(self.limits) == 2 and all(math.isfinite(v) for v in self.limits)
+                 and self.limits[0] < self.limits[1],
+                 f'{self.joint}: limits must be (lower, upper) with lower < upper, '
+                 f'got {self.limits!r}')
+        for name in ('velocity', 'acceleration', 'deceleration', 'homing_speed',
+                     'homing_zero_speed', 'homing_acceleration'):
+            value = getattr(self, name)
+            _require(math.isfinite(value) and value > 0.0,
+                     f'{self.joint}: {name} must be positive, got {value!r}')
+        _require(-128 <= self.homing_method <= 127,
+                 f'{self.joint}: homing_method must fit an INTEGER8, got {self.homing_method!r}')
+        self.scaling  # validates counts_per_meter and offset
+
+    @property
+    def scaling(self):
+        """Return the joint <-> counts conversion."""
+        return JointScaling(self.counts_per_meter, self.offset)
+
+
+@dataclass(frozen=True)
+class MasterConfig:
+    """The bus and the supervision of both axes."""
+
+    axes: tuple = field(default_factory=tuple)
+    can_interface: str = 'virtual'
+    can_channel: str = 'crossstrip'
+    can_bitrate: int = 1000000
+    master_node_id: int = 127
+    heartbeat_period: float = 0.05        # s, ours and the drives'
+    heartbeat_timeout: float = 0.2        # s without a drive heartbeat = lost
+    consumer_timeout: float = 0.2         # s the drives allow without our heartbeat
+    feedback_period: float = 0.005        # s, TPDO event timer
+    feedback_sync: bool = False           # TPDOs on SYNC (sent every feedback_period) instead
+    stale_timeout: float = 0.1            # s without a TPDO while operational = stale feedback
+    boot_timeout: float = 2.0             # s to wait for a boot-up message
+    boot_retries: int = 2
+    sdo_timeout: float = 0.3              # s per SDO answer
+    homing_timeout: float = 30.0          # s
+
+    def __post_init__(self):
+        _require(len(self.axes) >= 1, 'at least one axis is needed')
+        ids = [axis.node_id for axis in self.axes]
+        _require(len(set(ids)) == len(ids), f'node ids must differ, got {ids}')
+        _require(self.master_node_id not in ids and 1 <= self.master_node_id <= 127,
+                 f'master_node_id must be 1 ... 127 and differ from the drives, '
+                 f'got {self.master_node_id}')
+        for name in ('heartbeat_period', 'heartbeat_timeout', 'consumer_timeout',
+                     'feedback_period', 'stale_timeout', 'boot_timeout', 'sdo_timeout',
+                     'homing_timeout'):
+            value = getattr(self, name)
+            _require(math.isfinite(value) and value > 0.0,
+                     f'{name} must be positive, got {value!r}')
+        _require(self.heartbeat_timeout > self.heartbeat_period,
+                 'heartbeat_timeout must exceed heartbeat_period')
+        _require(self.consumer_timeout > self.heartbeat_period,
+                 'consumer_timeout must exceed heartbeat_period')
+        _require(self.stale_timeout > self.feedback_period,
+                 'stale_timeout must exceed feedback_period')

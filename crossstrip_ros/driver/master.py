@@ -1,0 +1,255 @@
+"""
+The CiA 402 master for the two slides: one CAN bus, a heartbeat, and a step function.
+
+:class:`SlideMaster` owns the canopen network and the axes. Its commands (enable, home, halt,
+recover, move) return at once with (accepted, reason); the work happens in :meth:`step`, which
+the owner calls periodically (the driver node from a timer) and which never blocks.
+"""
+
+import logging
+import math
+import time
+
+import can
+import canopen
+from crossstrip_ros.cia402 import objects as od
+from crossstrip_ros.cia402 import statemachine as sm
+from crossstrip_ros.cia402.statemachine import State
+from crossstrip_ros.driver.axis import Axis, AxisError
+
+_LOG = logging.getLogger(__name__)
+
+STARTING, ENABLING, HOMING, READY = 'starting', 'enabling', 'homing', 'ready'
+DISABLED, HALTED, FAULT, STOPPED = 'disabled', 'halted', 'fault', 'stopped'
+
+
+class BusError(Exception):
+    """The CAN interface could not be opened; the message is one line for the user."""
+
+
+def open_bus(interface, channel, bitrate):
+    """Open a python-can bus, turning every way it can fail into one BusError line."""
+    try:
+        return can.Bus(interface=interface, channel=channel, bitrate=bitrate)
+    except (can.CanError, OSError, ValueError, ImportError, NotImplementedError,
+            KeyError) as error:
+        raise BusError(f'cannot open CAN interface {interface!r} channel {channel!r}: '
+                       f'{error}') from None
+
+
+class SlideMaster:
+    """
+    Boot, configure, enable, home, move and supervise the slide drives.
+
+    Parameters
+    ----------
+    config : MasterConfig
+    bus : can.BusABC, optional
+        An open bus to use (tests); by default one is opened from the configuration.
+    home_on_start : bool
+        Home both axes once they are enabled after start.
+
+    """
+
+    def __init__(self, config, bus=None, home_on_start=True):
+        self.config = config
+        self._own_bus = bus is None
+        if bus is None:
+            bus = open_bus(config.can_interface, config.can_channel, config.can_bitrate)
+        self.network = canopen.Network(bus)
+        self.network.connect()
+        self._heartbeat = self._sync = None
+        self.axes = []
+        try:
+            for axis in config.axes:
+                self.axes.append(Axis(axis, config, self.network))
+        except Exception:
+            self._disconnect()
+            raise
+        self.status = STARTING
+        self.fault = ''
+        self._home_pending = home_on_start
+        self._start_heartbeat()
+
+    # -- life cycle ---------------------------------------------------------------------------
+
+    def _start_heartbeat(self):
+        self._heartbeat = self.network.send_periodic(
+            od.HEARTBEAT_BASE + self.config.master_node_id, bytes([od.NMT_OPERATIONAL]),
+            self.config.heartbeat_period)
+        if self.config.feedback_sync:
+            self._sync = self.network.send_periodic(od.SYNC_COB_ID, b'',
+                                                    self.config.feedback_period)
+
+    def start(self):
+        """Boot and configure every drive (the rest follows in step())."""
+        self.status = STARTING
+        self.fault = ''
+        for axis in self.axes:
+            axis.power_target = None
+            axis.start_boot()
+
+    def shutdown(self, timeout=0.5):
+        """
+        Stop and disable the drives, leave them pre-operational, then close the bus.
+
+        Blocks for at most ``timeout`` seconds while the drives ramp down; meant for the end of
+        the process, never for a callback.
+        """
+        deadline = time.monotonic() + timeout
+        for axis in self.axes:
+            axis.quick_stop()
+        while time.monotonic() < deadline and any(
+                axis.operational and axis.state is State.OPERATION_ENABLED
+                for axis in self.axes):
+            time.sleep(0.005)
+        for axis in self.axes:
+            if axis.operational:
+                axis._send(sm.DISABLE_VOLTAGE)
+        for axis in self.axes:
+            self.network.send_message(od.NMT_COB_ID, bytes([od.NMT_PRE_OPERATIONAL,
+                                                            axis.config.node_id]))
+        self.status = STOPPED
+        self._disconnect()
+
+    def _disconnect(self):
+        for task in (self._heartbeat, self._sync):
+            if task is not None:
+                task.stop()
+        for axis in self.axes:
+            axis.close()
+        if self._own_bus:
+            self.network.disconnect()
+        else:
+            # The bus belongs to the caller: stop our notifier and leave the bus open.
+            self.network.notifier.stop(self.network.NOTIFIER_SHUTDOWN_TIMEOUT)
+            self.network.bus = None
+
+    # -- commands (return at once) ------------------------------------------------------------
+
+    def enable(self, on):
+        """Enable (operation enabled) or disable (switch on disabled) both drives."""
+        if self.status in (FAULT, STOPPED):
+            return False, f'cannot {"enable" if on else "disable"}: {self.describe()}'
+        if self.status == STARTING:
+            return False, f'cannot {"enable" if on else "disable"} yet: {self.describe()}'
+        target = State.OPERATION_ENABLED if on else State.SWITCH_ON_DISABLED
+        for axis in self.axes:
+            axis.power_target = target
+        self.status = ENABLING if on else DISABLED
+        return True, 'enabling' if on else 'disabled'
+
+    def home(self):
+        """Run the configured homing on both axes."""
+        if self.status not in (READY, HALTED, DISABLED, ENABLING):
+            return False, f'cannot home: {self.describe()}'
+        self._home_pending = True
+        for axis in self.axes:
+            axis.power_target = State.OPERATION_ENABLED
+        self.status = ENABLING
+        return True, 'homing'
+
+    def halt(self):
+        """Quick stop both axes; they hold position until enable or recover."""
+        if self.status == STOPPED:
+            return False, 'the driver is stopped'
+        for axis in self.axes:
+            axis.quick_stop()
+        if self.status != FAULT:
+            self.status = HALTED
+        return True, 'quick stop on both axes'
+
+    def recover(self):
+        """Reset faults, reconfigure drives that lost their link, and re-enable."""
+        if self.status == STOPPED:
+            return False, 'the driver is stopped'
+        for axis in self.axes:
+            _, _, _, _, heartbeat_age = axis.feedback()
+            alive = heartbeat_age is not None and heartbeat_age <= self.config.heartbeat_timeout
+            if not axis.operational or not alive or axis.busy:
+                axis.start_boot()
+            axis.power_target = State.OPERATION_ENABLED
+        self.fault = ''
+        self._home_pending = self._home_pending or not all(a.homed for a in self.axes)
+        self.status = STARTING if any(axis.busy for axis in self.axes) else ENABLING
+        return True, 'recovering'
+
+    def move(self, positions):
+        """
+        Send set-points, a dict joint -> position (m); return (accepted, reason).
+
+        Rejected, with the reason, unless the driver is ready and every value is finite and
+        within its joint's limits; nothing is clamped.
+        """
+        if self.status != READY:
+            return False, f'motion refused: {self.describe()}'
+        by_joint = {axis.config.joint: axis for axis in self.axes}
+        for joint, value in positions.items():
+            if joint not in by_joint:
+                return False, f'unknown joint {joint!r} (joints: {", ".join(by_joint)})'
+            if not isinstance(value, (int, float)) or not math.isfinite(value):
+                return False, f'{joint}: position {value!r} is not a finite number'
+            low, high = by_joint[joint].config.limits
+            if not low <= value <= high:
+                return False, (f'{joint}: position {value!r} m is outside its limits '
+                               f'[{low}, {high}] m')
+        for joint, value in positions.items():
+            by_joint[joint].move(float(value))
+        return True, ''
+
+    # -- the cycle ----------------------------------------------------------------------------
+
+    def step(self, now=None):
+        """Supervise and advance both axes; return the (level, message) events of this cycle."""
+        now = time.monotonic() if now is None else now
+        events = []
+        for axis in self.axes:
+            reason = axis.supervise(now)
+            if reason:
+                events += self._trip(reason)
+            try:
+                events += axis.step(now)
+            except AxisError as error:
+                events += self._trip(str(error))
+        if self.status == STARTING and all(axis.operational and not axis.busy
+                                           for axis in self.axes):
+            for axis in self.axes:
+                axis.power_target = State.OPERATION_ENABLED
+            self.status = ENABLING
+        if self.status == ENABLING and all(axis.state is State.OPERATION_ENABLED
+                                           for axis in self.axes):
+            if self._home_pending:
+                self._home_pending = False
+                for axis in self.axes:
+                    axis.start_homing(now)
+                self.status = HOMING
+            else:
+                self.status = READY
+                events.append(('info', 'drives enabled; ready for motion'))
+        if self.status == HOMING and not any(axis.homing for axis in self.axes):
+            self.status = READY
+            events.append(('info', 'homing done; ready for motion'))
+        return events
+
+    def _trip(self, reason):
+        if self.status == FAULT:
+            return []
+        self.status = FAULT
+        self.fault = reason
+        for axis in self.axes:
+            axis.quick_stop()
+        return [('error', f'{reason}; both axes quick-stopped, motion refused until recover')]
+
+    def describe(self):
+        """Return the master's state in words (for rejections and diagnostics)."""
+        if self.status == FAULT:
+            return f'fault: {self.fault}; call recover'
+        return {
+            STARTING: 'starting (booting and configuring the drives)',
+            ENABLING: 'enabling the drives',
+            HOMING: 'homing',
+            READY: 'ready',
+            DISABLED: 'disabled; call enable',
+            HALTED: 'halted; call enable or recover',
+            STOPPED: 'stopped',
+        }[self.status]
