@@ -75,7 +75,7 @@ class Axis:
             config.eds, config.node_id, config.joint))
         network.add_node(self.node)
         self.node.sdo.RESPONSE_TIMEOUT = master.sdo_timeout
-        self.node.sdo.MAX_RETRIES = 0
+        self.node.sdo.MAX_RETRIES = 1     # canopen counts attempts: 1 = no retry, fail fast
         self._worker = ThreadPoolExecutor(1, thread_name_prefix=f'sdo-{config.joint}')
         self._lock = threading.Lock()
         self._bootup = threading.Event()
@@ -107,6 +107,7 @@ class Axis:
         self._homing = None            # None, 'mode', 'start', 'running', 'restore'
         self._homing_deadline = 0.0
         self._faulted = False
+        self._watch_from = 0.0         # supervision ignores silence before this instant
 
     # -- Notifier thread: store only --------------------------------------------------------
 
@@ -239,8 +240,33 @@ class Axis:
             raise AxisError(f'{joint}: drive node {node_id} did not answer: no boot-up message '
                             f'within {master.boot_timeout} s after each of '
                             f'{master.boot_retries + 1} NMT reset communication commands')
+        self._check_device_type()
         self._configure()
         self.network.send_message(od.NMT_COB_ID, bytes([od.NMT_START, node_id]))
+
+    def _check_device_type(self):
+        """Read 0x1000 until the drive answers; warn if it is not a CiA 402 device."""
+        # A boot-up the drive sent just before our reset (it power-cycled by itself) can
+        # arrive after it, while the drive is rebooting again and deaf: retry the first SDO.
+        joint, node_id = self.config.joint, self.config.node_id
+        for _ in range(self.master.boot_retries + 2):
+            try:
+                device_type = int.from_bytes(self.node.sdo.upload(0x1000, 0)[:4], 'little')
+                break
+            except SdoCommunicationError:
+                continue
+            except SdoAbortedError as error:
+                raise AxisError(f'{joint} (node {node_id}): reading the device type failed: '
+                                f'{sdo_abort_text(error.code)}') from None
+        else:
+            raise AxisError(f'{joint}: drive node {node_id} sent its boot-up message but does '
+                            f'not answer SDO requests (timeout {self.master.sdo_timeout} s)')
+        if device_type & 0xFFFF != 402:
+            message = (f'{joint}: drive node {node_id} reports device type 0x{device_type:08X}, '
+                       f'not a CiA 402 drive profile')
+            if message not in self.warnings:
+                self.warnings.append(message)
+                _LOG.warning(message)
 
     def _configure(self):
         config, master, scaling = self.config, self.master, self.config.scaling
@@ -308,6 +334,10 @@ class Axis:
             self._awaiting_ack = True
             self._send(_SET_POINT, counts)
 
+    def watch_from(self, now):
+        """Restart the heartbeat and feedback supervision at ``now`` (after a recover)."""
+        self._watch_from = now
+
     def quick_stop(self):
         """Command a quick stop at once (the drive ramps down and holds)."""
         self.power_target = State.QUICK_STOP_ACTIVE
@@ -347,14 +377,15 @@ class Axis:
         if not self.operational:
             return fault
         joint, master = self.config.joint, self.master
-        if heartbeat_time is None or now - heartbeat_time > master.heartbeat_timeout:
-            age = 'never' if heartbeat_time is None else f'{now - heartbeat_time:.3f} s ago'
-            return fault or (f'{joint}: heartbeat lost (last {age}; timeout '
-                             f'{master.heartbeat_timeout} s)')
-        if feedback_time is None or now - feedback_time > master.stale_timeout:
-            age = 'never' if feedback_time is None else f'{now - feedback_time:.3f} s ago'
-            return fault or (f'{joint}: feedback stale (last TPDO {age}; timeout '
-                             f'{master.stale_timeout} s)')
+        # After a recover, silence before it does not count: the link gets a fresh start.
+        heartbeat_time = max(heartbeat_time or self._watch_from, self._watch_from)
+        feedback_time = max(feedback_time or self._watch_from, self._watch_from)
+        if now - heartbeat_time > master.heartbeat_timeout:
+            return fault or (f'{joint}: heartbeat lost (none for {now - heartbeat_time:.3f} s; '
+                             f'timeout {master.heartbeat_timeout} s)')
+        if now - feedback_time > master.stale_timeout:
+            return fault or (f'{joint}: feedback stale (no TPDO for {now - feedback_time:.3f} s;'
+                             f' timeout {master.stale_timeout} s)')
         # A fault without its EMCY (lost, or a drive that sends none) shows in the statusword;
         # only its rising edge trips, so a recover can reset a fault that is still there.
         faulted = statusword is not None and bool(statusword & sm.SW_FAULT)
@@ -373,6 +404,7 @@ class Axis:
                 raise AxisError(error)
             if name == 'boot':
                 self.operational = True
+                self._watch_from = now
                 events.append(('info', f'{self.config.joint}: drive node '
                                        f'{self.config.node_id} configured and started'))
             elif self._homing == 'mode':

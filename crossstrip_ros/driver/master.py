@@ -163,7 +163,9 @@ class SlideMaster:
         """Reset faults, reconfigure drives that lost their link, and re-enable."""
         if self.status == STOPPED:
             return False, 'the driver is stopped'
+        now = time.monotonic()
         for axis in self.axes:
+            axis.watch_from(now)
             _, _, _, _, heartbeat_age = axis.feedback()
             alive = heartbeat_age is not None and heartbeat_age <= self.config.heartbeat_timeout
             if not axis.operational or not alive or axis.busy:

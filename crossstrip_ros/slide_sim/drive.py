@@ -15,7 +15,7 @@ method 17, on a simulated negative limit switch), following-error supervision (0
 EMCY for every fault.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 import struct
 
 import canopen
@@ -65,6 +65,7 @@ class Faults:
     refuse_boot: bool = False           # never boot, answer nothing
     boot_delay: float = 0.0             # s from power-on or reset to the boot-up message
     dropped_sdo_answers: int = 0        # this many SDO requests go unanswered
+    deaf_objects: set = field(default_factory=set)   # SDO requests to these go unanswered
     disconnected: bool = False          # cable cut: nothing in or out
 
 
@@ -263,6 +264,8 @@ class SimulatedDrive:
             return []
         command = data[0] >> 5
         index, subindex = struct.unpack_from('<HB', data, 1)
+        if index in self.faults.deaf_objects:
+            return []
         if command == 4:                       # abort from the client
             return []
         if command == 1 and data[0] & 0x02:    # expedited download
