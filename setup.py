@@ -24,7 +24,9 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
+            'driver = crossstrip_ros.nodes.driver_node:main',
             'paper_experiment = crossstrip_ros.paper_experiment:main',
+            'slide_sim = crossstrip_ros.slide_sim.main:main',
         ],
     },
 )

@@ -176,6 +176,25 @@ class SlideMaster:
         self.status = STARTING if any(axis.busy for axis in self.axes) else ENABLING
         return True, 'recovering'
 
+    @property
+    def joints(self):
+        """Return the joint names, in axis order."""
+        return [axis.config.joint for axis in self.axes]
+
+    def check(self, positions):
+        """Return why set-points (dict joint -> m) are unacceptable, or '' if they are fine."""
+        by_joint = {axis.config.joint: axis for axis in self.axes}
+        for joint, value in positions.items():
+            if joint not in by_joint:
+                return f'unknown joint {joint!r} (joints: {", ".join(by_joint)})'
+            if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                    or not math.isfinite(value):
+                return f'{joint}: position {value!r} is not a finite number'
+            low, high = by_joint[joint].config.limits
+            if not low <= value <= high:
+                return f'{joint}: position {value!r} m is outside its limits [{low}, {high}] m'
+        return ''
+
     def move(self, positions):
         """
         Send set-points, a dict joint -> position (m); return (accepted, reason).
@@ -185,16 +204,10 @@ class SlideMaster:
         """
         if self.status != READY:
             return False, f'motion refused: {self.describe()}'
+        reason = self.check(positions)
+        if reason:
+            return False, reason
         by_joint = {axis.config.joint: axis for axis in self.axes}
-        for joint, value in positions.items():
-            if joint not in by_joint:
-                return False, f'unknown joint {joint!r} (joints: {", ".join(by_joint)})'
-            if not isinstance(value, (int, float)) or not math.isfinite(value):
-                return False, f'{joint}: position {value!r} is not a finite number'
-            low, high = by_joint[joint].config.limits
-            if not low <= value <= high:
-                return False, (f'{joint}: position {value!r} m is outside its limits '
-                               f'[{low}, {high}] m')
         for joint, value in positions.items():
             by_joint[joint].move(float(value))
         return True, ''

@@ -1,0 +1,1 @@
+"""The ROS 2 nodes: thin shells that declare parameters, wire topics and call the core."""

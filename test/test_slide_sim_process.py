@@ -1,0 +1,76 @@
+"""slide_sim as a separate process on a loopback python-can-remote hub, like real hardware."""
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+
+import can
+from crossstrip_ros.driver import AxisConfig, MasterConfig, SlideMaster
+from crossstrip_ros.slide_sim import DEFAULT_EDS
+from helpers import wait_until
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def free_port():
+    with socket.socket() as probe:
+        probe.bind(('127.0.0.1', 0))
+        return probe.getsockname()[1]
+
+
+def listening(port):
+    with socket.socket() as probe:
+        return probe.connect_ex(('127.0.0.1', port)) == 0
+
+
+@pytest.fixture
+def hub():
+    """Start a python-can-remote hub on loopback; yield its URL."""
+    port = free_port()
+    process = subprocess.Popen([sys.executable, '-m', 'can_remote', '-i', 'virtual', '-c',
+                                f'hub-{port}', '-H', '127.0.0.1', '-p', str(port)],
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        assert wait_until(lambda: listening(port), 10.0), 'the hub did not start'
+        yield f'ws://127.0.0.1:{port}/'
+    finally:
+        process.terminate()
+        process.wait(10)
+
+
+@pytest.fixture
+def slide_sim(hub):
+    env = dict(os.environ, PYTHONPATH=ROOT)
+    process = subprocess.Popen([sys.executable, '-m', 'crossstrip_ros.slide_sim.main',
+                                '--interface', 'remote', '--channel', hub,
+                                '--positions', '100', '-200'],
+                               env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    yield process
+    if process.poll() is None:
+        process.kill()
+        process.wait(10)
+
+
+def test_master_drives_a_slide_sim_process(hub, slide_sim):
+    axes = (AxisConfig('q1', 1, DEFAULT_EDS, limits=(-0.004, 0.004), velocity=0.02,
+                       acceleration=0.5, deceleration=0.5),
+            AxisConfig('q2', 2, DEFAULT_EDS, offset=0.035, limits=(0.02, 0.05), velocity=0.02,
+                       acceleration=0.5, deceleration=0.5))
+    bus = can.Bus(interface='remote', channel=hub)
+    master = SlideMaster(MasterConfig(axes=axes, boot_timeout=1.0, boot_retries=5), bus=bus)
+    try:
+        master.start()
+        assert wait_until(lambda: master.status == 'ready', 15.0, master.step), \
+            master.describe()
+        assert master.move({'q1': 0.003, 'q2': 0.045}) == (True, '')
+        assert wait_until(lambda: [round(axis.feedback()[1], 9) for axis in master.axes]
+                          == [0.003, 0.045], 5.0, master.step)
+        master.shutdown()
+    finally:
+        bus.shutdown()
+    slide_sim.send_signal(signal.SIGTERM)
+    assert slide_sim.wait(10) == 0
+    assert 'drives [1, 2] on remote' in slide_sim.stderr.read()
