@@ -42,7 +42,8 @@ test: $(VENV_STAMP)
 	$(BIN)/python -m pytest -q
 
 bench: $(VENV_STAMP)
-	$(BIN)/python bench/bench_kinematics.py
+	PYTHONPATH=$(CURDIR) $(BIN)/python bench/bench_kinematics.py
+	PYTHONPATH=$(CURDIR) $(BIN)/python bench/bench_driver.py
 
 lint: $(VENV_STAMP)
 	$(BIN)/python -m pytest -q -m linter

@@ -183,22 +183,36 @@ def test_halt_enable_and_recover_services(node_rig):
     rig.ready()
 
 
-def test_a_drive_fault_is_reported_on_diagnostics(node_rig):
+FAULT_KINDS = {
+    'emcy': (lambda drive, now: drive.inject_fault(0x4310, now), 'EMCY 0x4310'),
+    'heartbeat': (lambda drive, now: setattr(drive.faults, 'silent_heartbeat', True),
+                  'heartbeat lost'),
+    'stale': (lambda drive, now: setattr(drive.faults, 'frozen_feedback', True),
+              'feedback stale'),
+}
+
+
+@pytest.mark.parametrize('kind', sorted(FAULT_KINDS))
+def test_faults_are_reported_on_diagnostics(node_rig, kind):
     rig = node_rig().ready()
+    inject, text = FAULT_KINDS[kind]
     with rig.host.locked():
-        rig.drives[0].inject_fault(0x4310, rig.host.now())
+        inject(rig.drives[0], rig.host.now())
 
     def error_reported():
-        return any(status.level == DiagnosticStatus.ERROR and 'EMCY 0x4310' in status.message
+        return any(status.level == DiagnosticStatus.ERROR and text in status.message
                    for array in rig.diagnostics for status in array.status)
 
     assert rig.spin_until(error_reported, timeout=1.0)
     axis = next(status for status in rig.diagnostics[-1].status
                 if status.name == 'crossstrip_driver: q1')
     values = {kv.key: kv.value for kv in axis.values}
-    assert values['cia402_state'] in ('fault', 'fault reaction active')
-    assert values['last_emcy'].startswith('EMCY 0x4310 excess temperature')
+    assert values['driver_state'] == 'fault'
     assert axis.hardware_id == 'canopen node 1'
+    if kind == 'emcy':
+        assert values['cia402_state'] in ('fault', 'fault reaction active')
+        assert values['last_emcy'].startswith('EMCY 0x4310 excess temperature')
+    assert rig.spin_until(lambda: rig.drives[1].state is State.QUICK_STOP_ACTIVE, 1.0)
 
 
 def run_driver(*ros_args, timeout=20):

@@ -5,11 +5,12 @@ import signal
 import socket
 import subprocess
 import sys
+import time
 
 import can
 from crossstrip_ros.driver import AxisConfig, MasterConfig, SlideMaster
 from crossstrip_ros.slide_sim import DEFAULT_EDS
-from helpers import wait_until
+from helpers import Recorder, wait_until
 import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -74,3 +75,36 @@ def test_master_drives_a_slide_sim_process(hub, slide_sim):
     slide_sim.send_signal(signal.SIGTERM)
     assert slide_sim.wait(10) == 0
     assert 'drives [1, 2] on remote' in slide_sim.stderr.read()
+
+
+def test_sigterm_stops_and_disables_the_drives_visibly_on_the_bus(hub, slide_sim):
+    recorder_bus = can.Bus(interface='remote', channel=hub)
+    recorder = Recorder()
+    notifier = can.Notifier(recorder_bus, [recorder], timeout=0.05)
+    env = dict(os.environ, PYTHONPATH=ROOT)
+    driver = subprocess.Popen([sys.executable, '-m', 'crossstrip_ros.nodes.driver_node',
+                               '--ros-args', '-p', 'can_interface:=remote', '-p',
+                               f'can_channel:={hub}', '-p', 'boot_timeout:=1.0'],
+                              env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                              text=True)
+    try:
+        # Ready once both drives were switched back to profile position after homing.
+        def homed():
+            writes = [d for _, i, d in recorder.snapshot() if i in (0x601, 0x602)
+                      and d[:4] == bytes([0x2F, 0x60, 0x60, 0x00]) and d[4] == 1]
+            return len(writes) >= 4
+        assert wait_until(homed, 20.0), driver.stderr.read() if driver.poll() else 'not homed'
+        mark = time.monotonic()
+        driver.send_signal(signal.SIGTERM)
+        assert driver.wait(20) == 0
+        after = [(i, d) for t, i, d in recorder.snapshot() if t >= mark]
+        for node in (1, 2):
+            controlwords = [d[:2] for i, d in after if i == 0x200 + node]
+            assert controlwords[0] == b'\x02\x00' and controlwords[-1] == b'\x00\x00'
+            assert (0x000, bytes([0x80, node])) in after
+    finally:
+        if driver.poll() is None:
+            driver.kill()
+            driver.wait(10)
+        notifier.stop()
+        recorder_bus.shutdown()

@@ -14,6 +14,7 @@ import struct
 import threading
 import time
 
+import can
 import canopen
 from canopen.sdo.exceptions import SdoAbortedError, SdoCommunicationError
 from crossstrip_ros.cia402 import objects as od
@@ -322,8 +323,12 @@ class Axis:
         self._target = target
         self._controlword = controlword
         self._controlword_time = time.monotonic() if now is None else now
-        self.network.send_message(od.RPDO1_BASE + self.config.node_id,
-                                  struct.pack(od.RPDO1_FORMAT, controlword, target))
+        try:
+            self.network.send_message(od.RPDO1_BASE + self.config.node_id,
+                                      struct.pack(od.RPDO1_FORMAT, controlword, target))
+        except (can.CanError, OSError, RuntimeError) as error:
+            raise AxisError(f'{self.config.joint}: sending controlword 0x{controlword:04X} '
+                            f'failed: {error}') from None
 
     def move(self, position):
         """Send a new set-point (m) now, or as soon as the previous one is acknowledged."""
@@ -339,13 +344,16 @@ class Axis:
         self._watch_from = now
 
     def quick_stop(self):
-        """Command a quick stop at once (the drive ramps down and holds)."""
+        """Command a quick stop at once (the drive ramps down and holds); never raises."""
         self.power_target = State.QUICK_STOP_ACTIVE
         self._pending_target = None
         self._awaiting_ack = False
         self._homing = None
         if self.operational and self.state is State.OPERATION_ENABLED:
-            self._send(sm.QUICK_STOP)
+            try:
+                self._send(sm.QUICK_STOP)
+            except AxisError as error:
+                _LOG.error('%s', error)       # step() keeps resending it
 
     def start_homing(self, now):
         """Begin the configured homing (mode 6); progress is made in step()."""

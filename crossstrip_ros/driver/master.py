@@ -37,6 +37,17 @@ def open_bus(interface, channel, bitrate):
                        f'{error}') from None
 
 
+class ErrorFrameCounter(can.Listener):
+    """Counts the CAN error frames the bus delivers (shown on diagnostics)."""
+
+    def __init__(self):
+        self.count = 0
+
+    def on_message_received(self, msg):
+        if msg.is_error_frame:
+            self.count += 1
+
+
 class SlideMaster:
     """
     Boot, configure, enable, home, move and supervise the slide drives.
@@ -57,6 +68,8 @@ class SlideMaster:
         if bus is None:
             bus = open_bus(config.can_interface, config.can_channel, config.can_bitrate)
         self.network = canopen.Network(bus)
+        self.error_frames = ErrorFrameCounter()
+        self.network.listeners.append(self.error_frames)
         self.network.connect()
         self._heartbeat = self._sync = None
         self.axes = []
@@ -208,8 +221,12 @@ class SlideMaster:
         if reason:
             return False, reason
         by_joint = {axis.config.joint: axis for axis in self.axes}
-        for joint, value in positions.items():
-            by_joint[joint].move(float(value))
+        try:
+            for joint, value in positions.items():
+                by_joint[joint].move(float(value))
+        except AxisError as error:
+            self._trip(str(error))
+            return False, str(error)
         return True, ''
 
     # -- the cycle ----------------------------------------------------------------------------

@@ -268,6 +268,7 @@ class DriverNode(Node):
             name='crossstrip_driver: bus', message=master.describe(),
             hardware_id=f'{master.config.can_interface}:{master.config.can_channel}',
             values=[KeyValue(key='bus_state', value=bus_state),
+                    KeyValue(key='error_frames', value=str(master.error_frames.count)),
                     KeyValue(key='fault', value=master.fault)]))
         self.diagnostics.publish(msg)
 
