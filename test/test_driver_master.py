@@ -186,34 +186,25 @@ def test_drive_fault_emcy(rig):
     assert_recovers(setup)
 
 
-def test_heartbeat_loss(rig):
+# (drive, fault switch, reason, detection bound s, command that makes it show)
+FAULT_SWITCHES = {
+    'heartbeat loss': (0, 'silent_heartbeat', 'q1: heartbeat lost', 0.25, None),
+    'stale feedback': (1, 'frozen_feedback', 'q2: feedback stale', 0.2, None),
+    'following error': (0, 'stalled', 'EMCY 0x8611 following error', 1.0, {'q1': 0.004}),
+}
+
+
+@pytest.mark.parametrize('kind', sorted(FAULT_SWITCHES))
+def test_fault_switches(rig, kind):
+    drive, switch, reason, bound, command = FAULT_SWITCHES[kind]
     setup = rig().ready()
     with setup.host.locked():
-        setup.drives[0].faults.silent_heartbeat = True
-    assert assert_tripped(setup, 'q1: heartbeat lost') < 0.25
+        setattr(setup.drives[drive].faults, switch, True)
+    if command:
+        assert setup.master.move(command)[0]
+    assert assert_tripped(setup, reason) < bound
     with setup.host.locked():
-        setup.drives[0].faults.silent_heartbeat = False
-    assert_recovers(setup)
-
-
-def test_stale_feedback(rig):
-    setup = rig().ready()
-    with setup.host.locked():
-        setup.drives[1].faults.frozen_feedback = True
-    assert assert_tripped(setup, 'q2: feedback stale') < 0.2
-    with setup.host.locked():
-        setup.drives[1].faults.frozen_feedback = False
-    assert_recovers(setup)
-
-
-def test_following_error(rig):
-    setup = rig().ready()
-    with setup.host.locked():
-        setup.drives[0].faults.stalled = True
-    assert setup.master.move({'q1': 0.004})[0]
-    assert_tripped(setup, 'EMCY 0x8611 following error')
-    with setup.host.locked():
-        setup.drives[0].faults.stalled = False
+        setattr(setup.drives[drive].faults, switch, False)
     assert_recovers(setup)
 
 
@@ -327,3 +318,13 @@ def test_an_interface_that_does_not_exist_is_one_clear_error():
     assert '\n' not in str(error.value)
     with pytest.raises(BusError):
         open_bus('no_such_interface', 'x', 1000000)
+
+
+def test_feedback_on_sync(rig):
+    setup = rig(feedback_sync=True).ready()
+    assert (0x1800, 2, 1) in sdo_writes(setup.recorder, 1)           # transmission type: SYNC
+    assert all((0x1800, 5, 5) not in sdo_writes(setup.recorder, n) for n in (1, 2))
+    syncs = setup.recorder.snapshot(0x080)
+    assert len(syncs) > 10 and all(data == b'' for _, _, data in syncs)
+    assert setup.master.move({'q2': 0.021})[0]
+    assert setup.until(lambda: setup.master.axes[1].feedback()[1] == pytest.approx(0.021))
