@@ -14,6 +14,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),
         ('share/' + PACKAGE + '/config', glob('config/*')),
+        ('share/' + PACKAGE + '/launch', glob('launch/*.launch.py')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -25,8 +26,11 @@ setup(
     entry_points={
         'console_scripts': [
             'driver = crossstrip_ros.nodes.driver_node:main',
+            'kinematics = crossstrip_ros.nodes.kinematics_node:main',
             'paper_experiment = crossstrip_ros.paper_experiment:main',
             'slide_sim = crossstrip_ros.slide_sim.main:main',
+            'testbed = crossstrip_ros.testbed:main',
+            'trajectory = crossstrip_ros.nodes.trajectory_node:main',
         ],
     },
 )

@@ -6,7 +6,7 @@ from ament_flake8.main import main_with_errors
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-CHECKED = [str(ROOT / name) for name in ('crossstrip_ros', 'test', 'bench', 'setup.py')]
+CHECKED = [str(ROOT / name) for name in ('crossstrip_ros', 'test', 'bench', 'launch', 'setup.py')]
 
 
 @pytest.mark.flake8

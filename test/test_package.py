@@ -57,13 +57,16 @@ def test_ament_index_registers_the_package(installed):
             'crossstrip_ros').is_file()
     assert (prefix / 'share' / 'crossstrip_ros' / 'package.xml').is_file()
     assert (prefix / 'share' / 'crossstrip_ros' / 'config' / 'crossstrip.yaml').is_file()
+    assert (prefix / 'share' / 'crossstrip_ros' / 'config' / 'slide_drive.eds').is_file()
+    assert (prefix / 'share' / 'crossstrip_ros' / 'launch' / 'crossstrip.launch.py').is_file()
 
 
 @pytest.mark.slow
 def test_every_executable_answers_help_from_the_ament_index_path(installed):
     prefix, env = installed
     executables = {path.name for path in (prefix / 'lib' / 'crossstrip_ros').iterdir()}
-    assert 'paper_experiment' in executables
+    assert {'paper_experiment', 'driver', 'kinematics', 'trajectory', 'slide_sim',
+            'testbed'} <= executables
     assert executables <= CONTRACT_EXECUTABLES | EXTRA_EXECUTABLES
     for name in sorted(executables):
         done = subprocess.run([str(prefix / 'lib' / 'crossstrip_ros' / name), '--help'],
@@ -76,7 +79,19 @@ def test_every_executable_answers_help_from_the_ament_index_path(installed):
 @pytest.mark.slow
 def test_installed_main_job_prints_the_grid(installed):
     prefix, env = installed
-    done = subprocess.run([str(prefix / 'lib' / 'crossstrip_ros' / 'paper_experiment')],
+    done = subprocess.run([str(prefix / 'lib' / 'crossstrip_ros' / 'paper_experiment'),
+                           '--model-only'],
                           env=env, capture_output=True, text=True, timeout=60, cwd=prefix)
     assert done.returncode == 0, done.stderr
     assert len(done.stdout.splitlines()) == 37
+
+
+@pytest.mark.slow
+def test_installed_driver_finds_the_shipped_eds(installed):
+    # From an install, the default EDS comes from share/ through the ament index: the driver
+    # loads it and gets as far as opening the (missing) CAN interface.
+    prefix, env = installed
+    done = subprocess.run([str(prefix / 'lib' / 'crossstrip_ros' / 'driver'), '--ros-args',
+                           '-p', 'can_interface:=socketcan', '-p', 'can_channel:=nosuchcan0'],
+                          env=env, capture_output=True, text=True, timeout=60, cwd=prefix)
+    assert done.returncode == 1 and "cannot open CAN interface 'socketcan'" in done.stderr

@@ -13,7 +13,7 @@ def test_grid_has_the_35_paper_configurations():
 
 
 def test_printed_table(capsys):
-    assert main([]) == 0
+    assert main(['--model-only']) == 0
     lines = capsys.readouterr().out.splitlines()
     assert len(lines) == 2 + 35
     assert lines[1].split() == ['q2', '[mm]', 'q1', '[mm]', 'kappa', '[1/m]', 'tip', 'x',
@@ -28,7 +28,7 @@ def test_printed_table(capsys):
 
 
 def test_bad_model_arguments_give_one_line_and_exit_2(capsys):
-    assert main(['--length', '-1']) == 2
+    assert main(['--model-only', '--length', '-1']) == 2
     err = capsys.readouterr().err
     assert err.count('\n') == 1 and 'length must be a positive finite number' in err
 
@@ -38,3 +38,18 @@ def test_help_exits_0(capsys):
         main(['--help'])
     assert stop.value.code == 0
     assert 'paper_experiment' in capsys.readouterr().out
+
+
+def test_through_the_whole_stack(capsys, tmp_path):
+    figure = tmp_path / 'fig7.png'
+    assert main(['--q2', '35', '--q1', '-2', '2', '--figure', str(figure)]) == 0
+    out = capsys.readouterr().out
+    assert '[ 2/2] q2 = 35.0 mm, q1 = +2.0 mm: succeeded' in out
+    rows = [line.split() for line in out.splitlines() if line.endswith('succeeded')
+            and not line.startswith('[')]
+    assert len(rows) == 2
+    # goal x, reached x (mm) agree to the um; q1 as commanded; five dither cycles observed.
+    for row in rows:
+        assert abs(float(row[0]) - float(row[2])) < 1e-3 and row[7] == '5'
+    assert [row[5] for row in rows] == ['-2.000', '2.000']
+    assert figure.stat().st_size > 10000 and f'figure: {figure}' in out

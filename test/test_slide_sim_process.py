@@ -99,8 +99,9 @@ def test_sigterm_stops_and_disables_the_drives_visibly_on_the_bus(hub, slide_sim
         assert driver.wait(20) == 0
         after = [(i, d) for t, i, d in recorder.snapshot() if t >= mark]
         for node in (1, 2):
+            # A quick stop, then disable voltage last (the end of homing may still precede).
             controlwords = [d[:2] for i, d in after if i == 0x200 + node]
-            assert controlwords[0] == b'\x02\x00' and controlwords[-1] == b'\x00\x00'
+            assert b'\x02\x00' in controlwords and controlwords[-1] == b'\x00\x00'
             assert (0x000, bytes([0x80, node])) in after
     finally:
         if driver.poll() is None:

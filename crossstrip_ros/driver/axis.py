@@ -64,16 +64,19 @@ class Axis:
     master : MasterConfig
     network : canopen.Network
         Connected network the drive is on.
+    dictionary : canopen.ObjectDictionary, optional
+        The drive's dictionary, already loaded by :func:`load_dictionary`.
 
     """
 
-    def __init__(self, config, master, network):
+    def __init__(self, config, master, network, dictionary=None):
         self.config = config
         self.master = master
         self.network = network
         self.scaling = config.scaling
-        self.node = canopen.RemoteNode(config.node_id, load_dictionary(
-            config.eds, config.node_id, config.joint))
+        if dictionary is None:
+            dictionary = load_dictionary(config.eds, config.node_id, config.joint)
+        self.node = canopen.RemoteNode(config.node_id, dictionary)
         network.add_node(self.node)
         self.node.sdo.RESPONSE_TIMEOUT = master.sdo_timeout
         self.node.sdo.MAX_RETRIES = 1     # canopen counts attempts: 1 = no retry, fail fast

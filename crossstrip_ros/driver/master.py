@@ -15,7 +15,7 @@ import canopen
 from crossstrip_ros.cia402 import objects as od
 from crossstrip_ros.cia402 import statemachine as sm
 from crossstrip_ros.cia402.statemachine import State
-from crossstrip_ros.driver.axis import Axis, AxisError
+from crossstrip_ros.driver.axis import Axis, AxisError, load_dictionary
 
 _LOG = logging.getLogger(__name__)
 
@@ -64,6 +64,9 @@ class SlideMaster:
 
     def __init__(self, config, bus=None, home_on_start=True):
         self.config = config
+        # Check the object dictionaries before touching the bus: a bad EDS is a set-up error.
+        dictionaries = [load_dictionary(axis.eds, axis.node_id, axis.joint)
+                        for axis in config.axes]
         self._own_bus = bus is None
         if bus is None:
             bus = open_bus(config.can_interface, config.can_channel, config.can_bitrate)
@@ -74,8 +77,8 @@ class SlideMaster:
         self._heartbeat = self._sync = None
         self.axes = []
         try:
-            for axis in config.axes:
-                self.axes.append(Axis(axis, config, self.network))
+            for axis, dictionary in zip(config.axes, dictionaries):
+                self.axes.append(Axis(axis, config, self.network, dictionary))
         except Exception:
             self._disconnect()
             raise

@@ -46,6 +46,9 @@ _WALK_MARGIN = 1e-6
 _END_PROBE = 1e-7
 # |f| this small at a limit, relative to its grid neighbour, puts a root on the limit.
 _ON_LIMIT_RATIO = 1e-6
+# A root of the quadratic in zeta this close to the unit circle is a crossover candidate.
+_UNIT_CIRCLE_SLACK = 1e-3
+_SAME_ANGLE = 1e-6
 # A crossover this close (in L) outside its limit is rounding: clipped, then polished.
 _LIMIT_SLACK = 1e-6
 # Below this |v| the Taylor series of 1 - sinc(v) is used (next term < 1e-20 relative).
@@ -205,7 +208,12 @@ def _root_grid(k_lo, k_hi, w):
 
 
 def _roots(k_lo, k_hi, x, w):
-    """Return every root of f on [k_lo, k_hi] for the goal (x, z = 1 - w)."""
+    """
+    Return every root of f on [k_lo, k_hi] for the goal (x, z = 1 - w).
+
+    Returns a list of (k, near_fold): near_fold marks the roots found in pairs inside one grid
+    cell, where the map folds and two crossovers may share one curvature.
+    """
     rho2 = x * x + (1.0 - w) ** 2
 
     def fun(k):
@@ -215,14 +223,15 @@ def _roots(k_lo, k_hi, x, w):
         return _residual_slope(k, x, w, rho2)
 
     if k_hi <= k_lo:
-        return [k_lo]   # q1 is fixed: its one curvature is the candidate; the tip check decides
+        return [(k_lo, True)]   # q1 is fixed: its one curvature is the candidate
     grid_array = _root_grid(k_lo, k_hi, w)
     values_array = _residual_array(grid_array, x, w, rho2)
     grid, values = grid_array.tolist(), values_array.tolist()
-    roots = [k for k, f in zip(grid, values) if f == 0.0]
+    roots = [(k, False) for k, f in zip(grid, values) if f == 0.0]
     product = values_array[:-1] * values_array[1:]
     for i in np.flatnonzero(product < 0.0).tolist():
-        roots.append(_bracketed_root(fun, grid[i], values[i], grid[i + 1], values[i + 1]))
+        roots.append((_bracketed_root(fun, grid[i], values[i], grid[i + 1], values[i + 1]),
+                      False))
     # Two roots close together (a goal near a fold of the map) can share a grid cell: f then
     # keeps its sign but has an extremum between the grid points that reaches past zero. Each
     # same-sign local minimum of |f| on the grid brackets such an extremum; locate it (a root of
@@ -235,7 +244,7 @@ def _roots(k_lo, k_hi, x, w):
         # |f| falling toward a limit means a root on the limit itself (a goal reached at q1 =
         # its limit, where rounding may hide the sign change) or a dip cut in half by it.
         if magnitude[end] <= _ON_LIMIT_RATIO * magnitude[inner]:
-            roots.append(grid[end])
+            roots.append((grid[end], True))
         cell = min(end, inner)
         if product[cell] > 0.0 and magnitude[end] < magnitude[inner]:
             spans.append((cell, cell + 1))
@@ -247,10 +256,10 @@ def _roots(k_lo, k_hi, x, w):
         k_ext = _bracketed_root(slope, a, slope_a, b, slope_b)
         f_ext = fun(k_ext)
         if f_ext * values[i] < 0.0:
-            roots.append(_bracketed_root(fun, a, values[i], k_ext, f_ext))
-            roots.append(_bracketed_root(fun, k_ext, f_ext, b, values[j]))
+            roots.append((_bracketed_root(fun, a, values[i], k_ext, f_ext), True))
+            roots.append((_bracketed_root(fun, k_ext, f_ext, b, values[j]), True))
         elif f_ext == 0.0:
-            roots.append(k_ext)
+            roots.append((k_ext, True))
     return roots
 
 
@@ -264,21 +273,36 @@ def _tip(k, q2):
     return 2.0 * _chord(k, q2) - _chord(k, 2.0 * q2 - 1.0)
 
 
-def _crossovers(k, x, w, q2_lo, q2_hi):
+def _crossovers(k, x, w, q2_lo, q2_hi, near_fold=True):
     """Return the crossover positions q2 (in L) putting the tip on the goal at curvature k != 0."""
+    angles = []
     d = _zeta_denominator(k, x, w)
-    if d == 0.0:
-        return []
-    angle = cmath.phase((x - 0.5 * k * (x * x + (1.0 - w) ** 2)) / d)
+    if d != 0.0:
+        angles.append(cmath.phase((x - 0.5 * k * (x * x + (1.0 - w) ** 2)) / d))
+    # On a fold of the map both roots of the quadratic lie on the unit circle and N / D is
+    # 0 / 0; near one it is inaccurate. So the quadratic's own roots near the unit circle are
+    # candidates too (e^{-ik} zeta^2 - 2 zeta + 1 + ik P = 0; P = z + i x).
+    rotation = cmath.exp(1j * k)
+    root = cmath.sqrt(1.0 - (1.0 + 1j * k * complex(1.0 - w, x)) / rotation)
+    for zeta in (rotation * (1.0 + root), rotation * (1.0 - root)) if near_fold else ():
+        if abs(abs(zeta) - 1.0) < _UNIT_CIRCLE_SLACK:
+            angle = cmath.phase(zeta)
+            # One of them is N / D's root, found more accurately there: keep the other.
+            if all(abs(cmath.exp(1j * angle) - cmath.exp(1j * a)) > _SAME_ANGLE
+                   for a in angles):
+                angles.append(angle)
+    candidates = []
     bounds = sorted((k * (q2_lo - _LIMIT_SLACK), k * (q2_hi + _LIMIT_SLACK)))
-    first = math.ceil((bounds[0] - angle) / (2.0 * math.pi))
-    last = math.floor((bounds[1] - angle) / (2.0 * math.pi))
-    return [min(max((angle + 2.0 * math.pi * m) / k, q2_lo), q2_hi)
-            for m in range(first, last + 1)]
+    for angle in angles:
+        first = math.ceil((bounds[0] - angle) / (2.0 * math.pi))
+        last = math.floor((bounds[1] - angle) / (2.0 * math.pi))
+        candidates += [min(max((angle + 2.0 * math.pi * m) / k, q2_lo), q2_hi)
+                       for m in range(first, last + 1)]
+    return candidates
 
 
-def _polish(k, q2, goal, k_lim, q2_lim, steps=4):
-    """Refine (k, q2) by Gauss-Newton steps inside the limits; return (k, q2, error)."""
+def _polish(k, q2, goal, k_lim, q2_lim, steps=12):
+    """Refine (k, q2) by Newton steps inside the limits, halving any that do not help."""
     error = abs(_tip(k, q2) - goal)
     for _ in range(steps):
         if error <= 1e-15:
@@ -286,11 +310,15 @@ def _polish(k, q2, goal, k_lim, q2_lim, steps=4):
         d_k, d_q2 = arcs.tip_partials(k, q2, 1.0)
         jac = np.array([[d_k.real, d_q2.real], [d_k.imag, d_q2.imag]])
         r = _tip(k, q2) - goal
-        step = np.linalg.lstsq(jac, [-r.real, -r.imag], rcond=1e-12)[0]
-        k_new = min(max(k + step[0], k_lim[0]), k_lim[1])
-        q2_new = min(max(q2 + step[1], q2_lim[0]), q2_lim[1])
-        new_error = abs(_tip(k_new, q2_new) - goal)
-        if new_error >= error:
+        step = np.linalg.lstsq(jac, [-r.real, -r.imag], rcond=1e-14)[0]
+        for _ in range(8):          # backtracking: near a fold the full step overshoots
+            k_new = min(max(k + step[0], k_lim[0]), k_lim[1])
+            q2_new = min(max(q2 + step[1], q2_lim[0]), q2_lim[1])
+            new_error = abs(_tip(k_new, q2_new) - goal)
+            if new_error < error:
+                break
+            step = 0.5 * step
+        else:
             break
         k, q2, error = k_new, q2_new, new_error
     return k, q2, error
@@ -425,10 +453,10 @@ def solve(goal, length, kappa_per_q1, q1_limits, q2_limits, current):
         # The straight robot reaches the goal; q2 has no effect there, so it stays put.
         found.append((0.0, min(max(current[1], q2_limits[0]), q2_limits[1]),
                       straight_error * length))
-    for k in _roots(k_lim[0], k_lim[1], x, w):
+    for k, near_fold in _roots(k_lim[0], k_lim[1], x, w):
         if k == 0.0:
             continue
-        for q2 in _crossovers(k, x, w, q2_lim[0], q2_lim[1]):
+        for q2 in _crossovers(k, x, w, q2_lim[0], q2_lim[1], near_fold):
             error = abs(_tip(k, q2) - target)
             if error > 1e-13:
                 k, q2, error = _polish(k, q2, target, k_lim, q2_lim)

@@ -130,11 +130,25 @@ class CrossStripModel:
         """
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
             raise ValueError(f'n must be an integer >= 2, got {n!r}')
+        return self.backbone_at(q1, q2, np.linspace(0.0, self.length, int(n)))
+
+    def backbone_at(self, q1, q2, s):
+        """
+        Return backbone points of one configuration at the arc lengths ``s``.
+
+        Returns
+        -------
+        ndarray, shape (len(s), 3)
+            (x, z, phi) at each s in [0, L].
+
+        """
         kappa, q2 = self._joints(q1, q2)
         if kappa.ndim or q2.ndim:
             raise ValueError('backbone takes one configuration: q1 and q2 must be scalars')
-        s = np.linspace(0.0, self.length, int(n))
-        position, phi = arcs.backbone_complex(float(kappa), float(q2), s)
+        s = _finite_array('s', s)
+        if np.any((s < 0.0) | (s > self.length)):
+            raise ValueError(f's must lie in [0, length={self.length}] m')
+        position, phi = arcs.backbone_complex(float(kappa), float(q2), np.atleast_1d(s))
         return np.stack((position.imag, position.real, phi), axis=-1)
 
     def workspace(self, q1_limits=DEFAULT_Q1_LIMITS, q2_limits=DEFAULT_Q2_LIMITS, n1=41, n2=31):

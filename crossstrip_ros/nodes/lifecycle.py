@@ -31,8 +31,9 @@ def run(node_factory, argv=None, name='node', summary='', specs=(), topics=()):
     """
     Run a node until Ctrl-C or SIGTERM; return the process exit status.
 
-    ``node_factory()`` builds the node after rclpy.init; it raises ValueError (or a
-    ParameterException) for bad parameters, which ends the process with one error line.
+    ``node_factory()`` builds the node after rclpy.init (or an object whose ``nodes`` are
+    several, with a ``close()``); it raises ValueError (or a ParameterException) for bad
+    parameters, which ends the process with one error line.
     """
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -47,7 +48,8 @@ def run(node_factory, argv=None, name='node', summary='', specs=(), topics=()):
     try:
         node = node_factory()
         executor = SingleThreadedExecutor()
-        executor.add_node(node)
+        for each in getattr(node, 'nodes', [node]):
+            executor.add_node(each)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -60,7 +62,8 @@ def run(node_factory, argv=None, name='node', summary='', specs=(), topics=()):
     finally:
         if node is not None:
             node.close()
-            node.destroy_node()
+            for each in getattr(node, 'nodes', [node]):
+                each.destroy_node()
         rclpy.try_shutdown()
     return status
 

@@ -1,0 +1,36 @@
+"""
+Backbone poses and RViz marker geometry from the model (no ROS messages here).
+
+Conventions of the contract: poses lie in the x-z plane of ``crossstrip_base``; the orientation
+at arc length s is a rotation about +y by the tangent angle phi(s), so its z axis is the
+backbone tangent; quaternions are (x, y, z, w) as ROS messages order them.
+"""
+
+import numpy as np
+
+
+def quaternion_about_y(phi):
+    """Return (..., 4) quaternions (x, y, z, w) of rotations about +y by phi (rad)."""
+    phi = np.asarray(phi, dtype=float)
+    zero = np.zeros_like(phi)
+    return np.stack((zero, np.sin(0.5 * phi), zero, np.cos(0.5 * phi)), axis=-1)
+
+
+def poses(points):
+    """Return (positions (n, 3) as x, y, z, quaternions (n, 4)) of backbone points (x, z, phi)."""
+    points = np.asarray(points, dtype=float)
+    positions = np.stack((points[:, 0], np.zeros(len(points)), points[:, 1]), axis=-1)
+    return positions, quaternion_about_y(points[:, 2])
+
+
+def sheath_segments(points):
+    """
+    Return cylinders that tile the backbone: (centres (n-1, 3), quaternions, lengths).
+
+    Each joins two consecutive points; its axis (z) follows the tangent at the middle of the
+    arc between them, so together they draw the sheath as a tube.
+    """
+    positions, _ = poses(points)
+    centres = 0.5 * (positions[1:] + positions[:-1])
+    lengths = np.linalg.norm(positions[1:] - positions[:-1], axis=1)
+    return centres, quaternion_about_y(0.5 * (points[1:, 2] + points[:-1, 2])), lengths

@@ -1,0 +1,173 @@
+"""
+``ros2 run crossstrip_ros trajectory``: node ``crossstrip_trajectory``.
+
+Tip goals to inverse kinematics, joint commands, the hysteresis dither, and goal_status.
+"""
+
+import math
+import sys
+import time
+
+from crossstrip_ros.kinematics import CrossStripModel
+from crossstrip_ros.nodes.lifecycle import run
+from crossstrip_ros.nodes.parameters import declare_all, ParameterSpec
+from crossstrip_ros.trajectory import GoalExecutor, Settings, TipGoal
+from crossstrip_ros.trajectory.executor import goal_id_from_stamp
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PointStamped
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+NAME = 'trajectory'
+SUMMARY = ('Runs node crossstrip_trajectory: takes planar tip goals, solves the inverse '
+           'kinematics within the joint limits from the measured joints, commands the driver, '
+           'waits for arrival, dithers q1 by +/-dither_amplitude for dither_cycles cycles, ends '
+           'at the set point, and reports the life of every goal on goal_status.')
+TOPICS = (
+    'subscribes tip_goal (geometry_msgs/PointStamped): frame crossstrip_base or empty, y = 0',
+    'subscribes joint_states (sensor_msgs/JointState), diagnostics (driver faults)',
+    'publishes  joint_command (sensor_msgs/JointState): set-points for the driver',
+    'publishes  goal_status (diagnostic_msgs/DiagnosticStatus): accepted, executing, succeeded, '
+    'rejected, aborted, preempted, canceled; reliable, transient local',
+    'service    ~/cancel (std_srvs/Trigger): cancel the active goal',
+)
+PARAMETERS = (
+    ParameterSpec('length', 0.078, 'centreline length L of the sheath (m)', 1e-4, 10.0),
+    ParameterSpec('sheath_inner_diameter', 0.004, 'inner diameter d of the sheath (m)', 1e-5,
+                  1.0),
+    ParameterSpec('base_frame', 'crossstrip_base', 'the frame tip goals must be in (or empty)'),
+    ParameterSpec('joint_names', ['q1', 'q2'], 'names of q1 and q2'),
+    ParameterSpec('q1_limits', [-0.004, 0.004], 'q1 limits for the inverse kinematics (m)'),
+    ParameterSpec('q2_limits', [0.020, 0.050], 'q2 limits for the inverse kinematics (m)'),
+    ParameterSpec('dither_enabled', True, 'run the hysteresis dither after each move'),
+    ParameterSpec('dither_amplitude', 0.001, 'dither amplitude on q1 (m)', 0.0, 0.1),
+    ParameterSpec('dither_cycles', 5, 'dither cycles', 0, 1000),
+    ParameterSpec('position_tolerance', 2e-6, 'arrived when every joint is this close (m)',
+                  1e-9, 0.01),
+    ParameterSpec('velocity_tolerance', 1e-4, 'and moves slower than this (m/s)', 0.0, 1.0),
+    ParameterSpec('settle_time', 0.02, 'for this long (s)', 0.0, 10.0),
+    ParameterSpec('goal_timeout', 60.0, 'abort a goal not done within this time (s)', 0.01,
+                  3600.0),
+    ParameterSpec('joint_states_timeout', 0.5, 'abort when joint states stop this long (s)',
+                  0.01, 60.0),
+    ParameterSpec('unreachable_policy', 'reject', "unreachable goals: 'reject' or 'nearest' "
+                  '(move to the nearest reachable point)'),
+    ParameterSpec('out_of_plane_tolerance', 0.001, 'largest |y| of a goal (m)', 0.0, 1.0),
+    ParameterSpec('driver_name', 'crossstrip_driver', 'diagnostics of this driver abort goals '
+                  'on ERROR'),
+)
+_LEVELS = {0: DiagnosticStatus.OK, 1: DiagnosticStatus.WARN, 2: DiagnosticStatus.ERROR}
+
+
+def _text(value):
+    if isinstance(value, float):
+        return repr(value) if math.isfinite(value) else 'nan'
+    return str(value)
+
+
+class TrajectoryNode(Node):
+    """Node crossstrip_trajectory."""
+
+    def __init__(self, **node_kwargs):
+        super().__init__('crossstrip_trajectory', **node_kwargs)
+        v = self.values = declare_all(self, PARAMETERS)
+        self.joint_names = list(v['joint_names'])
+        if len(self.joint_names) != 2:
+            raise ValueError(f'parameter joint_names must name q1 and q2, got '
+                             f'{self.joint_names}')
+        for name in ('q1_limits', 'q2_limits'):
+            if len(v[name]) != 2 or not v[name][0] < v[name][1]:
+                raise ValueError(f'parameter {name} must be [lower, upper], got '
+                                 f'{list(v[name])}')
+        if v['q2_limits'][0] < 0.0 or v['q2_limits'][1] > v['length']:
+            raise ValueError(f'parameter q2_limits must lie within [0, length], got '
+                             f'{list(v["q2_limits"])}')
+        model = CrossStripModel(v['length'], v['sheath_inner_diameter'])
+        settings = Settings(
+            q1_limits=tuple(v['q1_limits']), q2_limits=tuple(v['q2_limits']),
+            base_frame=v['base_frame'], out_of_plane_tolerance=v['out_of_plane_tolerance'],
+            dither_enabled=v['dither_enabled'], dither_amplitude=v['dither_amplitude'],
+            dither_cycles=v['dither_cycles'], position_tolerance=v['position_tolerance'],
+            velocity_tolerance=v['velocity_tolerance'], settle_time=v['settle_time'],
+            goal_timeout=v['goal_timeout'], joint_states_timeout=v['joint_states_timeout'],
+            unreachable_policy=v['unreachable_policy'])
+        self.goals = GoalExecutor(model, settings)
+        status_qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                                durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.goal_status = self.create_publisher(DiagnosticStatus, 'goal_status', status_qos)
+        self.joint_command = self.create_publisher(JointState, 'joint_command',
+                                                   QoSProfile(depth=10))
+        self.create_subscription(PointStamped, 'tip_goal', self._on_goal, QoSProfile(depth=10))
+        self.create_subscription(JointState, 'joint_states', self._on_joint_state,
+                                 QoSProfile(depth=10))
+        self.create_subscription(DiagnosticArray, 'diagnostics', self._on_diagnostics,
+                                 QoSProfile(depth=10))
+        self.create_service(Trigger, '~/cancel', self._on_cancel)
+        self.create_timer(0.02, self._on_tick)
+
+    def _apply(self, result):
+        statuses, set_point = result
+        for status in statuses:
+            msg = DiagnosticStatus(level=_LEVELS[status.level], name='crossstrip_trajectory',
+                                   message=status.state, hardware_id=status.goal_id)
+            values = dict(status.values, reason=status.reason)
+            msg.values = [KeyValue(key=k, value=_text(val)) for k, val in values.items()]
+            self.goal_status.publish(msg)
+            if status.state in ('rejected', 'aborted'):
+                self.get_logger().warning(f'goal {status.goal_id} {status.state}: '
+                                          f'{status.reason}')
+            elif status.state in ('succeeded', 'preempted', 'canceled'):
+                self.get_logger().info(f'goal {status.goal_id} {status.state}')
+        if set_point is not None:
+            self.joint_command.publish(JointState(name=self.joint_names,
+                                                  position=[float(set_point[0]),
+                                                            float(set_point[1])]))
+
+    def _on_goal(self, msg):
+        goal = TipGoal(goal_id_from_stamp(msg.header.stamp.sec, msg.header.stamp.nanosec),
+                       msg.point.x, msg.point.y, msg.point.z, msg.header.frame_id)
+        self._apply(self.goals.submit(goal, time.monotonic()))
+
+    def _on_joint_state(self, msg):
+        try:
+            index = [list(msg.name).index(name) for name in self.joint_names]
+            q1, q2 = (msg.position[i] for i in index)
+            v1, v2 = (msg.velocity[i] for i in index) if len(msg.velocity) == len(msg.name) \
+                else (0.0, 0.0)
+        except (ValueError, IndexError):
+            return
+        if all(math.isfinite(value) for value in (q1, q2, v1, v2)):
+            self._apply(self.goals.on_joint_state(q1, q2, v1, v2, time.monotonic()))
+
+    def _on_diagnostics(self, msg):
+        driver = [status for status in msg.status
+                  if status.name.startswith(self.values['driver_name'])]
+        if not driver:
+            return
+        errors = [status.message for status in driver if status.level == DiagnosticStatus.ERROR]
+        reason = errors[0] if errors else ''
+        self._apply(self.goals.on_driver_fault(reason, time.monotonic()))
+
+    def _on_cancel(self, request, response):
+        active = self.goals.active
+        self._apply(self.goals.cancel(time.monotonic()))
+        response.success = active is not None
+        response.message = f'goal {active} canceled' if active else 'no active goal'
+        return response
+
+    def _on_tick(self):
+        self._apply(self.goals.tick(time.monotonic()))
+
+    def close(self):
+        """Nothing to release."""
+
+
+def main(argv=None):
+    """Entry point of ``ros2 run crossstrip_ros trajectory``."""
+    return run(TrajectoryNode, argv, NAME, SUMMARY, PARAMETERS, TOPICS)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,68 @@
+"""
+``ros2 run crossstrip_ros testbed``: the whole system in one process on a virtual CAN bus.
+
+Two simulated slide drives and the driver, kinematics and trajectory nodes, ready for tip goals
+from other processes (``ros2 topic pub tip_goal ...``).
+"""
+
+import sys
+import time
+import uuid
+
+import can
+from crossstrip_ros.nodes import driver_node, kinematics_node, trajectory_node
+from crossstrip_ros.nodes.driver_node import DriverNode
+from crossstrip_ros.nodes.kinematics_node import KinematicsNode
+from crossstrip_ros.nodes.lifecycle import run
+from crossstrip_ros.nodes.trajectory_node import TrajectoryNode
+from crossstrip_ros.slide_sim import DriveHost, SimulatedDrive
+
+NAME = 'testbed'
+SUMMARY = ('Runs the whole system in one process: two simulated CiA 402 slide drives on an '
+           'in-process virtual CAN bus, and the nodes crossstrip_driver, crossstrip_kinematics '
+           'and crossstrip_trajectory (parameters as for each node).')
+
+
+class Testbed:
+    """Simulated drives and the three nodes; ``nodes`` for an executor, ``close()`` at the end."""
+
+    def __init__(self, channel=None, node_ids=(1, 2), **node_kwargs):
+        channel = channel or f'testbed-{uuid.uuid4().hex[:8]}'
+        self.sim_bus = can.Bus(interface='virtual', channel=channel)
+        self.bus = can.Bus(interface='virtual', channel=channel)
+        now = time.monotonic()
+        self.drives = [SimulatedDrive(node_id, now=now) for node_id in node_ids]
+        self.host = DriveHost(self.sim_bus, self.drives).start()
+        self.driver = self.kinematics = self.trajectory = None
+        try:
+            self.driver = DriverNode(bus=self.bus, **node_kwargs)
+            self.kinematics = KinematicsNode(**node_kwargs)
+            self.trajectory = TrajectoryNode(**node_kwargs)
+        except Exception:
+            self.close()
+            raise
+
+    @property
+    def nodes(self):
+        """Return the nodes to spin."""
+        return [n for n in (self.driver, self.kinematics, self.trajectory) if n is not None]
+
+    def close(self):
+        """Stop the driver (drives disabled), the simulated drives and the buses."""
+        if self.driver is not None:
+            self.driver.close()
+        self.host.stop()
+        self.bus.shutdown()
+        self.sim_bus.shutdown()
+
+
+def main(argv=None):
+    """Entry point of ``ros2 run crossstrip_ros testbed``."""
+    specs = driver_node.PARAMETERS + kinematics_node.PARAMETERS + trajectory_node.PARAMETERS
+    unique = list({spec.name: spec for spec in specs}.values())
+    topics = driver_node.TOPICS + kinematics_node.TOPICS + trajectory_node.TOPICS
+    return run(Testbed, argv, NAME, SUMMARY, unique, topics)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

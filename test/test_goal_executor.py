@@ -1,0 +1,154 @@
+"""The goal state machine with a fake clock and perfectly tracking joints."""
+
+import math
+
+from crossstrip_ros.kinematics import CrossStripModel
+from crossstrip_ros.trajectory import GoalExecutor, Settings, TipGoal
+from crossstrip_ros.trajectory.executor import goal_id_from_stamp, TERMINAL
+import pytest
+
+MODEL = CrossStripModel()
+
+
+class Plant:
+    """Joints that reach every set-point at once and a clock that advances by hand."""
+
+    def __init__(self, **settings):
+        self.executor = GoalExecutor(MODEL, Settings(**settings))
+        self.now = 0.0
+        self.q = (0.0, 0.035)
+        self.statuses = []
+        self.sent = []
+        self.feed()
+
+    def take(self, result):
+        statuses, command = result
+        self.statuses += statuses
+        if command is not None:
+            self.sent.append(command)
+            self.q = command
+        return statuses
+
+    def feed(self, dt=0.01):
+        self.now += dt
+        return self.take(self.executor.on_joint_state(self.q[0], self.q[1], 0.0, 0.0, self.now))
+
+    def run(self, steps=100):
+        for _ in range(steps):
+            self.feed()
+            self.take(self.executor.tick(self.now))
+            if self.executor.active is None:
+                break
+
+    def submit(self, x, z, y=0.0, frame='', goal_id='1.000000000'):
+        return self.take(self.executor.submit(TipGoal(goal_id, x, y, z, frame), self.now))
+
+    def states(self, goal_id='1.000000000'):
+        return [s.state for s in self.statuses if s.goal_id == goal_id]
+
+
+def test_goal_id_is_the_stamp():
+    assert goal_id_from_stamp(12, 5) == '12.000000005'
+
+
+def test_reachable_goal_runs_the_dither_and_succeeds():
+    plant = Plant()
+    goal = MODEL.tip(0.002, 0.03)
+    plant.submit(*goal)
+    plant.run()
+    assert plant.states() == ['accepted', 'executing'] + ['executing'] * 5 + ['succeeded']
+    q1 = [c[0] for c in plant.sent]
+    assert q1 == pytest.approx([0.002] + [0.003, 0.001] * 5 + [0.002])
+    assert all(c[1] == pytest.approx(0.03) for c in plant.sent)
+    cycles = [s.values['dither_cycle'] for s in plant.statuses if s.state == 'executing']
+    assert cycles == [0, 1, 2, 3, 4, 5]
+    done = plant.statuses[-1]
+    assert done.level == 0 and done.values['tip_error'] < 1e-12
+    assert set(done.values) >= {'goal_x', 'goal_z', 'q1', 'q2', 'tip_error'}
+
+
+def test_dither_clipped_at_the_limit_and_disabled():
+    plant = Plant()
+    plant.submit(*MODEL.tip(0.0035, 0.04))
+    plant.run()
+    assert max(c[0] for c in plant.sent) == pytest.approx(0.004)
+    plain = Plant(dither_enabled=False)
+    plain.submit(*MODEL.tip(0.0035, 0.04))
+    plain.run()
+    assert len(plain.sent) == 1 and plain.states()[-1] == 'succeeded'
+
+
+@pytest.mark.parametrize('goal, reason', [
+    ({'x': math.nan, 'z': 0.07}, 'not finite'),
+    ({'x': 0.0, 'z': 0.07, 'y': 0.0011}, 'out of the bending plane'),
+    ({'x': 0.0, 'z': 0.07, 'frame': 'world'}, "frame 'world'"),
+    ({'x': 0.03, 'z': 0.076}, 'unreachable'),
+])
+def test_rejected_goals(goal, reason):
+    plant = Plant()
+    plant.submit(**goal)
+    assert plant.states() == ['rejected']
+    assert reason in plant.statuses[-1].reason and plant.statuses[-1].level == 2
+    assert plant.sent == []
+
+
+def test_unreachable_goal_with_nearest_policy_moves_there():
+    plant = Plant(unreachable_policy='nearest')
+    plant.submit(0.03, 0.076)
+    plant.run()
+    assert plant.states()[-1] == 'succeeded'
+    assert 'nearest' in plant.statuses[-1].reason
+    assert plant.statuses[-1].values['tip_error'] == pytest.approx(0.0048946, abs=1e-6)
+
+
+def test_new_goal_preempts():
+    plant = Plant()
+    plant.submit(*MODEL.tip(0.002, 0.03), goal_id='1.000000000')
+    plant.feed()
+    plant.submit(*MODEL.tip(-0.002, 0.04), goal_id='2.000000000')
+    plant.run()
+    assert plant.states('1.000000000')[-1] == 'preempted'
+    assert 'preempted by goal 2.000000000' in [s.reason for s in plant.statuses
+                                               if s.goal_id == '1.000000000'][-1]
+    assert plant.states('2.000000000')[-1] == 'succeeded'
+
+
+def test_cancel_driver_fault_timeout_and_lost_joint_states():
+    plant = Plant()
+    plant.submit(*MODEL.tip(0.002, 0.03))
+    plant.take(plant.executor.cancel(plant.now))
+    assert plant.states()[-1] == 'canceled' and plant.statuses[-1].level == 1
+    plant.submit(*MODEL.tip(0.002, 0.03), goal_id='2.000000000')
+    plant.take(plant.executor.on_driver_fault('q1: heartbeat lost', plant.now))
+    assert plant.states('2.000000000')[-1] == 'aborted'
+    assert plant.statuses[-1].reason == 'driver fault: q1: heartbeat lost'
+    plant.submit(*MODEL.tip(0.002, 0.03), goal_id='3.000000000')
+    assert plant.states('3.000000000') == ['rejected']
+    plant.take(plant.executor.on_driver_fault('', plant.now))
+    plant.submit(*MODEL.tip(0.001, 0.03), goal_id='4.000000000')
+    plant.now += 0.6                                 # no joint states for 0.6 s
+    plant.take(plant.executor.tick(plant.now))
+    assert plant.states('4.000000000')[-1] == 'aborted'
+    assert 'joint states lost' in plant.statuses[-1].reason
+    slow = Plant(goal_timeout=0.05)
+    slow.submit(*MODEL.tip(0.001, 0.03))
+    slow.executor.on_joint_state(0.0, 0.035, 0.0, 0.0, slow.now + 0.04)   # not arrived
+    slow.take(slow.executor.tick(slow.now + 0.06))
+    assert slow.states()[-1] == 'aborted' and 'timeout' in slow.statuses[-1].reason
+
+
+def test_every_goal_gets_exactly_one_terminal_state():
+    plant = Plant()
+    goals = [MODEL.tip(0.001 * i, 0.03) for i in range(-3, 4)]
+    for number, goal in enumerate(goals):
+        plant.submit(*goal, goal_id=f'{number}.000000000')
+        plant.feed()
+    plant.run()
+    for number in range(len(goals)):
+        terminal = [s for s in plant.states(f'{number}.000000000') if s in TERMINAL]
+        assert len(terminal) == 1
+
+
+def test_settings_are_checked():
+    with pytest.raises(ValueError, match='unreachable_policy'):
+        Settings(unreachable_policy='closest')
