@@ -44,6 +44,7 @@ test: $(VENV_STAMP)
 bench: $(VENV_STAMP)
 	PYTHONPATH=$(CURDIR) $(BIN)/python bench/bench_kinematics.py
 	PYTHONPATH=$(CURDIR) $(BIN)/python bench/bench_driver.py
+	PYTHONPATH=$(CURDIR) $(BIN)/python bench/bench_system.py
 
 lint: $(VENV_STAMP)
 	$(BIN)/python -m pytest -q -m linter

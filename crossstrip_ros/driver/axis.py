@@ -29,7 +29,7 @@ _SET_POINT = sm.ENABLE_OPERATION | sm.CW_NEW_SET_POINT | sm.CW_CHANGE_SET_IMMEDI
 _HOLD_SET_POINT = sm.ENABLE_OPERATION | sm.CW_CHANGE_SET_IMMEDIATELY                     # 0x2F
 _HOMING_START = sm.ENABLE_OPERATION | sm.CW_HOMING_START                                 # 0x1F
 _RESEND_AFTER = 0.1    # s before an unanswered controlword is sent again
-_VELOCITY_WINDOW = 0.02   # s of feedback the velocity estimate spans
+_VELOCITY_WINDOW = 0.01   # s of feedback the velocity estimate spans (two TPDOs at 5 ms)
 
 
 class AxisError(Exception):

@@ -8,10 +8,10 @@ import math
 import sys
 
 from crossstrip_ros.kinematics import CrossStripModel
-from crossstrip_ros.kinematics.shapes import poses, quaternion_about_y, sheath_segments
+from crossstrip_ros.kinematics.shapes import poses, quaternion_about_y
 from crossstrip_ros.nodes.lifecycle import run
 from crossstrip_ros.nodes.parameters import declare_all, ParameterSpec
-from geometry_msgs.msg import Pose, PoseStamped
+from geometry_msgs.msg import Point, PoseStamped
 from nav_msgs.msg import Path
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
@@ -27,7 +27,8 @@ TOPICS = (
     'subscribes joint_states (sensor_msgs/JointState): measured q1, q2 (m)',
     'publishes  backbone (nav_msgs/Path): backbone_points equally spaced poses, s = 0 ... L',
     'publishes  tip_pose (geometry_msgs/PoseStamped): the pose at s = L',
-    'publishes  backbone_markers (visualization_msgs/MarkerArray): sheath, crossover, tip disc',
+    'publishes  backbone_markers (visualization_msgs/MarkerArray): sheath (sphere list of the',
+    '           outer diameter), crossover disc, tip disc (cylinders)',
 )
 PARAMETERS = (
     ParameterSpec('length', 0.078, 'centreline length L of the sheath (m)', 1e-4, 10.0),
@@ -47,12 +48,10 @@ PARAMETERS = (
 )
 
 
-def _to_pose(position, quaternion):
-    pose = Pose()
-    pose.position.x, pose.position.y, pose.position.z = (float(v) for v in position)
-    o = pose.orientation
-    o.x, o.y, o.z, o.w = (float(v) for v in quaternion)
-    return pose
+def _set_pose(pose, position, quaternion):
+    p, o = pose.position, pose.orientation
+    p.x, p.y, p.z = position
+    o.x, o.y, o.z, o.w = quaternion
 
 
 class KinematicsNode(Node):
@@ -72,6 +71,7 @@ class KinematicsNode(Node):
         self.backbone = self.create_publisher(Path, 'backbone', latched)
         self.tip_pose = self.create_publisher(PoseStamped, 'tip_pose', latched)
         self.markers = self.create_publisher(MarkerArray, 'backbone_markers', latched)
+        self._build_messages()
         self.create_subscription(JointState, 'joint_states', self._on_joint_state,
                                  QoSProfile(depth=10))
 
@@ -100,46 +100,62 @@ class KinematicsNode(Node):
         """Publish the backbone, the tip and the markers of one configuration."""
         points = self.model.backbone(q1, q2, self.values['backbone_points'])
         positions, quaternions = poses(points)
-        frame = self.values['base_frame']
-        path = Path()
-        path.header.stamp, path.header.frame_id = stamp, frame
-        for position, quaternion in zip(positions, quaternions):
-            pose = PoseStamped()
-            pose.header = path.header
-            pose.pose = _to_pose(position, quaternion)
-            path.poses.append(pose)
+        path = self._path
+        path.header.stamp = stamp
+        # One Path, updated in place: building 50 new PoseStamped per message costs more than
+        # the kinematics.
+        for pose, position, quaternion in zip(path.poses, positions.tolist(),
+                                              quaternions.tolist()):
+            pose.header.stamp = stamp
+            _set_pose(pose.pose, position, quaternion)
         self.backbone.publish(path)
-        tip = PoseStamped()
-        tip.header = path.header
-        tip.pose = path.poses[-1].pose
+        tip = self._tip
+        tip.header.stamp = stamp
+        _set_pose(tip.pose, positions[-1].tolist(), quaternions[-1].tolist())
         self.tip_pose.publish(tip)
-        self.markers.publish(self._markers(q1, q2, points, stamp, frame))
+        self.markers.publish(self._update_markers(q1, q2, positions, stamp))
 
-    def _markers(self, q1, q2, points, stamp, frame):
-        values = self.values
-        array = MarkerArray()
+    def _build_messages(self):
+        frame, values = self.values['base_frame'], self.values
+        self._path = Path()
+        self._path.header.frame_id = frame
+        for _ in range(values['backbone_points']):
+            pose = PoseStamped()
+            pose.header.frame_id = frame
+            self._path.poses.append(pose)
+        self._tip = PoseStamped()
+        self._tip.header.frame_id = frame
 
-        def cylinder(namespace, number, position, quaternion, diameter, height, rgba):
-            marker = Marker(type=Marker.CYLINDER, action=Marker.ADD, ns=namespace, id=number)
-            marker.header.stamp = stamp
-            marker.header.frame_id = frame
-            marker.pose = _to_pose(position, quaternion)
-            marker.scale.x = marker.scale.y = float(diameter)
-            marker.scale.z = float(max(height, 1e-6))
-            marker.color.r, marker.color.g, marker.color.b, marker.color.a = rgba
-            array.markers.append(marker)
+        def marker(namespace, kind, diameter, height, rgba):
+            item = Marker(type=kind, action=Marker.ADD, ns=namespace, id=0)
+            item.header.frame_id = frame
+            item.scale.x = item.scale.y = float(diameter)
+            item.scale.z = float(height)
+            item.color.r, item.color.g, item.color.b, item.color.a = rgba
+            item.pose.orientation.w = 1.0
+            return item
 
-        centres, orientations, lengths = sheath_segments(points)
-        for number, (centre, orientation, length) in enumerate(zip(centres, orientations,
-                                                                   lengths)):
-            cylinder('sheath', number, centre, orientation, values['sheath_outer_diameter'],
-                     length, (0.85, 0.85, 0.9, 0.6))
-        for namespace, s, rgba in (('crossover_disc', q2, (0.2, 0.5, 1.0, 1.0)),
-                                   ('tip_disc', self.model.length, (1.0, 0.4, 0.1, 1.0))):
-            (x, z, phi), = self.model.backbone_at(q1, q2, [s])
-            cylinder(namespace, 0, (x, 0.0, z), quaternion_about_y(phi),
-                     values['disc_diameter'], values['disc_thickness'], rgba)
-        return array
+        # The sheath: a sphere list along the backbone, spheres of the outer diameter spaced
+        # far closer than it, reads as a tube in RViz; the discs are thin cylinders.
+        self._sheath = marker('sheath', Marker.SPHERE_LIST, values['sheath_outer_diameter'],
+                              values['sheath_outer_diameter'], (0.85, 0.85, 0.9, 0.6))
+        self._sheath.points = [Point() for _ in range(values['backbone_points'])]
+        self._discs = [marker(namespace, Marker.CYLINDER, values['disc_diameter'],
+                              values['disc_thickness'], rgba)
+                       for namespace, rgba in (('crossover_disc', (0.2, 0.5, 1.0, 1.0)),
+                                               ('tip_disc', (1.0, 0.4, 0.1, 1.0)))]
+        self._markers = MarkerArray(markers=[self._sheath] + self._discs)
+
+    def _update_markers(self, q1, q2, positions, stamp):
+        self._sheath.header.stamp = stamp
+        for point, (x, _, z) in zip(self._sheath.points, positions.tolist()):
+            point.x, point.z = x, z
+        ends = self.model.backbone_at(q1, q2, [q2, self.model.length])
+        for disc, (x, z, phi), quaternion in zip(self._discs, ends.tolist(),
+                                                 quaternion_about_y(ends[:, 2]).tolist()):
+            disc.header.stamp = stamp
+            _set_pose(disc.pose, (x, 0.0, z), quaternion)
+        return self._markers
 
     def close(self):
         """Nothing to release."""

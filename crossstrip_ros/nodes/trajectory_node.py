@@ -47,7 +47,7 @@ PARAMETERS = (
     ParameterSpec('position_tolerance', 2e-6, 'arrived when every joint is this close (m)',
                   1e-9, 0.01),
     ParameterSpec('velocity_tolerance', 1e-4, 'and moves slower than this (m/s)', 0.0, 1.0),
-    ParameterSpec('settle_time', 0.02, 'for this long (s)', 0.0, 10.0),
+    ParameterSpec('settle_time', 0.0, 'for this long (s)', 0.0, 10.0),
     ParameterSpec('goal_timeout', 60.0, 'abort a goal not done within this time (s)', 0.01,
                   3600.0),
     ParameterSpec('joint_states_timeout', 0.5, 'abort when joint states stop this long (s)',

@@ -33,7 +33,7 @@ class Settings:
     dither_cycles: int = 5
     position_tolerance: float = 2e-6
     velocity_tolerance: float = 1e-4
-    settle_time: float = 0.02
+    settle_time: float = 0.0
     goal_timeout: float = 60.0
     joint_states_timeout: float = 0.5
     unreachable_policy: str = 'reject'

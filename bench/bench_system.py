@@ -1,0 +1,212 @@
+"""
+Benchmarks of the whole system on the testbed: prints figures, asserts nothing.
+
+- goal completion time / ideal motion time: tip goals (with the 5-cycle dither) against the
+  time the same moves take on the trapezoidal profile at the configured velocity and
+  acceleration, with no waiting in between;
+- joint_states -> backbone latency (median, p99): backbone reception time minus the stamp of
+  the joint state it was computed from, in the testbed and for the node on its own executor
+  (as when it runs as its own process);
+- the highest backbone rate the kinematics node sustains: joint states published at rising
+  rates, backbones counted.
+
+Run: make bench
+"""
+
+import os
+import threading
+import time
+
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+
+import canopen  # noqa: E402
+from crossstrip_ros.dither import plan_dither  # noqa: E402
+from crossstrip_ros.kinematics import CrossStripModel  # noqa: E402
+from crossstrip_ros.nodes.kinematics_node import KinematicsNode  # noqa: E402
+from crossstrip_ros.slide_sim.motion import trapezoid_time  # noqa: E402
+from crossstrip_ros.testbed import Testbed  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticStatus  # noqa: E402
+from geometry_msgs.msg import PointStamped  # noqa: E402
+from nav_msgs.msg import Path  # noqa: E402
+import numpy as np  # noqa: E402
+import rclpy  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.qos import DurabilityPolicy, QoSProfile  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+
+canopen.Network.NOTIFIER_CYCLE = 0.05
+VELOCITY, ACCELERATION = 0.01, 0.1      # the driver's defaults, m/s and m/s^2
+MODEL = CrossStripModel()
+
+
+def ideal_time(start, set_points):
+    """Return the time the moves between set-points take, both axes at once, no waiting."""
+    total, here = 0.0, start
+    for point in set_points:
+        total += max(trapezoid_time(b - a, VELOCITY, ACCELERATION, ACCELERATION)
+                     for a, b in zip(here, point))
+        here = point
+    return total
+
+
+def bench_goals(goals=8, seed=2015):
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    testbed = Testbed(context=context, parameter_overrides=[Parameter('state_rate', value=200.0)])
+    client = rclpy.create_node('bench_goals', context=context)
+    statuses, backbones = [], []
+    latched = QoSProfile(depth=1000, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    client.create_subscription(DiagnosticStatus, 'goal_status', statuses.append, latched)
+
+    def on_backbone(msg):
+        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        backbones.append(client.get_clock().now().nanoseconds * 1e-9 - stamp)
+
+    client.create_subscription(Path, 'backbone', on_backbone, QoSProfile(depth=1000))
+    publisher = client.create_publisher(PointStamped, 'tip_goal', 10)
+    executor = SingleThreadedExecutor(context=context)
+    for node in testbed.nodes + [client]:
+        executor.add_node(node)
+    spin = threading.Thread(target=executor.spin, daemon=True)
+    spin.start()
+    rng = np.random.default_rng(seed)
+    ratios, actual_total, ideal_total = [], 0.0, 0.0
+    try:
+        deadline = time.monotonic() + 10.0
+        while testbed.driver.master.status != 'ready' and time.monotonic() < deadline:
+            time.sleep(0.01)
+        for number in range(1, goals + 1):
+            q1, q2 = rng.uniform(-0.003, 0.003), rng.uniform(0.022, 0.048)
+            x, z = MODEL.tip(q1, q2)
+            start = tuple(axis.feedback()[1] for axis in testbed.driver.master.axes)
+            result = MODEL.inverse(x, z, current=start)
+            dither = plan_dither(result.q1, result.q2)
+            moves = [(result.q1, result.q2)] + [tuple(p) for p in dither]
+            goal = PointStamped()
+            goal.header.stamp.sec, goal.header.frame_id = number, 'crossstrip_base'
+            goal.point.x, goal.point.z = float(x), float(z)
+            sent = time.monotonic()
+            publisher.publish(goal)
+            goal_id = f'{number}.000000000'
+            while time.monotonic() - sent < 60.0 and not any(
+                    s.hardware_id == goal_id and s.message == 'succeeded' for s in statuses):
+                time.sleep(0.001)
+            actual = time.monotonic() - sent
+            ideal = ideal_time(start, moves)
+            ratios.append(actual / ideal)
+            actual_total += actual
+            ideal_total += ideal
+    finally:
+        executor.shutdown()
+        spin.join(5.0)
+        testbed.close()
+        for node in testbed.nodes + [client]:
+            node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    return ratios, actual_total, ideal_total, backbones
+
+
+def bench_node_latency(rate=100.0, seconds=3.0):
+    """Return joint_states -> backbone latencies of a kinematics node spinning on its own."""
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = KinematicsNode(context=context)
+    client = rclpy.create_node('bench_latency', context=context)
+    latencies = []
+
+    def on_backbone(msg):
+        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        latencies.append(client.get_clock().now().nanoseconds * 1e-9 - stamp)
+
+    client.create_subscription(Path, 'backbone', on_backbone, QoSProfile(depth=1000))
+    publisher = client.create_publisher(JointState, 'joint_states', QoSProfile(depth=10))
+
+    def publish():
+        msg = JointState(name=['q1', 'q2'], position=[0.002, 0.03])
+        msg.header.stamp = client.get_clock().now().to_msg()
+        publisher.publish(msg)
+
+    client.create_timer(1.0 / rate, publish)
+    executors = [SingleThreadedExecutor(context=context) for _ in range(2)]
+    executors[0].add_node(node)
+    executors[1].add_node(client)
+    threads = [threading.Thread(target=e.spin, daemon=True) for e in executors]
+    for thread in threads:
+        thread.start()
+    time.sleep(seconds)
+    for executor, thread in zip(executors, threads):
+        executor.shutdown()
+        thread.join(5.0)
+    node.destroy_node()
+    client.destroy_node()
+    rclpy.try_shutdown(context=context)
+    return latencies[10:]
+
+
+def bench_backbone_rate(rates=(100, 500, 1000, 2000), seconds=2.0):
+    results = []
+    for rate in rates:
+        context = rclpy.Context()
+        rclpy.init(context=context)
+        node = KinematicsNode(context=context,
+                              parameter_overrides=[Parameter('max_rate', value=1e5)])
+        client = rclpy.create_node('bench_rate', context=context)
+        count = [0]
+        client.create_subscription(Path, 'backbone', lambda msg: count.__setitem__(
+            0, count[0] + 1), QoSProfile(depth=1000))
+        publisher = client.create_publisher(JointState, 'joint_states', QoSProfile(depth=1000))
+        step = [0]
+
+        def publish():
+            step[0] += 1
+            msg = JointState(name=['q1', 'q2'], position=[0.002 * np.sin(step[0] * 1e-3), 0.03])
+            msg.header.stamp = client.get_clock().now().to_msg()
+            publisher.publish(msg)
+
+        client.create_timer(1.0 / rate, publish)
+        executors = [SingleThreadedExecutor(context=context) for _ in range(2)]
+        executors[0].add_node(node)
+        executors[1].add_node(client)
+        threads = [threading.Thread(target=e.spin, daemon=True) for e in executors]
+        for thread in threads:
+            thread.start()
+        time.sleep(0.5)
+        before, sent_before, start = count[0], step[0], time.monotonic()
+        time.sleep(seconds)
+        received, sent = count[0] - before, step[0] - sent_before
+        elapsed = time.monotonic() - start
+        for executor, thread in zip(executors, threads):
+            executor.shutdown()
+            thread.join(5.0)
+        node.destroy_node()
+        client.destroy_node()
+        rclpy.try_shutdown(context=context)
+        results.append((rate, sent / elapsed, received / elapsed))
+    return results
+
+
+def main():
+    ratios, actual, ideal, latencies = bench_goals()
+    print(f'goal completion / ideal motion time: {actual / ideal:.3f} overall '
+          f'({actual:.1f} s for {ideal:.1f} s of moves; per goal '
+          f'{min(ratios):.3f} ... {max(ratios):.3f}), {len(ratios)} goals with the dither')
+    median, p99 = np.median(latencies), np.percentile(latencies, 99)
+    print(f'joint_states -> backbone latency in the testbed (one executor for all three nodes): '
+          f'median {median * 1e3:.3f} ms, p99 {p99 * 1e3:.3f} ms')
+    alone = bench_node_latency()
+    median, p99 = np.median(alone), np.percentile(alone, 99)
+    print(f'joint_states -> backbone latency, kinematics node on its own executor: median '
+          f'{median * 1e3:.3f} ms, p99 {p99 * 1e3:.3f} ms ({len(alone)} at 100 Hz)')
+    sustained = 0
+    for rate, sent, received in bench_backbone_rate():
+        print(f'joint_states at {rate:5d} Hz (sent {sent:7.1f}/s): {received:7.1f} backbones/s '
+              f'({100.0 * received / sent:.1f} % of those sent)')
+        if received >= 0.99 * sent:
+            sustained = max(sustained, received)
+    print(f'highest backbone rate sustained (>= 99 % of the joint states sent): '
+          f'{sustained:.0f} Hz')
+
+
+if __name__ == '__main__':
+    main()
