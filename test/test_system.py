@@ -169,3 +169,51 @@ def test_drive_fault_mid_goal_aborts(system):
     assert aborted.message == 'aborted' and 'EMCY 0x2310' in values(aborted)['reason']
     rejected = run.wait_terminal(run.send(*MODEL.tip(0.001, 0.03)))
     assert rejected.message == 'rejected' and 'driver fault' in values(rejected)['reason']
+
+
+def test_testbed_process_takes_goals_from_another_process():
+    """`ros2 run crossstrip_ros testbed` in its own process; the goal comes from this one."""
+    import os
+    import subprocess
+    import sys
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    process = subprocess.Popen([sys.executable, '-m', 'crossstrip_ros.testbed', '--ros-args',
+                                '-p', 'profile_velocity:=[0.02, 0.02]',
+                                '-p', 'profile_acceleration:=[0.5, 0.5]',
+                                '-p', 'profile_deceleration:=[0.5, 0.5]'],
+                               env=dict(os.environ, PYTHONPATH=root),
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node('other_process', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    statuses, states = [], []
+    latched = QoSProfile(depth=100, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    node.create_subscription(DiagnosticStatus, 'goal_status', statuses.append, latched)
+    from sensor_msgs.msg import JointState
+    node.create_subscription(JointState, 'joint_states', states.append, 10)
+    goals = node.create_publisher(PointStamped, 'tip_goal', 10)
+
+    def spin_until(predicate, timeout):
+        return wait_until(predicate, timeout, lambda: executor.spin_once(timeout_sec=0.01),
+                          interval=0.0)
+
+    try:
+        # Ready: joint states flow and q2 reads its homed value, the trajectory node listens.
+        assert spin_until(lambda: states and goals.get_subscription_count() > 0
+                          and abs(states[-1].position[1] - 0.035) < 1e-9, 30.0)
+        spin_until(lambda: False, 0.5)
+        goal = PointStamped()
+        goal.header.stamp.sec, goal.header.frame_id = 42, 'crossstrip_base'
+        goal.point.x, goal.point.z = (float(v) for v in MODEL.tip(-0.002, 0.03))
+        goals.publish(goal)
+        assert spin_until(lambda: any(s.hardware_id == '42.000000000'
+                                      and s.message == 'succeeded' for s in statuses), 30.0)
+    finally:
+        process.terminate()
+        process.wait(20)
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    assert process.returncode == 0
