@@ -207,25 +207,40 @@ def _root_grid(k_lo, k_hi, w):
                            coarse[above:][coarse[above:] > hi]))
 
 
-def _roots(k_lo, k_hi, x, w):
+def _roots(k_lo, k_hi, x, w, stretch=0.0):
     """
     Return every root of f on [k_lo, k_hi] for the goal (x, z = 1 - w).
 
     Returns a list of (k, near_fold): near_fold marks the roots found in pairs inside one grid
     cell, where the map folds and two crossovers may share one curvature.
+
+    With a length change (``stretch`` = c, the robot's length is (1 + c k) L), the goal is
+    measured in the length of each curvature: x / (1 + c k), and so on; f stays one function
+    of k.
     """
     rho2 = x * x + (1.0 - w) ** 2
 
-    def fun(k):
-        return _residual(k, x, w, rho2)
+    if stretch == 0.0:
+        def fun(k):
+            return _residual(k, x, w, rho2)
 
-    def slope(k):
-        return _residual_slope(k, x, w, rho2)
+        def slope(k):
+            return _residual_slope(k, x, w, rho2)
+    else:
+        def fun(k):
+            return _residual(k, *_stretched(k, x, w, stretch))
+
+        def slope(k):
+            step = 1e-7 * max(1.0, abs(k))
+            return (fun(k + step) - fun(k - step)) / (2.0 * step)
 
     if k_hi <= k_lo:
         return [(k_lo, True)]   # q1 is fixed: its one curvature is the candidate
     grid_array = _root_grid(k_lo, k_hi, w)
-    values_array = _residual_array(grid_array, x, w, rho2)
+    if stretch == 0.0:
+        values_array = _residual_array(grid_array, x, w, rho2)
+    else:
+        values_array = _residual_array(grid_array, *_stretched(grid_array, x, w, stretch))
     grid, values = grid_array.tolist(), values_array.tolist()
     roots = [(k, False) for k, f in zip(grid, values) if f == 0.0]
     product = values_array[:-1] * values_array[1:]
@@ -261,6 +276,13 @@ def _roots(k_lo, k_hi, x, w):
         elif f_ext == 0.0:
             roots.append((k_ext, True))
     return roots
+
+
+def _stretched(k, x, w, stretch):
+    """Return (x, w, rho2) of the goal in units of the length at curvature k."""
+    scale = 1.0 + stretch * k
+    x_k, w_k = x / scale, (w + stretch * k) / scale      # w_k = 1 - z / scale, no cancellation
+    return x_k, w_k, x_k * x_k + (1.0 - w_k) ** 2
 
 
 def _chord(k, b):
@@ -301,20 +323,34 @@ def _crossovers(k, x, w, q2_lo, q2_hi, near_fold=True):
     return candidates
 
 
-def _polish(k, q2, goal, k_lim, q2_lim, steps=12):
-    """Refine (k, q2) by Newton steps inside the limits, halving any that do not help."""
-    error = abs(_tip(k, q2) - goal)
+def _scaled_tip(k, u, stretch):
+    """Return the tip (in L) at curvature k and crossover u = q2 / L, length (1 + c k) L."""
+    scale = 1.0 + stretch * k
+    return scale * _tip(k, u / scale)
+
+
+def _scaled_partials(k, u, stretch):
+    """Return (dT/dk, dT/du) of :func:`_scaled_tip`."""
+    scale = 1.0 + stretch * k
+    d_k, d_q2 = arcs.tip_partials(k, u / scale, 1.0)
+    d_k, d_q2 = complex(d_k), complex(d_q2)
+    return (stretch * _tip(k, u / scale) + scale * d_k - (u * stretch / scale) * d_q2, d_q2)
+
+
+def _polish(k, q2, goal, k_lim, q2_lim, steps=12, stretch=0.0):
+    """Refine (k, q2 / L) by Newton steps inside the limits, halving any that do not help."""
+    error = abs(_scaled_tip(k, q2, stretch) - goal)
     for _ in range(steps):
         if error <= 1e-15:
             break
-        d_k, d_q2 = arcs.tip_partials(k, q2, 1.0)
+        d_k, d_q2 = _scaled_partials(k, q2, stretch)
         jac = np.array([[d_k.real, d_q2.real], [d_k.imag, d_q2.imag]])
-        r = _tip(k, q2) - goal
+        r = _scaled_tip(k, q2, stretch) - goal
         step = np.linalg.lstsq(jac, [-r.real, -r.imag], rcond=1e-14)[0]
         for _ in range(8):          # backtracking: near a fold the full step overshoots
             k_new = min(max(k + step[0], k_lim[0]), k_lim[1])
             q2_new = min(max(q2 + step[1], q2_lim[0]), q2_lim[1])
-            new_error = abs(_tip(k_new, q2_new) - goal)
+            new_error = abs(_scaled_tip(k_new, q2_new, stretch) - goal)
             if new_error < error:
                 break
             step = 0.5 * step
@@ -413,7 +449,7 @@ def _nearest_on_segment(distance_of, grid, values):
     return best_x, best
 
 
-def _nearest(goal, k_lim, q2_lim):
+def _nearest(goal, k_lim, q2_lim, stretch=0.0):
     """
     Return (k, q2, distance) of the reachable point nearest the goal.
 
@@ -425,55 +461,74 @@ def _nearest(goal, k_lim, q2_lim):
     k_count = max(_NEAREST_SAMPLES, int(math.ceil((k_lim[1] - k_lim[0]) / _NEAREST_K_STEP)) + 1)
     k_grid = np.linspace(k_lim[0], k_lim[1], k_count if k_lim[1] > k_lim[0] else 1)
     q2_grid = np.linspace(q2_lim[0], q2_lim[1], _NEAREST_SAMPLES if q2_lim[1] > q2_lim[0] else 1)
-    table = np.abs(arcs.tip_complex(k_grid[:, None], q2_grid[None, :], 1.0) - goal)
+    def tips(k, u):
+        scale = 1.0 + stretch * k
+        return scale * arcs.tip_complex(k, u / scale, 1.0)
 
-    def arc_distance(k, row=None):
-        values = table[row] if row is not None else np.abs(
-            arcs.tip_complex(k, q2_grid, 1.0) - goal)
-        return _nearest_on_segment(lambda q2: abs(_tip(k, q2) - goal), q2_grid, values)
+    table = np.abs(tips(k_grid[:, None], q2_grid[None, :]) - goal)
+
+    def arc_distance(k):
+        values = np.abs(tips(k, q2_grid) - goal)
+        return _nearest_on_segment(lambda q2: abs(_scaled_tip(k, q2, stretch) - goal), q2_grid,
+                                   values)
 
     k, _ = _nearest_on_segment(lambda k: arc_distance(k)[1], k_grid, table.min(axis=1))
     q2, distance = arc_distance(k)
     return k, q2, distance
 
 
-def solve(goal, length, kappa_per_q1, q1_limits, q2_limits, current):
-    """Solve the inverse kinematics; see :meth:`CrossStripModel.inverse`."""
+def solve(goal, length, diameter, q1_limits, q2_limits, current, length_change=0.0,
+          q1_offset=0.0, q2_offset=0.0):
+    """
+    Solve the inverse kinematics; see :meth:`CrossStripModel.inverse`.
+
+    Internally lengths are in units of L and q1 is the curvature k = kappa L' = 2 (q1 - q1_offset)
+    / d, whatever the length L' = L + length_change (q1 - q1_offset); q2 is u = (q2 - q2_offset)
+    / L.
+    """
     x, z = goal[0] / length, goal[1] / length
     w = 1.0 - z
     target = complex(z, x)
-    to_k = kappa_per_q1 * length
-    k_lim = (q1_limits[0] * to_k, q1_limits[1] * to_k)
-    q2_lim = (q2_limits[0] / length, q2_limits[1] / length)
+    to_k = 2.0 / diameter
+    stretch = length_change * diameter / (2.0 * length)      # L' / L = 1 + stretch k
+    k_lim = ((q1_limits[0] - q1_offset) * to_k, (q1_limits[1] - q1_offset) * to_k)
+    q2_lim = ((q2_limits[0] - q2_offset) / length, (q2_limits[1] - q2_offset) / length)
     tolerance = REACHED_TOLERANCE / length
+
+    def joints(k, u):
+        return k / to_k + q1_offset, u * length + q2_offset
 
     found = []
     straight_error = abs(1.0 - target)
     if k_lim[0] <= 0.0 <= k_lim[1] and straight_error <= tolerance:
         # The straight robot reaches the goal; q2 has no effect there, so it stays put.
-        found.append((0.0, min(max(current[1], q2_limits[0]), q2_limits[1]),
+        found.append((q1_offset, min(max(current[1], q2_limits[0]), q2_limits[1]),
                       straight_error * length))
-    for k, near_fold in _roots(k_lim[0], k_lim[1], x, w):
+    for k, near_fold in _roots(k_lim[0], k_lim[1], x, w, stretch):
         if k == 0.0:
             continue
-        for q2 in _crossovers(k, x, w, q2_lim[0], q2_lim[1], near_fold):
-            error = abs(_tip(k, q2) - target)
+        scale = 1.0 + stretch * k
+        x_k, w_k, _ = _stretched(k, x, w, stretch) if stretch else (x, w, None)
+        for q2 in _crossovers(k, x_k, w_k, q2_lim[0] / scale, q2_lim[1] / scale, near_fold):
+            u = min(max(q2 * scale, q2_lim[0]), q2_lim[1])
+            error = abs(_scaled_tip(k, u, stretch) - target)
             if error > 1e-13:
-                k, q2, error = _polish(k, q2, target, k_lim, q2_lim)
+                k, u, error = _polish(k, u, target, k_lim, q2_lim, stretch=stretch)
             if error <= tolerance:
-                found.append((k / to_k, q2 * length, error * length))
+                found.append((*joints(k, u), error * length))
     if not found:
-        k, q2, distance = _nearest(target, k_lim, q2_lim)
+        k, u, distance = _nearest(target, k_lim, q2_lim, stretch)
         if distance <= tolerance:
-            found.append((k / to_k, q2 * length, distance * length))
+            found.append((*joints(k, u), distance * length))
         else:
-            tip = _tip(k, q2)
+            tip = _scaled_tip(k, u, stretch)
             nearest = (float(tip.imag * length), float(tip.real * length))
             reason = (f'goal (x={goal[0]:.6g}, z={goal[1]:.6g}) m is outside the workspace '
                       f'within q1 {list(q1_limits)} m, q2 {list(q2_limits)} m; nearest reachable '
                       f'tip (x={nearest[0]:.6g}, z={nearest[1]:.6g}) m is '
                       f'{distance * length:.6g} m away')
-            return IKSolution(q1=float(k / to_k), q2=float(q2 * length), reachable=False,
+            q1, q2 = joints(k, u)
+            return IKSolution(q1=float(q1), q2=float(q2), reachable=False,
                               tip_error=float(distance * length), nearest=nearest, reason=reason)
     found = _distinct(found)
     found.sort(key=lambda s: math.hypot(s[0] - current[0], s[1] - current[1]))

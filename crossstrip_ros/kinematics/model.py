@@ -48,33 +48,59 @@ class CrossStripModel:
         Centreline length L of the sheath (m).
     sheath_inner_diameter : float
         Inner diameter d of the sheath (m).
+    length_change : float
+        Calibration: the centreline length is L + length_change * q1 (the paper's model, and the
+        default, is 0: constant length).
+    q1_offset, q2_offset : float
+        Calibration: the model uses q1 - q1_offset and q2 - q2_offset (m); 0 by default.
 
     """
 
-    def __init__(self, length=0.078, sheath_inner_diameter=0.004):
+    def __init__(self, length=0.078, sheath_inner_diameter=0.004, length_change=0.0,
+                 q1_offset=0.0, q2_offset=0.0):
         self.length = _positive('length', length)
         self.sheath_inner_diameter = _positive('sheath_inner_diameter', sheath_inner_diameter)
+        self.length_change = _finite_scalar('length_change', length_change)
+        self.q1_offset = _finite_scalar('q1_offset', q1_offset)
+        self.q2_offset = _finite_scalar('q2_offset', q2_offset)
 
     def __repr__(self):
+        extra = ''.join(f', {name}={getattr(self, name)!r}'
+                        for name in ('length_change', 'q1_offset', 'q2_offset')
+                        if getattr(self, name))
         return (f'CrossStripModel(length={self.length!r}, '
-                f'sheath_inner_diameter={self.sheath_inner_diameter!r})')
+                f'sheath_inner_diameter={self.sheath_inner_diameter!r}{extra})')
 
     # -- joint space ---------------------------------------------------------------------------
 
+    def centreline_length(self, q1):
+        """Return the centreline length L + length_change * (q1 - q1_offset) (m)."""
+        return self.length + self.length_change * (_finite_array('q1', q1) - self.q1_offset)
+
     def curvature(self, q1):
-        """Return the curvature kappa = 2 q1 / (d L) of both sections (1/m)."""
-        return 2.0 * _finite_array('q1', q1) / (self.sheath_inner_diameter * self.length)
+        """Return the curvature kappa = 2 q1 / (d L) of both sections (1/m) (paper eq. 4)."""
+        q1 = _finite_array('q1', q1)
+        return 2.0 * (q1 - self.q1_offset) / (self.sheath_inner_diameter
+                                              * self.centreline_length(q1))
 
     def insertion(self, kappa):
         """Return q1 for a curvature kappa (the inverse of :meth:`curvature`)."""
-        return 0.5 * _finite_array('kappa', kappa) * self.sheath_inner_diameter * self.length
+        kappa = _finite_array('kappa', kappa)
+        d, epsilon = self.sheath_inner_diameter, self.length_change
+        # kappa d (L + epsilon q) / 2 = q, with q = q1 - q1_offset.
+        return kappa * d * self.length / (2.0 - kappa * d * epsilon) + self.q1_offset
 
     def _joints(self, q1, q2):
+        """Return (kappa, q2 - q2_offset, centreline length) after checking the joints."""
         q1 = _finite_array('q1', q1)
-        q2 = _finite_array('q2', q2)
-        if np.any((q2 < 0.0) | (q2 > self.length)):
-            raise ValueError(f'q2 must lie in [0, length={self.length}] m, got {q2!r}')
-        return 2.0 * q1 / (self.sheath_inner_diameter * self.length), q2
+        q2 = _finite_array('q2', q2) - self.q2_offset
+        length = self.centreline_length(q1)
+        if np.any(length <= 0.0):
+            raise ValueError(f'q1 = {q1!r} m makes the centreline length non-positive')
+        if np.any((q2 < 0.0) | (q2 > length)):
+            raise ValueError(f'q2 - q2_offset must lie in [0, length] m, got {q2!r}')
+        kappa = 2.0 * (q1 - self.q1_offset) / (self.sheath_inner_diameter * length)
+        return kappa, q2, length
 
     # -- forward kinematics --------------------------------------------------------------------
 
@@ -93,14 +119,14 @@ class CrossStripModel:
             (x, z) of the tip in metres.
 
         """
-        kappa, q2 = self._joints(q1, q2)
-        position = arcs.tip_complex(kappa, q2, self.length)
+        kappa, q2, length = self._joints(q1, q2)
+        position = arcs.tip_complex(kappa, q2, length)
         return np.stack((position.imag, position.real), axis=-1)
 
     def tip_heading(self, q1, q2):
         """Return the tip tangent angle phi(L) = kappa (2 q2 - L), from +z toward +x (rad)."""
-        kappa, q2 = self._joints(q1, q2)
-        return arcs.tip_heading(kappa, q2, self.length)
+        kappa, q2, length = self._joints(q1, q2)
+        return arcs.tip_heading(kappa, q2, length)
 
     def tip_jacobian(self, q1, q2):
         """
@@ -112,9 +138,14 @@ class CrossStripModel:
             ``J[..., i, j] = d tip_i / d q_j`` with tip = (x, z) and q = (q1, q2).
 
         """
-        kappa, q2 = self._joints(q1, q2)
-        d_kappa, d_q2 = arcs.tip_partials(kappa, q2, self.length)
-        d_q1 = d_kappa * (2.0 / (self.sheath_inner_diameter * self.length))
+        kappa, q2, length = self._joints(q1, q2)
+        d_kappa, d_q2 = arcs.tip_partials(kappa, q2, length)
+        epsilon = self.length_change
+        q1_effective = 0.5 * kappa * self.sheath_inner_diameter * length
+        kappa_per_q1 = 2.0 / (self.sheath_inner_diameter * length) * (
+            1.0 - q1_effective * epsilon / length)
+        # A longer robot extends the tip along its tangent: dP/dL = exp(i phi(L)).
+        d_q1 = d_kappa * kappa_per_q1 + epsilon * np.exp(1j * kappa * (2.0 * q2 - length))
         return np.stack((np.stack((d_q1.imag, d_q2.imag), axis=-1),
                          np.stack((d_q1.real, d_q2.real), axis=-1)), axis=-2)
 
@@ -125,12 +156,16 @@ class CrossStripModel:
         Returns
         -------
         ndarray, shape (n, 3)
-            (x, z, phi) at s = 0 ... L inclusive; phi is the tangent angle from +z toward +x.
+            (x, z, phi) at s = 0 ... L inclusive (L the centreline length at q1); phi is the
+            tangent angle from +z toward +x.
 
         """
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
             raise ValueError(f'n must be an integer >= 2, got {n!r}')
-        return self.backbone_at(q1, q2, np.linspace(0.0, self.length, int(n)))
+        if np.ndim(q1) or np.ndim(q2):
+            raise ValueError('backbone takes one configuration: q1 and q2 must be scalars')
+        length = float(self.centreline_length(q1))
+        return self.backbone_at(q1, q2, np.linspace(0.0, length, int(n)))
 
     def backbone_at(self, q1, q2, s):
         """
@@ -142,12 +177,12 @@ class CrossStripModel:
             (x, z, phi) at each s in [0, L].
 
         """
-        kappa, q2 = self._joints(q1, q2)
+        kappa, q2, length = self._joints(q1, q2)
         if kappa.ndim or q2.ndim:
             raise ValueError('backbone takes one configuration: q1 and q2 must be scalars')
         s = _finite_array('s', s)
-        if np.any((s < 0.0) | (s > self.length)):
-            raise ValueError(f's must lie in [0, length={self.length}] m')
+        if np.any((s < 0.0) | (s > length * (1.0 + 1e-12))):
+            raise ValueError(f's must lie in [0, length={float(length)}] m')
         position, phi = arcs.backbone_complex(float(kappa), float(q2), np.atleast_1d(s))
         return np.stack((position.imag, position.real, phi), axis=-1)
 
@@ -164,7 +199,8 @@ class CrossStripModel:
 
         """
         q1_limits = self._limits('q1_limits', q1_limits)
-        q2_limits = self._limits('q2_limits', q2_limits, lower=0.0, upper=self.length)
+        q2_limits = self._limits('q2_limits', q2_limits, lower=self.q2_offset,
+                                 upper=self.q2_offset + self.length)
         q1 = np.linspace(*q1_limits, int(n1))
         q2 = np.linspace(*q2_limits, int(n2))
         return q1, q2, self.tip(q1[:, None], q2[None, :])
@@ -188,17 +224,19 @@ class CrossStripModel:
         """
         x, z = _finite_scalar('x', x), _finite_scalar('z', z)
         q1_limits = self._limits('q1_limits', q1_limits)
-        q2_limits = self._limits('q2_limits', q2_limits, lower=0.0, upper=self.length)
+        q2_limits = self._limits('q2_limits', q2_limits, lower=self.q2_offset,
+                                 upper=self.q2_offset + self.length)
         if current is None:
             current = (0.5 * sum(q1_limits), 0.5 * sum(q2_limits))
         elif len(current) != 2:
             raise ValueError(f'current must be (q1, q2), got {current!r}')
         current = (_finite_scalar('current q1', current[0]),
                    _finite_scalar('current q2', current[1]))
-        kappa_scale = 2.0 / (self.sheath_inner_diameter * self.length)
         return _inverse.solve(
-            goal=(x, z), length=self.length, kappa_per_q1=kappa_scale,
-            q1_limits=q1_limits, q2_limits=q2_limits, current=current)
+            goal=(x, z), length=self.length, diameter=self.sheath_inner_diameter,
+            q1_limits=q1_limits, q2_limits=q2_limits, current=current,
+            length_change=self.length_change, q1_offset=self.q1_offset,
+            q2_offset=self.q2_offset)
 
     @staticmethod
     def _limits(name, limits, lower=-math.inf, upper=math.inf):

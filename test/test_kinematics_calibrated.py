@@ -1,0 +1,65 @@
+"""The model with calibration parameters: length change and joint offsets."""
+
+from crossstrip_ros.kinematics import CrossStripModel, REACHED_TOLERANCE
+from hypothesis import given, settings
+from hypothesis import strategies as st
+import numpy as np
+import pytest
+
+CALIBRATED = CrossStripModel(0.078, 0.0042, length_change=0.4, q1_offset=0.0003,
+                             q2_offset=-0.001)
+NOMINAL = CrossStripModel(0.078, 0.0042)
+
+
+def test_defaults_are_the_paper_model():
+    model = CrossStripModel()
+    assert (model.length_change, model.q1_offset, model.q2_offset) == (0.0, 0.0, 0.0)
+    assert repr(model) == 'CrossStripModel(length=0.078, sheath_inner_diameter=0.004)'
+
+
+def test_length_change_is_a_longer_robot_with_the_same_strip_rule():
+    # q1' = q1 - 0.0003; L' = L + 0.4 q1'; kappa = 2 q1' / (d L'); q2' = q2 + 0.001.
+    q1, q2 = 0.0033, 0.03
+    q1_eff = q1 - 0.0003
+    longer = CrossStripModel(0.078 + 0.4 * q1_eff, 0.0042)
+    np.testing.assert_allclose(CALIBRATED.tip(q1, q2), longer.tip(q1_eff, q2 + 0.001),
+                               rtol=1e-14)
+    assert CALIBRATED.centreline_length(q1) == pytest.approx(0.078 + 0.4 * q1_eff)
+    assert CALIBRATED.curvature(q1) == pytest.approx(2 * q1_eff / (0.0042 * (0.078 + 0.4 * q1_eff)))
+    assert CALIBRATED.insertion(CALIBRATED.curvature(q1)) == pytest.approx(q1, rel=1e-14)
+    backbone = CALIBRATED.backbone(q1, q2, 7)
+    np.testing.assert_allclose(backbone[-1, :2], CALIBRATED.tip(q1, q2), atol=1e-15)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.floats(-0.004, 0.004), st.floats(0.005, 0.07))
+def test_calibrated_jacobian_matches_finite_differences(q1, q2):
+    h1, h2 = 1e-7, 1e-6
+    numeric = np.column_stack((
+        (CALIBRATED.tip(q1 + h1, q2) - CALIBRATED.tip(q1 - h1, q2)) / (2 * h1),
+        (CALIBRATED.tip(q1, q2 + h2) - CALIBRATED.tip(q1, q2 - h2)) / (2 * h2)))
+    np.testing.assert_allclose(CALIBRATED.tip_jacobian(q1, q2), numeric, rtol=1e-5, atol=1e-7)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.floats(-0.004, 0.004), st.floats(0.020, 0.050))
+def test_calibrated_round_trip(q1, q2):
+    goal = CALIBRATED.tip(q1, q2)
+    result = CALIBRATED.inverse(*goal)
+    assert result.reachable, result.reason
+    assert result.tip_error <= REACHED_TOLERANCE
+    for a, b in result.solutions:
+        assert np.hypot(*(CALIBRATED.tip(a, b) - goal)) <= REACHED_TOLERANCE
+    if abs(q1 - 0.0003) >= 1e-4:
+        assert any(abs(a - q1) < 1e-7 and abs(b - q2) < 1e-7 for a, b in result.solutions)
+
+
+def test_calibrated_straight_and_unreachable():
+    straight = CALIBRATED.inverse(0.0, 0.078, current=(0.0, 0.03))
+    assert (straight.q1, straight.q2) == (0.0003, 0.03)
+    # The calibrated robot grows with q1, so it reaches above L: compare with a dense search.
+    far = CALIBRATED.inverse(0.0, 0.09)
+    q1, q2 = np.linspace(-0.004, 0.004, 801), np.linspace(0.02, 0.05, 301)
+    samples = CALIBRATED.tip(q1[:, None], q2[None, :]).reshape(-1, 2)
+    brute = np.hypot(samples[:, 0], samples[:, 1] - 0.09).min()
+    assert not far.reachable and brute - 3e-6 <= far.tip_error <= brute + 1e-12
