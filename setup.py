@@ -15,6 +15,7 @@ setup(
         ('share/' + PACKAGE, ['package.xml']),
         ('share/' + PACKAGE + '/config', glob('config/*')),
         ('share/' + PACKAGE + '/launch', glob('launch/*.launch.py')),
+        ('share/' + PACKAGE + '/data', glob('data/*.csv')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -27,7 +28,9 @@ setup(
         'console_scripts': [
             'driver = crossstrip_ros.nodes.driver_node:main',
             'kinematics = crossstrip_ros.nodes.kinematics_node:main',
+            'model_report = crossstrip_ros.measured.cli:report_main',
             'paper_experiment = crossstrip_ros.paper_experiment:main',
+            'plot_workspace = crossstrip_ros.measured.cli:workspace_main',
             'slide_sim = crossstrip_ros.slide_sim.main:main',
             'testbed = crossstrip_ros.testbed:main',
             'trajectory = crossstrip_ros.nodes.trajectory_node:main',

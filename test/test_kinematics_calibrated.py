@@ -25,7 +25,8 @@ def test_length_change_is_a_longer_robot_with_the_same_strip_rule():
     np.testing.assert_allclose(CALIBRATED.tip(q1, q2), longer.tip(q1_eff, q2 + 0.001),
                                rtol=1e-14)
     assert CALIBRATED.centreline_length(q1) == pytest.approx(0.078 + 0.4 * q1_eff)
-    assert CALIBRATED.curvature(q1) == pytest.approx(2 * q1_eff / (0.0042 * (0.078 + 0.4 * q1_eff)))
+    expected = 2 * q1_eff / (0.0042 * (0.078 + 0.4 * q1_eff))
+    assert CALIBRATED.curvature(q1) == pytest.approx(expected)
     assert CALIBRATED.insertion(CALIBRATED.curvature(q1)) == pytest.approx(q1, rel=1e-14)
     backbone = CALIBRATED.backbone(q1, q2, 7)
     np.testing.assert_allclose(backbone[-1, :2], CALIBRATED.tip(q1, q2), atol=1e-15)

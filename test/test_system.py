@@ -124,13 +124,23 @@ def test_goal_succeeds_with_the_dither_on_the_bus(system):
     targets = [struct.unpack('<Hi', d)[1] for t, _, d in run.recorder.snapshot(0x201)
                if t >= mark and d[0] == 0x3F]
     assert targets == [q1] + [q1 + 1000, q1 - 1000] * 5 + [q1]
-    # The backbone: backbone_points poses from the origin along +z to the tip pose.
+    # The backbone: backbone_points poses from the origin along +z to the tip pose. The
+    # kinematics node may publish the final joint state's shape just after the success.
+
+    def at_goal():
+        tip = run.paths[-1].poses[-1].pose.position
+        return math.hypot(tip.x - x, tip.z - z) <= 1e-4
+
+    assert run.spin_until(at_goal, 1.0)
     path = run.paths[-1]
     assert len(path.poses) == 50 and path.header.frame_id == 'crossstrip_base'
     first, last = path.poses[0].pose, path.poses[-1].pose
     assert (first.position.x, first.position.y, first.position.z) == (0.0, 0.0, 0.0)
     assert (first.orientation.y, first.orientation.w) == (0.0, 1.0)
-    assert last == run.tips[-1].pose
+    # The tip pose published for the same joint state is the path's last pose.
+    assert run.spin_until(lambda: any(t.header.stamp == path.header.stamp for t in run.tips),
+                          1.0)
+    assert last == next(t for t in run.tips if t.header.stamp == path.header.stamp).pose
     assert math.hypot(last.position.x - x, last.position.z - z) <= 1e-4
 
 

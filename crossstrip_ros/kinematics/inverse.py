@@ -461,6 +461,7 @@ def _nearest(goal, k_lim, q2_lim, stretch=0.0):
     k_count = max(_NEAREST_SAMPLES, int(math.ceil((k_lim[1] - k_lim[0]) / _NEAREST_K_STEP)) + 1)
     k_grid = np.linspace(k_lim[0], k_lim[1], k_count if k_lim[1] > k_lim[0] else 1)
     q2_grid = np.linspace(q2_lim[0], q2_lim[1], _NEAREST_SAMPLES if q2_lim[1] > q2_lim[0] else 1)
+
     def tips(k, u):
         scale = 1.0 + stretch * k
         return scale * arcs.tip_complex(k, u / scale, 1.0)

@@ -34,6 +34,10 @@ PARAMETERS = (
     ParameterSpec('length', 0.078, 'centreline length L of the sheath (m)', 1e-4, 10.0),
     ParameterSpec('sheath_inner_diameter', 0.004, 'inner diameter d of the sheath (m)', 1e-5,
                   1.0),
+    ParameterSpec('length_change', 0.0, 'calibration: centreline L + length_change * q1 (0: the '
+                  "paper's constant length)", -10.0, 10.0),
+    ParameterSpec('q1_offset', 0.0, 'calibration: the model uses q1 - q1_offset (m)', -0.1, 0.1),
+    ParameterSpec('q2_offset', 0.0, 'calibration: the model uses q2 - q2_offset (m)', -0.1, 0.1),
     ParameterSpec('sheath_outer_diameter', 0.0045, 'outer diameter of the sheath, for markers '
                   '(m)', 1e-5, 1.0),
     ParameterSpec('disc_diameter', 0.0036, 'diameter of the crossover and tip discs (m)', 1e-5,
@@ -60,7 +64,9 @@ class KinematicsNode(Node):
     def __init__(self, **node_kwargs):
         super().__init__('crossstrip_kinematics', **node_kwargs)
         self.values = declare_all(self, PARAMETERS)
-        self.model = CrossStripModel(self.values['length'], self.values['sheath_inner_diameter'])
+        self.model = CrossStripModel(self.values['length'], self.values['sheath_inner_diameter'],
+                                     self.values['length_change'], self.values['q1_offset'],
+                                     self.values['q2_offset'])
         self.joint_names = list(self.values['joint_names'])
         if len(self.joint_names) != 2:
             raise ValueError(f'parameter joint_names must name q1 and q2, got '
@@ -82,7 +88,8 @@ class KinematicsNode(Node):
             self.get_logger().warning(f'joint_states without {self.joint_names} positions: '
                                       'ignored', throttle_duration_sec=5.0)
             return
-        if not (math.isfinite(q1) and math.isfinite(q2)) or not 0.0 <= q2 <= self.model.length:
+        if not (math.isfinite(q1) and math.isfinite(q2)) or not (
+                0.0 <= q2 - self.model.q2_offset <= self.model.centreline_length(q1)):
             self.get_logger().warning(f'joint_states with q1={q1}, q2={q2}: ignored',
                                       throttle_duration_sec=5.0)
             return

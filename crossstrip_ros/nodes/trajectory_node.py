@@ -37,6 +37,10 @@ PARAMETERS = (
     ParameterSpec('length', 0.078, 'centreline length L of the sheath (m)', 1e-4, 10.0),
     ParameterSpec('sheath_inner_diameter', 0.004, 'inner diameter d of the sheath (m)', 1e-5,
                   1.0),
+    ParameterSpec('length_change', 0.0, 'calibration: centreline L + length_change * q1 (0: the '
+                  "paper's constant length)", -10.0, 10.0),
+    ParameterSpec('q1_offset', 0.0, 'calibration: the model uses q1 - q1_offset (m)', -0.1, 0.1),
+    ParameterSpec('q2_offset', 0.0, 'calibration: the model uses q2 - q2_offset (m)', -0.1, 0.1),
     ParameterSpec('base_frame', 'crossstrip_base', 'the frame tip goals must be in (or empty)'),
     ParameterSpec('joint_names', ['q1', 'q2'], 'names of q1 and q2'),
     ParameterSpec('q1_limits', [-0.004, 0.004], 'q1 limits for the inverse kinematics (m)'),
@@ -81,10 +85,11 @@ class TrajectoryNode(Node):
             if len(v[name]) != 2 or not v[name][0] < v[name][1]:
                 raise ValueError(f'parameter {name} must be [lower, upper], got '
                                  f'{list(v[name])}')
-        if v['q2_limits'][0] < 0.0 or v['q2_limits'][1] > v['length']:
-            raise ValueError(f'parameter q2_limits must lie within [0, length], got '
-                             f'{list(v["q2_limits"])}')
-        model = CrossStripModel(v['length'], v['sheath_inner_diameter'])
+        if v['q2_limits'][0] < v['q2_offset'] or v['q2_limits'][1] > v['q2_offset'] + v['length']:
+            raise ValueError(f'parameter q2_limits must lie within [q2_offset, q2_offset + '
+                             f'length], got {list(v["q2_limits"])}')
+        model = CrossStripModel(v['length'], v['sheath_inner_diameter'], v['length_change'],
+                                v['q1_offset'], v['q2_offset'])
         settings = Settings(
             q1_limits=tuple(v['q1_limits']), q2_limits=tuple(v['q2_limits']),
             base_frame=v['base_frame'], out_of_plane_tolerance=v['out_of_plane_tolerance'],

@@ -1,0 +1,114 @@
+"""
+``ros2 run crossstrip_ros model_report data.csv`` and ``ros2 run crossstrip_ros plot_workspace``.
+
+Command-line tools; they start no ROS node.
+"""
+
+import argparse
+import sys
+
+from crossstrip_ros.kinematics import CrossStripModel
+from crossstrip_ros.measured.calibration import calibrate, format_calibration, write_yaml
+from crossstrip_ros.measured.data import load_csv, MeasurementError
+from crossstrip_ros.measured.report import evaluate, format_report, summarize
+
+
+def report_parser():
+    parser = argparse.ArgumentParser(
+        prog='model_report',
+        description='Compare measured shapes (CSV with columns q1,q2,s,x,y,z in metres, one row '
+                    'per measured point) with the model: tip error per pose, mean and worst '
+                    '(mm and % of L), mean tip error and largest out-of-plane distance per q2 '
+                    "(the paper's Figs. 7-9, as PNGs when matplotlib is installed); with "
+                    '--calibrate, fit d, the q1 and q2 offsets, the base rotation and the '
+                    'length change, and write a parameter YAML the nodes load.')
+    parser.add_argument('data', help='measurement CSV')
+    parser.add_argument('--length', type=float, default=0.078, help='L in metres (0.078)')
+    parser.add_argument('--sheath-inner-diameter', type=float, default=0.004,
+                        help='d in metres (0.004)')
+    parser.add_argument('--calibrate', action='store_true', help='fit the model parameters')
+    parser.add_argument('--yaml', default='calibration.yaml',
+                        help='where --calibrate writes the parameters (calibration.yaml)')
+    parser.add_argument('--figures', default='model_report',
+                        help="directory for the PNGs ('' for none; default model_report)")
+    return parser
+
+
+def report_main(argv=None):
+    """Run model_report; return the exit status."""
+    args = report_parser().parse_args(argv)
+    try:
+        model = CrossStripModel(args.length, args.sheath_inner_diameter)
+        data = load_csv(args.data)
+        errors = evaluate(model, data)
+    except (MeasurementError, ValueError) as error:
+        print(f'model_report: error: {error}', file=sys.stderr)
+        return 2
+    summary = summarize(errors, model.length)
+    print(format_report(errors, summary, model.length, "Model error (the paper's model)"))
+    figure_sets = [(model, errors, summary, 0.0, 'report')]
+    if args.calibrate:
+        result = calibrate(data, model.length, model.sheath_inner_diameter)
+        print(format_calibration(result))
+        fitted = result.model()
+        rotation = result.values['base_rotation']
+        fitted_errors = evaluate(fitted, data, rotation)
+        fitted_summary = summarize(fitted_errors, model.length)
+        print(format_report(fitted_errors, fitted_summary, model.length,
+                            'Model error (calibrated)'))
+        print(f'parameters: {write_yaml(args.yaml, result)}')
+        figure_sets.append((fitted, fitted_errors, fitted_summary, rotation, 'calibrated'))
+    if args.figures:
+        try:
+            from crossstrip_ros.measured.figures import plot_report
+        except ImportError:
+            print('figures skipped: matplotlib is not installed')
+            return 0
+        for fig_model, fig_errors, fig_summary, rotation, prefix in figure_sets:
+            try:
+                paths = plot_report(fig_model, data, fig_errors, fig_summary, args.figures,
+                                    rotation, prefix)
+            except ImportError:
+                print('figures skipped: matplotlib is not installed')
+                return 0
+            print('figures: ' + ', '.join(paths))
+    return 0
+
+
+def workspace_parser():
+    parser = argparse.ArgumentParser(
+        prog='plot_workspace',
+        description="Draw the robot's workspace like the paper's Fig. 4 (sampled backbones and "
+                    'the reachable tips) for any joint limits, to a PNG; print its extents.')
+    parser.add_argument('--q1-limits', type=float, nargs=2, default=(-0.004, 0.004),
+                        metavar=('LOW', 'HIGH'), help='q1 limits in metres (-0.004 0.004)')
+    parser.add_argument('--q2-limits', type=float, nargs=2, default=(0.020, 0.050),
+                        metavar=('LOW', 'HIGH'), help='q2 limits in metres (0.020 0.050)')
+    parser.add_argument('--length', type=float, default=0.078, help='L in metres (0.078)')
+    parser.add_argument('--sheath-inner-diameter', type=float, default=0.004,
+                        help='d in metres (0.004)')
+    parser.add_argument('--output', default='workspace.png', help='PNG path (workspace.png)')
+    return parser
+
+
+def workspace_main(argv=None):
+    """Run plot_workspace; return the exit status."""
+    args = workspace_parser().parse_args(argv)
+    try:
+        model = CrossStripModel(args.length, args.sheath_inner_diameter)
+        _, _, tips = model.workspace(args.q1_limits, args.q2_limits, 161, 121)
+    except ValueError as error:
+        print(f'plot_workspace: error: {error}', file=sys.stderr)
+        return 2
+    print(f'tip x from {tips[..., 0].min() * 1e3:.3f} to {tips[..., 0].max() * 1e3:.3f} mm, '
+          f'z from {tips[..., 1].min() * 1e3:.3f} to {tips[..., 1].max() * 1e3:.3f} mm')
+    try:
+        from crossstrip_ros.measured.figures import plot_workspace
+        print(f'figure: {plot_workspace(model, args.q1_limits, args.q2_limits, args.output)}')
+    except ImportError:
+        print('figure skipped: matplotlib is not installed')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(report_main())

@@ -1,0 +1,137 @@
+"""The measurement CSV: loading with errors that name file, line and column; synthetic data."""
+
+import csv
+from dataclasses import dataclass
+import math
+
+import numpy as np
+
+COLUMNS = ('q1', 'q2', 's', 'x', 'y', 'z')
+
+
+class MeasurementError(ValueError):
+    """A measurement file is malformed; the message names the file, line and column."""
+
+
+@dataclass(frozen=True)
+class Measurements:
+    """Measured points, one entry per row: joints, arc length of the mark, position (m)."""
+
+    q1: np.ndarray
+    q2: np.ndarray
+    s: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    z: np.ndarray
+    source: str = ''
+
+    def poses(self):
+        """Return [(q1, q2, row indices sorted by s)] in the order poses first appear."""
+        order, groups = [], {}
+        for row, key in enumerate(zip(self.q1.tolist(), self.q2.tolist())):
+            if key not in groups:
+                groups[key] = []
+                order.append(key)
+            groups[key].append(row)
+        return [(q1, q2, np.array(sorted(groups[(q1, q2)], key=lambda r: self.s[r])))
+                for q1, q2 in order]
+
+    def __len__(self):
+        return len(self.q1)
+
+
+def load_csv(path):
+    """Read a measurement CSV; raise MeasurementError naming the file, line and column."""
+    try:
+        handle = open(path, newline='')
+    except OSError as error:
+        raise MeasurementError(f'{path}: cannot read: {error.strerror}') from None
+    with handle:
+        rows = [(number, row) for number, row in enumerate(csv.reader(handle), start=1)
+                if row and not row[0].lstrip().startswith('#')]
+    if not rows:
+        raise MeasurementError(f'{path}: no header line (expected {",".join(COLUMNS)})')
+    header_line, header = rows[0]
+    names = [name.strip() for name in header]
+    missing = [name for name in COLUMNS if name not in names]
+    extra = [name for name in names if name not in COLUMNS]
+    if missing or extra or len(names) != len(set(names)):
+        raise MeasurementError(f'{path}:{header_line}: header must name the columns '
+                               f'{",".join(COLUMNS)} once each (missing {missing}, '
+                               f'unexpected {extra})')
+    index = [names.index(name) for name in COLUMNS]
+    values = []
+    for number, row in rows[1:]:
+        if len(row) != len(names):
+            raise MeasurementError(f'{path}:{number}: expected {len(names)} fields, got '
+                                   f'{len(row)}')
+        parsed = []
+        for column, i in zip(COLUMNS, index):
+            text = row[i].strip()
+            try:
+                value = float(text)
+            except ValueError:
+                raise MeasurementError(f'{path}:{number}: column {column}: {text!r} is not a '
+                                       f'number') from None
+            if not math.isfinite(value):
+                raise MeasurementError(f'{path}:{number}: column {column}: {text!r} is not '
+                                       f'finite')
+            parsed.append(value)
+        if parsed[2] < 0.0:
+            raise MeasurementError(f'{path}:{number}: column s: arc length {parsed[2]} m is '
+                                   f'negative')
+        values.append(parsed)
+    if not values:
+        raise MeasurementError(f'{path}: no measured points after the header')
+    columns = np.array(values).T
+    return Measurements(*columns, source=str(path))
+
+
+def save_csv(path, data, comment=''):
+    """Write measurements in the CSV format :func:`load_csv` reads."""
+    with open(path, 'w', newline='') as handle:
+        if comment:
+            for line in comment.splitlines():
+                handle.write(f'# {line}\n')
+        writer = csv.writer(handle)
+        writer.writerow(COLUMNS)
+        for row in zip(data.q1, data.q2, data.s, data.x, data.y, data.z):
+            writer.writerow([f'{value:.9g}' for value in row])
+
+
+def rotate(x, z, angle):
+    """Rotate points of the bending plane by ``angle`` about +y (model -> tracker frame)."""
+    c, s = np.cos(angle), np.sin(angle)
+    return c * x + s * z, -s * x + c * z
+
+
+PAPER_MARKS = (0.0, 0.010, 0.020, 0.030, 0.040, 0.050, 0.060, 0.070)   # + the tip
+
+
+def synthesize(model, q1_values, q2_values, noise=0.0, out_of_plane=0.0, base_rotation=0.0,
+               seed=0, marks=PAPER_MARKS):
+    """
+    Return measurements of a model robot: the paper's 9 points per pose, with noise.
+
+    Each pose gets the base, the marks and the tip (s = the model's nominal length, stretched
+    with the centreline); positions are rotated by ``base_rotation`` in the plane, get Gaussian
+    noise of ``noise`` m on every coordinate, and bend out of the plane by up to
+    ``out_of_plane`` m (growing along s, larger for small q2, as the paper saw).
+    """
+    rng = np.random.default_rng(seed)
+    rows = []
+    length = model.length
+    for q2 in q2_values:
+        for q1 in q1_values:
+            s_nominal = np.array(list(marks) + [length])
+            stretch = float(model.centreline_length(q1)) / length
+            points = model.backbone_at(q1, q2, np.minimum(s_nominal * stretch,
+                                                          model.centreline_length(q1)))
+            x, z = rotate(points[:, 0], points[:, 1], base_rotation)
+            bulge = out_of_plane * (s_nominal / length) ** 2 * (0.05 / max(q2, 1e-3)) \
+                * rng.uniform(-1.0, 1.0)
+            for s, xi, zi, yi in zip(s_nominal, x, z, bulge):
+                noisy = np.array([xi, yi, zi]) + rng.normal(0.0, noise, 3) * (s > 0.0)
+                rows.append((q1, q2, s, noisy[0], noisy[1], noisy[2]))
+    columns = np.array(rows).T
+    return Measurements(*columns, source='synthetic')

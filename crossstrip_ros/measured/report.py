@@ -1,0 +1,78 @@
+"""Model error of measured poses, as the paper reports it (tip error, Figs. 8 and 9)."""
+
+from dataclasses import dataclass
+
+from crossstrip_ros.measured.data import rotate
+import numpy as np
+
+
+@dataclass(frozen=True)
+class PoseError:
+    """One pose: its joints, the measured and model tips, and the errors (m)."""
+
+    q1: float
+    q2: float
+    measured_tip: tuple        # (x, y, z)
+    model_tip: tuple           # (x, z), in the measurement frame
+    tip_error: float           # 3-D distance, out-of-plane included
+    out_of_plane: float        # largest |y| of the pose's points
+
+
+def model_points(model, q1, q2, s, base_rotation=0.0):
+    """Return the model's (x, z) at the marks s (stretched with the centreline), rotated."""
+    stretch = float(model.centreline_length(q1)) / model.length
+    length = float(model.centreline_length(q1))
+    points = model.backbone_at(q1, q2, np.minimum(np.asarray(s) * stretch, length))
+    return np.stack(rotate(points[:, 0], points[:, 1], base_rotation), axis=-1)
+
+
+def evaluate(model, data, base_rotation=0.0):
+    """Return a PoseError per pose; the tip is the pose's point of largest s."""
+    errors = []
+    for q1, q2, rows in data.poses():
+        tip = rows[-1]
+        x, z = model_points(model, q1, q2, [data.s[tip]], base_rotation)[0]
+        measured = (float(data.x[tip]), float(data.y[tip]), float(data.z[tip]))
+        distance = float(np.sqrt((measured[0] - x) ** 2 + measured[1] ** 2
+                                 + (measured[2] - z) ** 2))
+        errors.append(PoseError(q1, q2, measured, (float(x), float(z)), distance,
+                                float(np.max(np.abs(data.y[rows])))))
+    return errors
+
+
+def summarize(errors, length):
+    """Return the report's numbers: mean/worst tip error and the per-q2 curves (m and % of L)."""
+    tip = np.array([e.tip_error for e in errors])
+    q2_values = sorted({e.q2 for e in errors})
+    per_q2 = [(q2, float(np.mean([e.tip_error for e in errors if e.q2 == q2])),
+               float(np.max([e.out_of_plane for e in errors if e.q2 == q2])))
+              for q2 in q2_values]
+    return {
+        'poses': len(errors),
+        'mean_tip_error': float(tip.mean()),
+        'worst_tip_error': float(tip.max()),
+        'mean_tip_error_percent': float(100.0 * tip.mean() / length),
+        'worst_tip_error_percent': float(100.0 * tip.max() / length),
+        'per_q2': [(q2, mean, 100.0 * mean / length, out, 100.0 * out / length)
+                   for q2, mean, out in per_q2],
+    }
+
+
+def format_report(errors, summary, length, title='Model error'):
+    """Return the report as text (mm and % of L, as in the paper)."""
+    lines = [f'{title}: {summary["poses"]} poses, L = {length * 1e3:g} mm',
+             f'{"q2 [mm]":>8} {"q1 [mm]":>8} {"tip error [mm]":>15} {"% of L":>7} '
+             f'{"out of plane [mm]":>18}']
+    for e in errors:
+        lines.append(f'{e.q2 * 1e3:8.2f} {e.q1 * 1e3:8.2f} {e.tip_error * 1e3:15.3f} '
+                     f'{100.0 * e.tip_error / length:7.2f} {e.out_of_plane * 1e3:18.3f}')
+    lines.append(f'tip error: mean {summary["mean_tip_error"] * 1e3:.3f} mm '
+                 f'({summary["mean_tip_error_percent"]:.2f} % of L), worst '
+                 f'{summary["worst_tip_error"] * 1e3:.3f} mm '
+                 f'({summary["worst_tip_error_percent"]:.2f} % of L)')
+    lines.append('per q2 (Fig. 8: mean tip error; Fig. 9: largest out-of-plane distance):')
+    for q2, mean, mean_percent, out, out_percent in summary['per_q2']:
+        lines.append(f'  q2 = {q2 * 1e3:6.2f} mm: mean tip error {mean * 1e3:7.3f} mm '
+                     f'({mean_percent:5.2f} % of L), out of plane {out * 1e3:7.3f} mm '
+                     f'({out_percent:5.2f} % of L)')
+    return '\n'.join(lines)
