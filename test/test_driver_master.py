@@ -324,7 +324,7 @@ def test_feedback_on_sync(rig):
     setup = rig(feedback_sync=True).ready()
     assert (0x1800, 2, 1) in sdo_writes(setup.recorder, 1)           # transmission type: SYNC
     assert all((0x1800, 5, 5) not in sdo_writes(setup.recorder, n) for n in (1, 2))
-    syncs = setup.recorder.snapshot(0x080)
-    assert len(syncs) > 10 and all(data == b'' for _, _, data in syncs)
+    assert wait_until(lambda: len(setup.recorder.snapshot(0x080)) > 10, 1.0)
+    assert all(data == b'' for _, _, data in setup.recorder.snapshot(0x080))
     assert setup.master.move({'q2': 0.021})[0]
     assert setup.until(lambda: setup.master.axes[1].feedback()[1] == pytest.approx(0.021))
