@@ -16,6 +16,7 @@ from crossstrip_ros.nodes.kinematics_node import KinematicsNode
 from crossstrip_ros.nodes.lifecycle import run
 from crossstrip_ros.nodes.trajectory_node import TrajectoryNode
 from crossstrip_ros.slide_sim import DriveHost, SimulatedDrive
+from rclpy.parameter import Parameter
 
 NAME = 'testbed'
 SUMMARY = ('Runs the whole system in one process: two simulated CiA 402 slide drives on an '
@@ -27,15 +28,20 @@ class Testbed:
     """Simulated drives and the three nodes; ``nodes`` for an executor, ``close()`` at the end."""
 
     def __init__(self, channel=None, node_ids=(1, 2), **node_kwargs):
-        channel = channel or f'testbed-{uuid.uuid4().hex[:8]}'
-        self.sim_bus = can.Bus(interface='virtual', channel=channel)
-        self.bus = can.Bus(interface='virtual', channel=channel)
+        self.channel = channel or f'testbed-{uuid.uuid4().hex[:8]}'
+        self.sim_bus = can.Bus(interface='virtual', channel=self.channel)
         now = time.monotonic()
         self.drives = [SimulatedDrive(node_id, now=now) for node_id in node_ids]
         self.host = DriveHost(self.sim_bus, self.drives).start()
         self.driver = self.kinematics = self.trajectory = None
+        # The driver opens the virtual bus itself, as it would open can0, so that a recover
+        # can open it again after the interface failed.
+        driver_kwargs = dict(node_kwargs, parameter_overrides=list(
+            node_kwargs.get('parameter_overrides', ())) + [
+            Parameter('can_interface', value='virtual'),
+            Parameter('can_channel', value=self.channel)])
         try:
-            self.driver = DriverNode(bus=self.bus, **node_kwargs)
+            self.driver = DriverNode(**driver_kwargs)
             self.kinematics = KinematicsNode(**node_kwargs)
             self.trajectory = TrajectoryNode(**node_kwargs)
         except Exception:
@@ -52,7 +58,6 @@ class Testbed:
         if self.driver is not None:
             self.driver.close()
         self.host.stop()
-        self.bus.shutdown()
         self.sim_bus.shutdown()
 
 

@@ -83,6 +83,8 @@ class Axis:
         self._worker = ThreadPoolExecutor(1, thread_name_prefix=f'sdo-{config.joint}')
         self._lock = threading.Lock()
         self._bootup = threading.Event()
+        self._started = threading.Event()
+        self._restarted = False
         # Written on the Notifier thread, read under the lock.
         self._statusword = None
         self._position = None
@@ -132,7 +134,11 @@ class Axis:
         with self._lock:
             self._heartbeat_time, self._nmt_state = time.monotonic(), data[0] & 0x7F
         if data[0] == od.NMT_BOOT_UP:
+            if self.operational:
+                self._restarted = True      # not our reset: the drive restarted by itself
             self._bootup.set()
+        elif data[0] & 0x7F == od.NMT_OPERATIONAL:
+            self._started.set()
 
     def _on_emcy(self, can_id, data, timestamp):
         if len(data) < 3:
@@ -222,10 +228,16 @@ class Axis:
                             f'timed out ({error}; SDO timeout '
                             f'{self.master.sdo_timeout} s)') from None
 
-    def start_boot(self):
-        """Start boot-up and configuration (NMT reset, wait for boot-up, SDO set-up, start)."""
+    def start_boot(self, keep_homing=False):
+        """
+        Start boot-up and configuration (NMT reset, wait for boot-up, SDO set-up, start).
+
+        With ``keep_homing`` (a recover) the axis stays homed: resetting communication keeps
+        the drive's position; only a drive that restarted by itself must be homed again.
+        """
         self.operational = False
-        self.homed = False
+        self.homed = self.homed and keep_homing and not self._restarted
+        self._restarted = False
         self._controlword = None
         self._awaiting_ack = False
         self._homing = None
@@ -244,9 +256,26 @@ class Axis:
             raise AxisError(f'{joint}: drive node {node_id} did not answer: no boot-up message '
                             f'within {master.boot_timeout} s after each of '
                             f'{master.boot_retries + 1} NMT reset communication commands')
-        self._check_device_type()
-        self._configure()
+        # A boot-up the drive sent on its own (it power-cycled) can arrive just after we cleared
+        # the event, and our reset's own boot-up later, in the middle of the configuration,
+        # which the reset would then have wiped. So configure until no boot-up arrived during it.
+        for _ in range(master.boot_retries + 2):
+            self._bootup.clear()
+            self._check_device_type()
+            self._configure()
+            if not self._bootup.is_set():
+                break
+            _LOG.warning('%s: drive node %d restarted while being configured; configuring '
+                         'again', joint, node_id)
+        else:
+            raise AxisError(f'{joint}: drive node {node_id} keeps restarting while being '
+                            f'configured')
+        self._started.clear()
         self.network.send_message(od.NMT_COB_ID, bytes([od.NMT_START, node_id]))
+        # Operational once its own heartbeat says so (the drive's last one said pre-operational).
+        if not self._started.wait(master.boot_timeout):
+            raise AxisError(f'{joint}: drive node {node_id} did not report NMT operational '
+                            f'within {master.boot_timeout} s after NMT start')
 
     def _check_device_type(self):
         """Read 0x1000 until the drive answers; warn if it is not a CiA 402 device."""
@@ -342,9 +371,22 @@ class Axis:
             self._awaiting_ack = True
             self._send(_SET_POINT, counts)
 
+    def link_alive(self, heartbeat_timeout, stale_timeout):
+        """Return True if the drive is configured, NMT operational, heard and feeding back."""
+        now = time.monotonic()
+        with self._lock:
+            heartbeat_time, feedback_time = self._heartbeat_time, self._feedback_time
+            nmt_state = self._nmt_state
+        return (self.operational and not self._restarted and nmt_state == od.NMT_OPERATIONAL
+                and heartbeat_time is not None and now - heartbeat_time <= heartbeat_timeout
+                and feedback_time is not None and now - feedback_time <= stale_timeout)
+
     def watch_from(self, now):
         """Restart the heartbeat and feedback supervision at ``now`` (after a recover)."""
         self._watch_from = now
+        # A fault the drive has now (perhaps raised while we could not hear it) is what the
+        # recover resets; only a fault that appears after it trips again.
+        self._faulted = True
 
     def quick_stop(self):
         """Command a quick stop at once (the drive ramps down and holds); never raises."""
@@ -397,6 +439,13 @@ class Axis:
         if now - feedback_time > master.stale_timeout:
             return fault or (f'{joint}: feedback stale (no TPDO for {now - feedback_time:.3f} s;'
                              f' timeout {master.stale_timeout} s)')
+        with self._lock:
+            nmt_state = self._nmt_state
+        if nmt_state is not None and nmt_state != od.NMT_OPERATIONAL:
+            names = {od.NMT_BOOT_UP: 'booting (it restarted)', od.NMT_STOPPED: 'stopped',
+                     od.NMT_PRE_OPERATIONAL_STATE: 'pre-operational'}
+            return fault or (f'{joint}: the drive left NMT operational: '
+                             f'{names.get(nmt_state, hex(nmt_state))}')
         # A fault without its EMCY (lost, or a drive that sends none) shows in the statusword;
         # only its rising edge trips, so a recover can reset a fault that is still there.
         faulted = statusword is not None and bool(statusword & sm.SW_FAULT)

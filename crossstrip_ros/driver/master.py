@@ -89,6 +89,27 @@ class SlideMaster:
 
     # -- life cycle ---------------------------------------------------------------------------
 
+    def _bus_dead(self):
+        bus = self.network.bus
+        return bus is None or getattr(bus, '_is_shutdown', False) or (
+            self.network.notifier is not None and self.network.notifier.exception is not None)
+
+    def _reopen_bus(self):
+        """Open the CAN interface again (it failed or vanished), with a new heartbeat."""
+        for task in (self._heartbeat, self._sync):
+            if task is not None:
+                task.stop()
+        if self.network.notifier is not None:
+            self.network.notifier.stop(self.network.NOTIFIER_SHUTDOWN_TIMEOUT)
+        try:
+            self.network.bus.shutdown()
+        except Exception:       # noqa: B902 - the old bus is gone already; nothing to keep
+            pass
+        self.network.bus = open_bus(self.config.can_interface, self.config.can_channel,
+                                    self.config.can_bitrate)
+        self.network.connect()
+        self._start_heartbeat()
+
     def _start_heartbeat(self):
         self._heartbeat = self.network.send_periodic(
             od.HEARTBEAT_BASE + self.config.master_node_id, bytes([od.NMT_OPERATIONAL]),
@@ -179,13 +200,17 @@ class SlideMaster:
         """Reset faults, reconfigure drives that lost their link, and re-enable."""
         if self.status == STOPPED:
             return False, 'the driver is stopped'
+        if self._own_bus and self._bus_dead():
+            try:
+                self._reopen_bus()
+            except BusError as error:
+                return False, f'cannot recover: {error}'
         now = time.monotonic()
         for axis in self.axes:
             axis.watch_from(now)
-            _, _, _, _, heartbeat_age = axis.feedback()
-            alive = heartbeat_age is not None and heartbeat_age <= self.config.heartbeat_timeout
-            if not axis.operational or not alive or axis.busy:
-                axis.start_boot()
+            if not axis.link_alive(self.config.heartbeat_timeout, self.config.stale_timeout) \
+                    or axis.busy:
+                axis.start_boot(keep_homing=True)
             axis.power_target = State.OPERATION_ENABLED
         self.fault = ''
         self._home_pending = self._home_pending or not all(a.homed for a in self.axes)
