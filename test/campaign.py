@@ -105,8 +105,12 @@ def run_row(system, kind):
     diagnostics = []
     system.client.create_subscription(DiagnosticArray, 'diagnostics', diagnostics.append, 50)
     goal = _goal(system, 0.003, 0.045)
-    assert system.spin_until(lambda: any(s.message == 'executing' and {kv.key: kv.value for kv in s.values}.get('dither_cycle') == '0'
-        for s in system.history(goal)), 5.0)
+    def executing():
+        return any(s.message == 'executing'
+                   and {kv.key: kv.value for kv in s.values}.get('dither_cycle') == '0'
+                   for s in system.history(goal))
+
+    assert system.spin_until(executing, 5.0)
     if kind != 'following error':       # a stall shows only on a move longer than the window
         system.spin_until(lambda: False, 0.15)        # the slides are moving now
     start = time.monotonic()
