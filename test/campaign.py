@@ -105,6 +105,7 @@ def run_row(system, kind):
     diagnostics = []
     system.client.create_subscription(DiagnosticArray, 'diagnostics', diagnostics.append, 50)
     goal = _goal(system, 0.003, 0.045)
+
     def executing():
         return any(s.message == 'executing'
                    and {kv.key: kv.value for kv in s.values}.get('dither_cycle') == '0'
