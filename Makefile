@@ -45,6 +45,7 @@ bench: $(VENV_STAMP)
 	PYTHONPATH=$(CURDIR) $(BIN)/python bench/bench_kinematics.py
 	PYTHONPATH=$(CURDIR) $(BIN)/python bench/bench_driver.py
 	PYTHONPATH=$(CURDIR) $(BIN)/python bench/bench_system.py
+	PYTHONPATH=$(CURDIR) $(BIN)/python bench/bench_faults.py
 
 lint: $(VENV_STAMP)
 	$(BIN)/python -m pytest -q -m linter

@@ -1,0 +1,39 @@
+"""
+The fault campaign's figures: each simulated fault injected mid-goal on the testbed.
+
+Prints, per fault: time to detect, time until both slides are halted, the aborted goal's reason,
+and the time from ``recover`` to the next goal's success. The same scenario as the tests in
+test/test_fault_campaign.py (which assert the behaviour). Run: make bench
+"""
+
+import os
+import sys
+
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+                                'test'))
+
+import campaign  # noqa: E402
+import canopen  # noqa: E402
+from test_system import System  # noqa: E402
+
+canopen.Network.NOTIFIER_CYCLE = 0.05
+
+
+def main():
+    print('| fault (injected mid-goal) | detected after | both axes halted after | '
+          'goal aborted with | recover to next goal succeeded |')
+    print('|---|---|---|---|---|')
+    for number, kind in enumerate(campaign.KINDS):
+        system = System(f'bench-faults-{os.getpid()}-{number}').ready()
+        try:
+            row = campaign.run_row(system, kind)
+        finally:
+            system.close()
+        reason = row.aborted.replace('driver fault: fault: ', '').replace('; call recover', '')
+        print(f'| {kind} | {row.detect * 1e3:.0f} ms | {row.halted * 1e3:.0f} ms | '
+              f'{reason[:90]} | {row.recovered:.2f} s |')
+
+
+if __name__ == '__main__':
+    main()
