@@ -109,3 +109,91 @@ def test_sigterm_stops_and_disables_the_drives_visibly_on_the_bus(hub, slide_sim
             driver.wait(10)
         notifier.stop()
         recorder_bus.shutdown()
+
+
+def _start_driver(hub, *extra):
+    env = dict(os.environ, PYTHONPATH=ROOT)
+    return subprocess.Popen([sys.executable, '-m', 'crossstrip_ros.nodes.driver_node',
+                             '--ros-args', '-p', 'can_interface:=remote', '-p',
+                             f'can_channel:={hub}', '-p', 'boot_timeout:=1.0', *extra],
+                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            text=True)
+
+
+def _operation_enabled(recorder, node, since):
+    frames = [d for t, i, d in recorder.snapshot() if i == 0x180 + node and t >= since]
+    return bool(frames) and frames[-1][0] & 0x6F == 0x27
+
+
+def test_sigkill_faults_the_drives_and_a_restarted_driver_recovers(hub, slide_sim):
+    import rclpy
+    from sensor_msgs.msg import JointState
+    recorder_bus = can.Bus(interface='remote', channel=hub)
+    recorder = Recorder()
+    notifier = can.Notifier(recorder_bus, [recorder], timeout=0.05)
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    client = rclpy.create_node('sigkill_client', context=context)
+    command = client.create_publisher(JointState, 'joint_command', 10)
+    driver = _start_driver(hub, '-p', 'consumer_timeout:=0.2', '-p',
+                           'profile_velocity:=[0.002, 0.002]')
+    try:
+        start = time.monotonic()
+        assert wait_until(lambda: _operation_enabled(recorder, 1, start)
+                          and _operation_enabled(recorder, 2, start)
+                          and len([1 for _, i, d in recorder.snapshot()
+                                   if i in (0x601, 0x602) and d[:5] == bytes(
+                                       [0x2F, 0x60, 0x60, 0x00, 0x01])]) >= 4, 20.0)
+        assert wait_until(lambda: command.get_subscription_count() > 0, 10.0)
+        # A slow 4 mm move, sent until the driver (ready once homing ends) takes it.
+        assert wait_until(lambda: any(i == 0x201 and d[0] == 0x3F
+                                      for _, i, d in recorder.snapshot()), 5.0,
+                          lambda: command.publish(JointState(name=['q1'], position=[0.004])),
+                          interval=0.2)
+        time.sleep(0.3)
+        killed = time.monotonic()
+        driver.send_signal(signal.SIGKILL)
+        driver.wait(10)
+
+        def heartbeat_faults():
+            return {i for t, i, d in recorder.snapshot()
+                    if t >= killed and i in (0x81, 0x82) and d[:2] == b'\x30\x81'}
+
+        assert wait_until(lambda: heartbeat_faults() == {0x81, 0x82}, 2.0)
+        first = min(t for t, i, d in recorder.snapshot()
+                    if t >= killed and i in (0x81, 0x82) and d[:2] == b'\x30\x81')
+        assert first - killed < 0.2 + 0.1                  # the consumer time, plus a beat
+        # Stopped: q1's reported position no longer changes (its TPDOs keep coming).
+        time.sleep(0.5)
+        positions = [int.from_bytes(d[2:6], 'little', signed=True)
+                     for t, i, d in recorder.snapshot() if i == 0x181 and t >= time.monotonic()
+                     - 0.3]
+        assert positions and len(set(positions)) == 1 and 0 < positions[0] < 4000
+        # A new driver boots and configures the drives, finds them faulted and says so; a
+        # recover resets the faults and enables them again.
+        restarted = time.monotonic()
+        driver = _start_driver(hub)
+        from rclpy.executors import SingleThreadedExecutor
+        from std_srvs.srv import Trigger
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(client)
+        recover = client.create_client(Trigger, 'crossstrip_driver/recover')
+        assert recover.wait_for_service(timeout_sec=20.0)
+        assert wait_until(lambda: any(i == 0x000 and d == bytes([0x01, 2]) for t, i, d in
+                                      recorder.snapshot() if t >= restarted), 20.0)
+        time.sleep(0.5)
+        assert not _operation_enabled(recorder, 1, restarted)      # faulted until recover
+        future = recover.call_async(Trigger.Request())
+        executor.spin_until_future_complete(future, timeout_sec=5.0)
+        assert future.result() is not None and future.result().success
+        assert wait_until(lambda: _operation_enabled(recorder, 1, restarted)
+                          and _operation_enabled(recorder, 2, restarted), 20.0)
+        executor.shutdown()
+    finally:
+        if driver.poll() is None:
+            driver.terminate()
+            driver.wait(20)
+        client.destroy_node()
+        rclpy.try_shutdown(context=context)
+        notifier.stop()
+        recorder_bus.shutdown()

@@ -11,6 +11,7 @@ import math
 import time
 
 import can
+import can.broadcastmanager
 import canopen
 from crossstrip_ros.cia402 import objects as od
 from crossstrip_ros.cia402 import statemachine as sm
@@ -110,13 +111,25 @@ class SlideMaster:
         self.network.connect()
         self._start_heartbeat()
 
+    def _periodic(self, can_id, data, period):
+        # Our own thread, never the interface's cyclic transmission: some interfaces (the
+        # python-can-remote hub, adapters with on-board cyclic messages) keep sending after
+        # this process dies, and then the drives would not notice that the master is gone.
+        message = can.Message(arbitration_id=can_id, data=data, is_extended_id=False)
+        return can.broadcastmanager.ThreadBasedCyclicSendTask(
+            self.network.bus, self.network.send_lock, message, period,
+            on_error=self._periodic_error)
+
+    def _periodic_error(self, error):
+        _LOG.error('periodic CAN message not sent: %s', error)
+        return False                    # stop: the heartbeat is gone, the drives will notice
+
     def _start_heartbeat(self):
-        self._heartbeat = self.network.send_periodic(
-            od.HEARTBEAT_BASE + self.config.master_node_id, bytes([od.NMT_OPERATIONAL]),
-            self.config.heartbeat_period)
+        self._heartbeat = self._periodic(od.HEARTBEAT_BASE + self.config.master_node_id,
+                                         bytes([od.NMT_OPERATIONAL]),
+                                         self.config.heartbeat_period)
         if self.config.feedback_sync:
-            self._sync = self.network.send_periodic(od.SYNC_COB_ID, b'',
-                                                    self.config.feedback_period)
+            self._sync = self._periodic(od.SYNC_COB_ID, b'', self.config.feedback_period)
 
     def start(self):
         """Boot and configure every drive (the rest follows in step())."""
