@@ -147,6 +147,14 @@ def test_nearest_point_matches_a_brute_force_search():
     assert checked > 20
 
 
+@pytest.mark.parametrize('goal', [(1e300, -1e300), (1e200, 0.07), (-1e10, 1e10)])
+def test_absurdly_far_goals_are_unreachable_not_errors(goal):
+    result = MODEL.inverse(*goal)
+    assert not result.reachable and result.nearest is not None
+    assert result.tip_error == pytest.approx(math.dist(goal, result.nearest), rel=1e-12)
+    assert result.tip_error > 0.9 * math.hypot(*goal)
+
+
 @pytest.mark.parametrize('kwargs', [
     {'x': float('nan'), 'z': 0.07},
     {'x': 0.0, 'z': float('inf')},

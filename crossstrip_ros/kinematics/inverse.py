@@ -46,6 +46,8 @@ _WALK_MARGIN = 1e-6
 _END_PROBE = 1e-7
 # |f| this small at a limit, relative to its grid neighbour, puts a root on the limit.
 _ON_LIMIT_RATIO = 1e-6
+# Goals farther than this (in L) from the base are handled as far away (no root search).
+_FAR_AWAY = 1e3
 # A root of the quadratic in zeta this close to the unit circle is a crossover candidate.
 _UNIT_CIRCLE_SLACK = 1e-3
 _SAME_ANGLE = 1e-6
@@ -499,13 +501,18 @@ def solve(goal, length, diameter, q1_limits, q2_limits, current, length_change=0
     def joints(k, u):
         return k / to_k + q1_offset, u * length + q2_offset
 
+    far = math.hypot(x, z) > _FAR_AWAY
+    if far:
+        # No point of the robot is farther than its length from the base: skip the roots (and
+        # their overflow) and look for the nearest point from a goal moved in, on its bearing.
+        target = target * (_FAR_AWAY / abs(target))
     found = []
     straight_error = abs(1.0 - target)
     if k_lim[0] <= 0.0 <= k_lim[1] and straight_error <= tolerance:
         # The straight robot reaches the goal; q2 has no effect there, so it stays put.
         found.append((q1_offset, min(max(current[1], q2_limits[0]), q2_limits[1]),
                       straight_error * length))
-    for k, near_fold in _roots(k_lim[0], k_lim[1], x, w, stretch):
+    for k, near_fold in [] if far else _roots(k_lim[0], k_lim[1], x, w, stretch):
         if k == 0.0:
             continue
         scale = 1.0 + stretch * k
@@ -524,6 +531,7 @@ def solve(goal, length, diameter, q1_limits, q2_limits, current, length_change=0
         else:
             tip = _scaled_tip(k, u, stretch)
             nearest = (float(tip.imag * length), float(tip.real * length))
+            distance = math.hypot(goal[0] - nearest[0], goal[1] - nearest[1]) / length
             reason = (f'goal (x={goal[0]:.6g}, z={goal[1]:.6g}) m is outside the workspace '
                       f'within q1 {list(q1_limits)} m, q2 {list(q2_limits)} m; nearest reachable '
                       f'tip (x={nearest[0]:.6g}, z={nearest[1]:.6g}) m is '

@@ -119,8 +119,13 @@ class GoalExecutor:
             statuses.append(self._status(goal, REJECTED, reason))
             return statuses, None
         q1_now, q2_now = self._joints[0], self._joints[1]
-        result = self.model.inverse(goal.x, goal.z, self.settings.q1_limits,
-                                    self.settings.q2_limits, current=(q1_now, q2_now))
+        try:
+            result = self.model.inverse(goal.x, goal.z, self.settings.q1_limits,
+                                        self.settings.q2_limits, current=(q1_now, q2_now))
+        except Exception as error:      # noqa: B902 - a goal must end, whatever went wrong
+            statuses.append(self._status(goal, REJECTED, f'inverse kinematics failed: '
+                                                         f'{type(error).__name__}: {error}'))
+            return statuses, None
         note = ''
         if not result.reachable:
             if self.settings.unreachable_policy == 'reject':
