@@ -328,3 +328,40 @@ def test_feedback_on_sync(rig):
     assert all(data == b'' for _, _, data in setup.recorder.snapshot(0x080))
     assert setup.master.move({'q2': 0.021})[0]
     assert setup.until(lambda: setup.master.axes[1].feedback()[1] == pytest.approx(0.021))
+
+
+def test_random_can_traffic_kills_nothing(rig, channel):
+    import random
+    setup = rig().ready()
+    rng = random.Random(7)
+    noise = can.Bus(interface='virtual', channel=channel)
+    try:
+        frames = []
+        for _ in range(400):                                    # ids nobody uses
+            frames.append(can.Message(arbitration_id=rng.choice(
+                [*range(0x300, 0x380), *range(0x480, 0x500), 0x7E5]), data=bytes(
+                rng.randrange(256) for _ in range(rng.randrange(9))), is_extended_id=False))
+        for can_id, lengths in ((0x181, range(6)), (0x182, range(6)), (0x701, [0]),
+                                (0x702, [0]), (0x81, range(3)), (0x82, range(3))):
+            for length in lengths:                              # known ids, wrong lengths
+                frames.append(can.Message(arbitration_id=can_id, data=bytes(length),
+                                          is_extended_id=False))
+        frames += [can.Message(is_error_frame=True) for _ in range(50)]
+        frames += [can.Message(arbitration_id=0x3A5, data=b'\x55' * 8, is_extended_id=False)
+                   for _ in range(2000)]                        # a burst
+        rng.shuffle(frames)
+        for frame in frames:
+            noise.send(frame)
+        assert setup.until(lambda: setup.master.error_frames.count >= 50, 2.0)
+        time.sleep(0.1)
+        setup.step()
+        assert setup.master.status == 'ready', setup.master.describe()
+        assert setup.master.move({'q1': -0.0035, 'q2': 0.049})[0]
+        assert setup.until(lambda: setup.drives[0].position_actual == -3500)
+    finally:
+        noise.shutdown()
+    # Whatever arrived, every target the drives received was within the joint limits.
+    for node, (low, high) in ((1, (-4000, 4000)), (2, (-15000, 15000))):
+        targets = [struct.unpack('<Hi', d)[1] for _, _, d in setup.recorder.snapshot(0x200 + node)
+                   if len(d) == 6]
+        assert targets and all(low <= t <= high for t in targets)

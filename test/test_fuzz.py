@@ -1,0 +1,116 @@
+"""hypothesis-driven fuzzing of every input handler's core: nothing raises but a clear error."""
+
+import math
+
+from crossstrip_ros.driver.commands import parse_joint_command, parse_trajectory
+from crossstrip_ros.kinematics import CrossStripModel
+from crossstrip_ros.trajectory import GoalExecutor, TipGoal
+from crossstrip_ros.trajectory.executor import TERMINAL
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+JOINTS = ['q1', 'q2']
+LIMITS = {'q1': (-0.004, 0.004), 'q2': (0.020, 0.050)}
+floats = st.floats(allow_nan=True, allow_infinity=True, width=64)
+wild = st.one_of(floats, st.just(1e308), st.just(-1e308), st.just(5e-324), st.integers(-10, 10),
+                 st.booleans(), st.text(max_size=3), st.none())
+names = st.lists(st.sampled_from(['q1', 'q2', 'q3', '', 'Q1']), max_size=4)
+
+
+@settings(max_examples=500, deadline=None)
+@given(names, st.lists(wild, max_size=4))
+def test_joint_commands_parse_or_say_why(joint_names, positions):
+    try:
+        command = parse_joint_command(joint_names, positions, JOINTS)
+    except ValueError as error:
+        assert str(error)
+        return
+    # Accepted: known names once each, one finite float each.
+    assert set(command) <= set(JOINTS) and len(command) == len(joint_names)
+    assert all(isinstance(v, float) and math.isfinite(v) for v in command.values())
+
+
+@settings(max_examples=300, deadline=None)
+@given(names, st.lists(st.tuples(st.lists(wild, max_size=3), wild), max_size=4))
+def test_trajectories_parse_or_say_why(joint_names, points):
+    try:
+        plan = parse_trajectory(joint_names, points, JOINTS)
+    except ValueError as error:
+        assert str(error)
+        return
+    times = [t for t, _ in plan]
+    assert times == sorted(times) and len(set(times)) == len(times) and times[0] >= 0.0
+
+
+def in_limits(command):
+    return all(LIMITS[j][0] <= v <= LIMITS[j][1] for j, v in command.items())
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.dictionaries(st.sampled_from(['q1', 'q2', 'q9']), wild, max_size=3))
+def test_the_master_check_lets_only_in_limit_targets_through(command):
+    # SlideMaster.check without a bus: the same rule, bound to two axes' limits.
+    from crossstrip_ros.driver.master import SlideMaster
+
+    class Axis:
+        def __init__(self, joint):
+            self.config = type('Config', (), {'joint': joint, 'limits': LIMITS[joint]})
+
+    master = SlideMaster.__new__(SlideMaster)
+    master.axes = [Axis('q1'), Axis('q2')]
+    reason = master.check(command)
+    if not reason:
+        assert all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in
+                   command.values())
+        assert in_limits(command)
+
+
+goal_values = st.one_of(st.floats(-0.1, 0.1), floats, st.just(1e300), st.just(-1e300))
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.tuples(goal_values, goal_values, goal_values,
+                          st.sampled_from(['', 'crossstrip_base', 'world']),
+                          st.sampled_from(['goal', 'cancel', 'joints', 'fault', 'clear'])),
+                min_size=1, max_size=12))
+def test_every_goal_ends_exactly_once_whatever_arrives(events):
+    executor = GoalExecutor(CrossStripModel())
+    ends, now, q = {}, 0.0, (0.0, 0.035)
+    executor.on_joint_state(q[0], q[1], 0.0, 0.0, now)
+    submitted = []
+    for number, (x, y, z, frame, kind) in enumerate(events):
+        now += 0.01
+        if kind == 'goal':
+            goal_id = f'{number}.000000000'
+            submitted.append(goal_id)
+            statuses, command = executor.submit(TipGoal(goal_id, x, y, z, frame), now)
+        elif kind == 'cancel':
+            statuses, command = executor.cancel(now)
+        elif kind == 'fault':
+            statuses, command = executor.on_driver_fault('injected', now)
+        elif kind == 'clear':
+            statuses, command = executor.on_driver_fault('', now)
+        else:
+            statuses, command = executor.on_joint_state(q[0], q[1], 0.0, 0.0, now)
+        for status in statuses:
+            if status.state in TERMINAL:
+                assert status.goal_id not in ends, 'a goal ended twice'
+                ends[status.goal_id] = status.state
+        if command is not None:
+            assert LIMITS['q1'][0] <= command[0] <= LIMITS['q1'][1]
+            assert LIMITS['q2'][0] <= command[1] <= LIMITS['q2'][1]
+            q = command
+    # Drive the last goal home (or time it out): then every goal has ended.
+    for _ in range(200):
+        now += 0.01
+        statuses, command = executor.on_joint_state(q[0], q[1], 0.0, 0.0, now)
+        statuses += executor.tick(now)[0]
+        for status in statuses:
+            if status.state in TERMINAL:
+                assert status.goal_id not in ends
+                ends[status.goal_id] = status.state
+        if command is not None:
+            q = command
+        if executor.active is None:
+            break
+    assert set(ends) == set(submitted)
