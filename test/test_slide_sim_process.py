@@ -77,7 +77,8 @@ def test_master_drives_a_slide_sim_process(hub, slide_sim):
     assert 'drives [1, 2] on remote' in slide_sim.stderr.read()
 
 
-def test_sigterm_stops_and_disables_the_drives_visibly_on_the_bus(hub, slide_sim):
+@pytest.mark.parametrize('signum', [signal.SIGTERM, signal.SIGINT])
+def test_sigterm_stops_and_disables_the_drives_visibly_on_the_bus(hub, slide_sim, signum):
     recorder_bus = can.Bus(interface='remote', channel=hub)
     recorder = Recorder()
     notifier = can.Notifier(recorder_bus, [recorder], timeout=0.05)
@@ -95,7 +96,7 @@ def test_sigterm_stops_and_disables_the_drives_visibly_on_the_bus(hub, slide_sim
             return len(writes) >= 4
         assert wait_until(homed, 20.0), driver.stderr.read() if driver.poll() else 'not homed'
         mark = time.monotonic()
-        driver.send_signal(signal.SIGTERM)
+        driver.send_signal(signum)
         assert driver.wait(20) == 0
         after = [(i, d) for t, i, d in recorder.snapshot() if t >= mark]
         for node in (1, 2):
@@ -103,6 +104,11 @@ def test_sigterm_stops_and_disables_the_drives_visibly_on_the_bus(hub, slide_sim
             controlwords = [d[:2] for i, d in after if i == 0x200 + node]
             assert b'\x02\x00' in controlwords and controlwords[-1] == b'\x00\x00'
             assert (0x000, bytes([0x80, node])) in after
+        # Stopped cleanly, the drives are not faulted: a new driver simply starts them again.
+        restarted = time.monotonic()
+        driver = _start_driver(hub)
+        assert wait_until(lambda: _operation_enabled(recorder, 1, restarted)
+                          and _operation_enabled(recorder, 2, restarted), 20.0)
     finally:
         if driver.poll() is None:
             driver.kill()
