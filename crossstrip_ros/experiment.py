@@ -152,35 +152,20 @@ def format_results(results):
 
 def plot_results(results, path):
     """Draw the backbone shapes per q2 in the manner of the paper's Fig. 7; return the path."""
-    import matplotlib
-    matplotlib.use('Agg')
-    from matplotlib import pyplot
+    from crossstrip_ros.measured.figures import finish_shapes, pyplot_module, shape_axes
 
-    q2_values = sorted({r.q2_paper for r in results})
-    columns = min(4, len(q2_values))
-    rows = math.ceil(len(q2_values) / columns)
-    figure, axes = pyplot.subplots(rows, columns, figsize=(3.2 * columns, 3.4 * rows + 0.4),
-                                   squeeze=False)
+    pyplot = pyplot_module()
+    figure, panels = shape_axes(pyplot, sorted({r.q2_paper for r in results}))
     colours = {-0.004: 'tab:blue', -0.002: 'tab:cyan', 0.0: 'black', 0.002: 'tab:orange',
                0.004: 'tab:red'}
-    for axis, q2 in zip(axes.flat, q2_values):
+    for q2, axis in panels.items():
         for r in (r for r in results if r.q2_paper == q2 and len(r.backbone)):
             colour = colours.get(round(r.q1_paper, 6), 'tab:gray')
             axis.plot(r.backbone[:, 0] * 1e3, r.backbone[:, 1] * 1e3, color=colour,
                       label=f'q1 = {r.q1_paper * 1e3:g} mm')
             axis.plot(r.goal[0] * 1e3, r.goal[1] * 1e3, 'o', mfc='none', color=colour)
-        axis.set_title(f'q2 = {q2 * 1e3:g} mm')
-        axis.set_xlim(-55, 55)
-        axis.set_ylim(0, 85)
-        axis.set_aspect('equal')
-        axis.set_xlabel('x (mm)')
-        axis.set_ylabel('z (mm)')
-    for axis in list(axes.flat)[len(q2_values):]:
-        axis.axis('off')
-    handles, labels = axes.flat[0].get_legend_handles_labels()
-    figure.legend(handles, labels, loc='lower center', ncol=len(labels))
-    figure.suptitle('Backbones from the published backbone paths (circles: the tip goals)')
-    figure.tight_layout(rect=(0.0, 0.06, 1.0, 1.0))
+    finish_shapes(figure, panels,
+                  'Backbones from the published backbone paths (circles: the tip goals)')
     figure.savefig(path, dpi=110)
     pyplot.close(figure)
     return path

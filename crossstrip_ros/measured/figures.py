@@ -6,36 +6,21 @@ from crossstrip_ros.measured.report import model_points
 import numpy as np
 
 
-def _pyplot():
+def pyplot_module():
+    """Return matplotlib.pyplot on the Agg backend (raises ImportError without matplotlib)."""
     import matplotlib
     matplotlib.use('Agg')
     from matplotlib import pyplot
     return pyplot
 
 
-def plot_report(model, data, errors, summary, directory, base_rotation=0.0, prefix='report'):
-    """Write Figs. 7, 8 and 9 and the per-pose tip errors as PNGs; return their paths."""
-    pyplot = _pyplot()
-    os.makedirs(directory, exist_ok=True)
-    length = model.length
-    paths = []
-    poses = data.poses()
-    q2_values = sorted({q2 for _, q2, _ in poses})
+def shape_axes(pyplot, q2_values):
+    """Return (figure, {q2: axis}): one x-z panel per crossover position, as in Fig. 7."""
     columns = min(4, len(q2_values))
     rows = int(np.ceil(len(q2_values) / columns))
     figure, axes = pyplot.subplots(rows, columns, figsize=(3.2 * columns, 3.4 * rows + 0.4),
                                    squeeze=False)
-    q1_values = sorted({q1 for q1, _, _ in poses})
-    colours = pyplot.cm.coolwarm(np.linspace(0.0, 1.0, max(len(q1_values), 2)))
     for axis, q2 in zip(axes.flat, q2_values):
-        for q1, pose_q2, rows_of_pose in poses:
-            if pose_q2 != q2:
-                continue
-            colour = colours[q1_values.index(q1)]
-            shape = model_points(model, q1, q2, np.linspace(0.0, length, 60), base_rotation)
-            axis.plot(shape[:, 0] * 1e3, shape[:, 1] * 1e3, color='black', linewidth=1.0)
-            axis.plot(data.x[rows_of_pose] * 1e3, data.z[rows_of_pose] * 1e3, 'o', ms=3.5,
-                      color=colour, label=f'q1 = {q1 * 1e3:g} mm')
         axis.set_title(f'q2 = {q2 * 1e3:g} mm')
         axis.set_xlim(-55, 55)
         axis.set_ylim(0, 85)
@@ -44,10 +29,38 @@ def plot_report(model, data, errors, summary, directory, base_rotation=0.0, pref
         axis.set_ylabel('z (mm)')
     for axis in list(axes.flat)[len(q2_values):]:
         axis.axis('off')
-    handles, labels = axes.flat[0].get_legend_handles_labels()
+    return figure, dict(zip(q2_values, axes.flat))
+
+
+def finish_shapes(figure, panels, title):
+    """Add the legend (from the first panel) and the title below and above the panels."""
+    handles, labels = next(iter(panels.values())).get_legend_handles_labels()
     figure.legend(handles, labels, loc='lower center', ncol=max(len(labels), 1))
-    figure.suptitle('Model shapes (black) and measured points (Fig. 7)')
+    figure.suptitle(title)
     figure.tight_layout(rect=(0.0, 0.06, 1.0, 1.0))
+
+
+def plot_report(model, data, errors, summary, directory, base_rotation=0.0, prefix='report'):
+    """Write Figs. 7, 8 and 9 and the per-pose tip errors as PNGs; return their paths."""
+    pyplot = pyplot_module()
+    os.makedirs(directory, exist_ok=True)
+    length = model.length
+    paths = []
+    poses = data.poses()
+    q2_values = sorted({q2 for _, q2, _ in poses})
+    figure, panels = shape_axes(pyplot, q2_values)
+    q1_values = sorted({q1 for q1, _, _ in poses})
+    colours = pyplot.cm.coolwarm(np.linspace(0.0, 1.0, max(len(q1_values), 2)))
+    for q2, axis in panels.items():
+        for q1, pose_q2, rows_of_pose in poses:
+            if pose_q2 != q2:
+                continue
+            colour = colours[q1_values.index(q1)]
+            shape = model_points(model, q1, q2, np.linspace(0.0, length, 60), base_rotation)
+            axis.plot(shape[:, 0] * 1e3, shape[:, 1] * 1e3, color='black', linewidth=1.0)
+            axis.plot(data.x[rows_of_pose] * 1e3, data.z[rows_of_pose] * 1e3, 'o', ms=3.5,
+                      color=colour, label=f'q1 = {q1 * 1e3:g} mm')
+    finish_shapes(figure, panels, 'Model shapes (black) and measured points (Fig. 7)')
     paths.append(_save(figure, pyplot, directory, f'{prefix}_fig7_shapes.png'))
 
     per_q2 = summary['per_q2']
@@ -83,7 +96,7 @@ def plot_report(model, data, errors, summary, directory, base_rotation=0.0, pref
 
 def plot_workspace(model, q1_limits, q2_limits, path, backbones=(9, 7)):
     """Draw the workspace like the paper's Fig. 4: sampled backbones and the reachable tips."""
-    pyplot = _pyplot()
+    pyplot = pyplot_module()
     figure, axis = pyplot.subplots(figsize=(6.0, 4.6))
     for q1 in np.linspace(*q1_limits, backbones[0]):
         for q2 in np.linspace(*q2_limits, backbones[1]):

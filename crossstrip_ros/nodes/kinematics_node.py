@@ -7,10 +7,10 @@ Backbone, tip and RViz markers from the measured joints.
 import math
 import sys
 
-from crossstrip_ros.kinematics import CrossStripModel
 from crossstrip_ros.kinematics.shapes import poses, quaternion_about_y
 from crossstrip_ros.nodes.lifecycle import run
-from crossstrip_ros.nodes.parameters import declare_all, ParameterSpec
+from crossstrip_ros.nodes.parameters import declare_all, model_from, ParameterSpec, \
+    ROBOT_PARAMETERS
 from geometry_msgs.msg import Point, PoseStamped
 from nav_msgs.msg import Path
 from rclpy.node import Node
@@ -30,14 +30,7 @@ TOPICS = (
     'publishes  backbone_markers (visualization_msgs/MarkerArray): sheath (sphere list of the',
     '           outer diameter), crossover disc, tip disc (cylinders)',
 )
-PARAMETERS = (
-    ParameterSpec('length', 0.078, 'centreline length L of the sheath (m)', 1e-4, 10.0),
-    ParameterSpec('sheath_inner_diameter', 0.004, 'inner diameter d of the sheath (m)', 1e-5,
-                  1.0),
-    ParameterSpec('length_change', 0.0, 'calibration: centreline L + length_change * q1 (0: the '
-                  "paper's constant length)", -10.0, 10.0),
-    ParameterSpec('q1_offset', 0.0, 'calibration: the model uses q1 - q1_offset (m)', -0.1, 0.1),
-    ParameterSpec('q2_offset', 0.0, 'calibration: the model uses q2 - q2_offset (m)', -0.1, 0.1),
+PARAMETERS = ROBOT_PARAMETERS + (
     ParameterSpec('sheath_outer_diameter', 0.0045, 'outer diameter of the sheath, for markers '
                   '(m)', 1e-5, 1.0),
     ParameterSpec('disc_diameter', 0.0036, 'diameter of the crossover and tip discs (m)', 1e-5,
@@ -64,9 +57,7 @@ class KinematicsNode(Node):
     def __init__(self, **node_kwargs):
         super().__init__('crossstrip_kinematics', **node_kwargs)
         self.values = declare_all(self, PARAMETERS)
-        self.model = CrossStripModel(self.values['length'], self.values['sheath_inner_diameter'],
-                                     self.values['length_change'], self.values['q1_offset'],
-                                     self.values['q2_offset'])
+        self.model = model_from(self.values)
         self.joint_names = list(self.values['joint_names'])
         if len(self.joint_names) != 2:
             raise ValueError(f'parameter joint_names must name q1 and q2, got '

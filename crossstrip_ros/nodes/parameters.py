@@ -1,5 +1,6 @@
 """Declaring ROS parameters with descriptors and ranges, and reading them back as one object."""
 
+from crossstrip_ros.kinematics import CrossStripModel
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 
 
@@ -40,3 +41,21 @@ def declare_all(node, specs):
         values[spec.name] = node.declare_parameter(spec.name, spec.default,
                                                    spec.descriptor()).value
     return values
+
+
+# The robot, as every node that computes with the model declares it (the shared /** section).
+ROBOT_PARAMETERS = (
+    ParameterSpec('length', 0.078, 'centreline length L of the sheath (m)', 1e-4, 10.0),
+    ParameterSpec('sheath_inner_diameter', 0.004, 'inner diameter d of the sheath (m)', 1e-5,
+                  1.0),
+    ParameterSpec('length_change', 0.0, 'calibration: centreline L + length_change * q1 (0: the '
+                  "paper's constant length)", -10.0, 10.0),
+    ParameterSpec('q1_offset', 0.0, 'calibration: the model uses q1 - q1_offset (m)', -0.1, 0.1),
+    ParameterSpec('q2_offset', 0.0, 'calibration: the model uses q2 - q2_offset (m)', -0.1, 0.1),
+)
+
+
+def model_from(values):
+    """Return the CrossStripModel of the ROBOT_PARAMETERS values."""
+    return CrossStripModel(values['length'], values['sheath_inner_diameter'],
+                           values['length_change'], values['q1_offset'], values['q2_offset'])

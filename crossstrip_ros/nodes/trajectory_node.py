@@ -8,9 +8,9 @@ import math
 import sys
 import time
 
-from crossstrip_ros.kinematics import CrossStripModel
 from crossstrip_ros.nodes.lifecycle import run
-from crossstrip_ros.nodes.parameters import declare_all, ParameterSpec
+from crossstrip_ros.nodes.parameters import declare_all, model_from, ParameterSpec, \
+    ROBOT_PARAMETERS
 from crossstrip_ros.trajectory import GoalExecutor, Settings, TipGoal
 from crossstrip_ros.trajectory.executor import goal_id_from_stamp
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -33,14 +33,7 @@ TOPICS = (
     'rejected, aborted, preempted, canceled; reliable, transient local',
     'service    ~/cancel (std_srvs/Trigger): cancel the active goal',
 )
-PARAMETERS = (
-    ParameterSpec('length', 0.078, 'centreline length L of the sheath (m)', 1e-4, 10.0),
-    ParameterSpec('sheath_inner_diameter', 0.004, 'inner diameter d of the sheath (m)', 1e-5,
-                  1.0),
-    ParameterSpec('length_change', 0.0, 'calibration: centreline L + length_change * q1 (0: the '
-                  "paper's constant length)", -10.0, 10.0),
-    ParameterSpec('q1_offset', 0.0, 'calibration: the model uses q1 - q1_offset (m)', -0.1, 0.1),
-    ParameterSpec('q2_offset', 0.0, 'calibration: the model uses q2 - q2_offset (m)', -0.1, 0.1),
+PARAMETERS = ROBOT_PARAMETERS + (
     ParameterSpec('base_frame', 'crossstrip_base', 'the frame tip goals must be in (or empty)'),
     ParameterSpec('joint_names', ['q1', 'q2'], 'names of q1 and q2'),
     ParameterSpec('q1_limits', [-0.004, 0.004], 'q1 limits for the inverse kinematics (m)'),
@@ -88,8 +81,7 @@ class TrajectoryNode(Node):
         if v['q2_limits'][0] < v['q2_offset'] or v['q2_limits'][1] > v['q2_offset'] + v['length']:
             raise ValueError(f'parameter q2_limits must lie within [q2_offset, q2_offset + '
                              f'length], got {list(v["q2_limits"])}')
-        model = CrossStripModel(v['length'], v['sheath_inner_diameter'], v['length_change'],
-                                v['q1_offset'], v['q2_offset'])
+        model = model_from(v)
         settings = Settings(
             q1_limits=tuple(v['q1_limits']), q2_limits=tuple(v['q2_limits']),
             base_frame=v['base_frame'], out_of_plane_tolerance=v['out_of_plane_tolerance'],
