@@ -189,9 +189,15 @@ def test_sigkill_faults_the_drives_and_a_restarted_driver_recovers(hub, slide_si
                                       recorder.snapshot() if t >= restarted), 20.0)
         time.sleep(0.5)
         assert not _operation_enabled(recorder, 1, restarted)      # faulted until recover
-        future = recover.call_async(Trigger.Request())
-        executor.spin_until_future_complete(future, timeout_sec=5.0)
-        assert future.result() is not None and future.result().success
+        # The killed driver's service may still be known to discovery for a while, and a
+        # request sent before the new server matched is lost: call until one is answered.
+        deadline = time.monotonic() + 30.0
+        answered = None
+        while answered is None and time.monotonic() < deadline:
+            future = recover.call_async(Trigger.Request())
+            executor.spin_until_future_complete(future, timeout_sec=2.0)
+            answered = future.result()
+        assert answered is not None and answered.success
         assert wait_until(lambda: _operation_enabled(recorder, 1, restarted)
                           and _operation_enabled(recorder, 2, restarted), 20.0)
         executor.shutdown()
