@@ -181,13 +181,18 @@ def test_sigkill_faults_the_drives_and_a_restarted_driver_recovers(hub, slide_si
         driver = _start_driver(hub)
         from rclpy.executors import SingleThreadedExecutor
         from std_srvs.srv import Trigger
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(client)
+        errors = []
+        client.create_subscription(DiagnosticArray, 'diagnostics', lambda msg: errors.extend(
+            s for s in msg.status if s.level == DiagnosticStatus.ERROR), 10)
         recover = client.create_client(Trigger, 'crossstrip_driver/recover')
         assert recover.wait_for_service(timeout_sec=20.0)
-        assert wait_until(lambda: any(i == 0x000 and d == bytes([0x01, 2]) for t, i, d in
-                                      recorder.snapshot() if t >= restarted), 20.0)
-        time.sleep(0.5)
+        # As a user would: the new driver reports the faulted drives, then recover.
+        assert wait_until(lambda: errors, 20.0, lambda: executor.spin_once(timeout_sec=0.05),
+                          interval=0.0)
+        assert 'fault' in errors[0].message
         assert not _operation_enabled(recorder, 1, restarted)      # faulted until recover
         # The killed driver's service may still be known to discovery for a while, and a
         # request sent before the new server matched is lost: call until one is answered.

@@ -59,6 +59,11 @@ def run(node_factory, argv=None, name='node', summary='', specs=(), topics=()):
     except StartupError as error:
         print(f'[{name}] error: {error}', file=sys.stderr)
         status = 1
+    except Exception:               # noqa: B902 - only when SIGINT/SIGTERM already shut down
+        # A signal shuts the context down under a running callback, whose publish then fails:
+        # that is the shutdown we were asked for, not an error. Anything else is re-raised.
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             node.close()
