@@ -107,6 +107,22 @@ def bench_goals(goals=8, seed=2015):
     return ratios, actual_total, ideal_total, backbones
 
 
+def spin_apart(context, *nodes):
+    """Spin each node on its own executor and thread; return a function that stops them."""
+    executors = [SingleThreadedExecutor(context=context) for _ in nodes]
+    threads = []
+    for executor, node in zip(executors, nodes):
+        executor.add_node(node)
+        threads.append(threading.Thread(target=executor.spin, daemon=True))
+        threads[-1].start()
+
+    def stop():
+        for executor, thread in zip(executors, threads):
+            executor.shutdown()
+            thread.join(5.0)
+    return stop
+
+
 def bench_node_latency(rate=100.0, seconds=3.0):
     """Return joint_states -> backbone latencies of a kinematics node spinning on its own."""
     context = rclpy.Context()
@@ -128,16 +144,9 @@ def bench_node_latency(rate=100.0, seconds=3.0):
         publisher.publish(msg)
 
     client.create_timer(1.0 / rate, publish)
-    executors = [SingleThreadedExecutor(context=context) for _ in range(2)]
-    executors[0].add_node(node)
-    executors[1].add_node(client)
-    threads = [threading.Thread(target=e.spin, daemon=True) for e in executors]
-    for thread in threads:
-        thread.start()
+    stop = spin_apart(context, node, client)
     time.sleep(seconds)
-    for executor, thread in zip(executors, threads):
-        executor.shutdown()
-        thread.join(5.0)
+    stop()
     node.destroy_node()
     client.destroy_node()
     rclpy.try_shutdown(context=context)
@@ -165,20 +174,13 @@ def bench_backbone_rate(rates=(100, 500, 1000, 2000), seconds=2.0):
             publisher.publish(msg)
 
         client.create_timer(1.0 / rate, publish)
-        executors = [SingleThreadedExecutor(context=context) for _ in range(2)]
-        executors[0].add_node(node)
-        executors[1].add_node(client)
-        threads = [threading.Thread(target=e.spin, daemon=True) for e in executors]
-        for thread in threads:
-            thread.start()
+        stop = spin_apart(context, node, client)
         time.sleep(0.5)
         before, sent_before, start = count[0], step[0], time.monotonic()
         time.sleep(seconds)
         received, sent = count[0] - before, step[0] - sent_before
         elapsed = time.monotonic() - start
-        for executor, thread in zip(executors, threads):
-            executor.shutdown()
-            thread.join(5.0)
+        stop()
         node.destroy_node()
         client.destroy_node()
         rclpy.try_shutdown(context=context)

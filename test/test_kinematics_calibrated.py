@@ -1,6 +1,7 @@
 """The model with calibration parameters: length change and joint offsets."""
 
 from crossstrip_ros.kinematics import CrossStripModel, REACHED_TOLERANCE
+from helpers import numeric_jacobian
 from hypothesis import given, settings
 from hypothesis import strategies as st
 import numpy as np
@@ -35,11 +36,8 @@ def test_length_change_is_a_longer_robot_with_the_same_strip_rule():
 @settings(max_examples=200, deadline=None)
 @given(st.floats(-0.004, 0.004), st.floats(0.005, 0.07))
 def test_calibrated_jacobian_matches_finite_differences(q1, q2):
-    h1, h2 = 1e-7, 1e-6
-    numeric = np.column_stack((
-        (CALIBRATED.tip(q1 + h1, q2) - CALIBRATED.tip(q1 - h1, q2)) / (2 * h1),
-        (CALIBRATED.tip(q1, q2 + h2) - CALIBRATED.tip(q1, q2 - h2)) / (2 * h2)))
-    np.testing.assert_allclose(CALIBRATED.tip_jacobian(q1, q2), numeric, rtol=1e-5, atol=1e-7)
+    np.testing.assert_allclose(CALIBRATED.tip_jacobian(q1, q2),
+                               numeric_jacobian(CALIBRATED, q1, q2), rtol=1e-5, atol=1e-7)
 
 
 @settings(max_examples=300, deadline=None)

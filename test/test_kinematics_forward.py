@@ -3,6 +3,7 @@
 import math
 
 from crossstrip_ros.kinematics import CrossStripModel
+from helpers import numeric_jacobian
 from hypothesis import given, settings
 from hypothesis import strategies as st
 import numpy as np
@@ -118,11 +119,8 @@ def test_smooth_through_straight():
 @settings(max_examples=300, deadline=None)
 @given(q1s, st.floats(0.001, L - 0.001))
 def test_jacobian_matches_finite_differences(q1, q2):
-    h1, h2 = 1e-7, 1e-6
-    numeric = np.column_stack((
-        (MODEL.tip(q1 + h1, q2) - MODEL.tip(q1 - h1, q2)) / (2 * h1),
-        (MODEL.tip(q1, q2 + h2) - MODEL.tip(q1, q2 - h2)) / (2 * h2)))
-    np.testing.assert_allclose(MODEL.tip_jacobian(q1, q2), numeric, rtol=1e-5, atol=1e-7)
+    np.testing.assert_allclose(MODEL.tip_jacobian(q1, q2), numeric_jacobian(MODEL, q1, q2),
+                               rtol=1e-5, atol=1e-7)
 
 
 @settings(max_examples=100, deadline=None)
