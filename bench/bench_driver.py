@@ -12,52 +12,37 @@ Run: make bench
 """
 
 import os
-import socket
-import subprocess
-import sys
 import threading
 import time
+import uuid
 
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 import can  # noqa: E402
 import canopen  # noqa: E402
-from crossstrip_ros.nodes.driver_node import DriverNode  # noqa: E402
-from crossstrip_ros.slide_sim import DriveHost, SimulatedDrive  # noqa: E402
+from crossstrip_ros.driver.state import DriverState  # noqa: E402
+from crossstrip_ros.nodes import qos  # noqa: E402
+from crossstrip_ros.testing import Rig, spin_until  # noqa: E402
+from crossstrip_ros.testing.processes import driver_on_hub, Hub, start_slide_sim, stop  # noqa
 import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 canopen.Network.NOTIFIER_CYCLE = 0.05
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 class Stack:
-    """Driver node (and, unless remote, simulated drives) spinning in a background thread."""
+    """The driver node on simulated drives (a Rig), spinning in a background thread."""
 
-    def __init__(self, channel, interface='virtual', state_rate=100.0, simulate=True):
-        self.sim_bus = self.host = None
-        if simulate:
-            self.sim_bus = can.Bus(interface=interface, channel=channel)
-            now = time.monotonic()
-            self.host = DriveHost(self.sim_bus, [SimulatedDrive(1, now=now),
-                                                 SimulatedDrive(2, now=now)]).start()
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context)
-        self.bus = can.Bus(interface=interface, channel=channel)
-        self.node = DriverNode(bus=self.bus, context=self.context, parameter_overrides=[
-            Parameter('can_channel', value=channel), Parameter('state_rate', value=state_rate),
-            Parameter('boot_timeout', value=2.0)])
-        self.client = rclpy.create_node('bench_client', context=self.context)
-        self.states = 0
-        self.client.create_subscription(JointState, 'joint_states', self._count, 100)
-        self.command = self.client.create_publisher(JointState, 'joint_command', 10)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.executor.add_node(self.client)
-        self._thread = threading.Thread(target=self.executor.spin, daemon=True)
+    def __init__(self, state_rate=100.0):
+        self.rig = Rig(f'bench-{uuid.uuid4().hex[:8]}', 'driver',
+                       parameters={'state_rate': state_rate}, fast_supervision=False)
+        self.node, self.states = self.rig.node, 0
+        self.rig.client.node.create_subscription(JointState, 'joint_states', self._count,
+                                                 qos.JOINT_STATES)
+        self.command = self.rig.client.joint_command
+        self._thread = threading.Thread(target=self.rig.executor.spin, daemon=True)
         self._thread.start()
 
     def _count(self, msg):
@@ -65,21 +50,15 @@ class Stack:
 
     def wait_ready(self, timeout=20.0):
         deadline = time.monotonic() + timeout
-        while self.node.master.status != 'ready' and time.monotonic() < deadline:
+        while self.node.master.state is not DriverState.READY and time.monotonic() < deadline:
             time.sleep(0.01)
-        if self.node.master.status != 'ready':
-            raise RuntimeError(self.node.master.describe())
+        if self.node.master.state is not DriverState.READY:
+            raise RuntimeError(self.node.master.reason)
 
     def close(self):
-        self.executor.shutdown()
-        self.node.close()
-        self.node.destroy_node()
-        self.client.destroy_node()
-        rclpy.try_shutdown(context=self.context)
-        self.bus.shutdown()
-        if self.host is not None:
-            self.host.stop()
-            self.sim_bus.shutdown()
+        self.rig.executor.shutdown()
+        self._thread.join(5.0)
+        self.rig.close()
 
 
 def percentiles(samples):
@@ -88,9 +67,8 @@ def percentiles(samples):
 
 
 def bench_latency_and_sdo(samples=200):
-    channel = f'bench-{os.getpid()}-latency'
-    stack = Stack(channel)
-    recorder_bus = can.Bus(interface='virtual', channel=channel)
+    stack = Stack()
+    recorder_bus = can.Bus(interface='virtual', channel=stack.rig.channel)
     try:
         stack.wait_ready()
         latencies = []
@@ -108,11 +86,11 @@ def bench_latency_and_sdo(samples=200):
                     latencies.append(msg.timestamp - sent)
                     break
             time.sleep(0.03)        # let the handshake finish before the next set-point
-        sdo = stack.node.master.axes[0].node.sdo
+        axis = stack.node.master.axes[0]
         round_trips = []
         for _ in range(samples):
             start = time.perf_counter()
-            stack.node.master.axes[0]._worker.submit(sdo.upload, 0x1000, 0).result()
+            axis.read_object(0x1000).result()
             round_trips.append(time.perf_counter() - start)
     finally:
         recorder_bus.shutdown()
@@ -123,7 +101,7 @@ def bench_latency_and_sdo(samples=200):
 def bench_state_rate(rates=(100.0, 200.0, 500.0, 1000.0), seconds=2.0):
     results = []
     for rate in rates:
-        stack = Stack(f'bench-{os.getpid()}-rate-{int(rate)}', state_rate=rate)
+        stack = Stack(state_rate=rate)
         try:
             stack.wait_ready()
             time.sleep(0.2)
@@ -138,39 +116,42 @@ def bench_state_rate(rates=(100.0, 200.0, 500.0, 1000.0), seconds=2.0):
 
 
 def bench_cpu(seconds=5.0):
-    with socket.socket() as probe:
-        probe.bind(('127.0.0.1', 0))
-        port = probe.getsockname()[1]
-    url = f'ws://127.0.0.1:{port}/'
-    env = dict(os.environ, PYTHONPATH=ROOT)
-    hub = subprocess.Popen([sys.executable, '-m', 'can_remote', '-i', 'virtual', '-c',
-                            f'hub-{port}', '-H', '127.0.0.1', '-p', str(port)],
-                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    sim = None
-    try:
-        deadline = time.monotonic() + 10.0
-        while time.monotonic() < deadline:
-            with socket.socket() as probe:
-                if probe.connect_ex(('127.0.0.1', port)) == 0:
-                    break
-            time.sleep(0.05)
-        sim = subprocess.Popen([sys.executable, '-m', 'crossstrip_ros.slide_sim.main',
-                                '--interface', 'remote', '--channel', url], env=env,
-                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        stack = Stack(url, interface='remote', simulate=False)
+    """Return the driver process's CPU (% of one core per axis), drives in slide_sim."""
+    with Hub() as hub:
+        sim = start_slide_sim(hub.url, stderr=None)
+        driver = driver_on_hub(hub.url, stderr=None)
+        context = rclpy.Context()
+        rclpy.init(context=context)
+        node = rclpy.create_node('bench_cpu', context=context)
+        states = []
+        node.create_subscription(JointState, 'joint_states', states.append, qos.JOINT_STATES)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
         try:
-            stack.wait_ready()
-            cpu, wall = time.process_time(), time.monotonic()
-            time.sleep(seconds)
-            cpu, wall = time.process_time() - cpu, time.monotonic() - wall
+            # Ready once joint states flow and q2 reads its homed value.
+            if not spin_until(executor, lambda: states and abs(
+                    states[-1].position[1] - 0.035) < 1e-9, 30.0):
+                raise RuntimeError('the driver did not start')
+            spin_until(executor, lambda: False, 1.0)      # let homing finish
+            before = _cpu_seconds(driver.pid)
+            start = time.monotonic()
+            spin_until(executor, lambda: False, seconds)
+            used = _cpu_seconds(driver.pid) - before
+            wall = time.monotonic() - start
         finally:
-            stack.close()
-    finally:
-        for process in (sim, hub):
-            if process is not None:
-                process.terminate()
-                process.wait(10)
-    return 100.0 * cpu / wall / 2.0
+            executor.shutdown()
+            node.destroy_node()
+            rclpy.try_shutdown(context=context)
+            stop(driver)
+            stop(sim)
+    return 100.0 * used / wall / 2.0
+
+
+def _cpu_seconds(pid):
+    """Return the user + system CPU seconds a process has used (from /proc)."""
+    with open(f'/proc/{pid}/stat') as stat:
+        fields = stat.read().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
 def main():

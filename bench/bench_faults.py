@@ -7,15 +7,13 @@ test/test_fault_campaign.py (which assert the behaviour). Run: make bench
 """
 
 import os
-import sys
+import uuid
 
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
-                                'test'))
 
-import campaign  # noqa: E402
 import canopen  # noqa: E402
-from test_system import System  # noqa: E402
+from crossstrip_ros.testing import campaign  # noqa: E402
+from crossstrip_ros.testing.rig import Rig  # noqa: E402
 
 canopen.Network.NOTIFIER_CYCLE = 0.05
 
@@ -24,12 +22,12 @@ def main():
     print('| fault (injected mid-goal) | detected after | both axes halted after | '
           'goal aborted with | recover to next goal succeeded |')
     print('|---|---|---|---|---|')
-    for number, kind in enumerate(campaign.KINDS):
-        system = System(f'bench-faults-{os.getpid()}-{number}').ready()
+    for kind in campaign.KINDS:
+        rig = Rig(f'bench-faults-{uuid.uuid4().hex[:8]}', 'system').ready()
         try:
-            row = campaign.run_row(system, kind)
+            row = campaign.run_row(rig, kind)
         finally:
-            system.close()
+            rig.close()
         reason = row.aborted.replace('driver fault: fault: ', '').replace('; call recover', '')
         print(f'| {kind} | {row.detect * 1e3:.0f} ms | {row.halted * 1e3:.0f} ms | '
               f'{reason[:90]} | {row.recovered:.2f} s |')

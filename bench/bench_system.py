@@ -20,11 +20,12 @@ import time
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 import canopen  # noqa: E402
-from crossstrip_ros.dither import plan_dither  # noqa: E402
+from crossstrip_ros.demo.testbed import Testbed  # noqa: E402
+from crossstrip_ros.driver.state import DriverState  # noqa: E402
 from crossstrip_ros.kinematics import CrossStripModel  # noqa: E402
 from crossstrip_ros.nodes.kinematics_node import KinematicsNode  # noqa: E402
 from crossstrip_ros.slide_sim.motion import trapezoid_time  # noqa: E402
-from crossstrip_ros.testbed import Testbed  # noqa: E402
+from crossstrip_ros.trajectory.dither import plan_dither  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticStatus  # noqa: E402
 from geometry_msgs.msg import PointStamped  # noqa: E402
 from nav_msgs.msg import Path  # noqa: E402
@@ -74,12 +75,13 @@ def bench_goals(goals=8, seed=2015):
     ratios, actual_total, ideal_total = [], 0.0, 0.0
     try:
         deadline = time.monotonic() + 10.0
-        while testbed.driver.master.status != 'ready' and time.monotonic() < deadline:
+        while testbed.driver.master.state is not DriverState.READY \
+                and time.monotonic() < deadline:
             time.sleep(0.01)
         for number in range(1, goals + 1):
             q1, q2 = rng.uniform(-0.003, 0.003), rng.uniform(0.022, 0.048)
             x, z = MODEL.tip(q1, q2)
-            start = tuple(axis.feedback()[1] for axis in testbed.driver.master.axes)
+            start = tuple(f.position for f in testbed.driver.master.feedback())
             result = MODEL.inverse(x, z, current=start)
             dither = plan_dither(result.q1, result.q2)
             moves = [(result.q1, result.q2)] + [tuple(p) for p in dither]

@@ -1,4 +1,4 @@
-"""Test-session set-up: keep DDS on loopback and on a domain of this session's own."""
+"""Test-session set-up: DDS on loopback and on a domain of its own; rigs that always close."""
 
 import os
 import random
@@ -8,13 +8,10 @@ import random
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ['ROS_DOMAIN_ID'] = str(random.SystemRandom().randint(1, 100))
 
-
 import time  # noqa: E402
 import uuid  # noqa: E402
 
-import can  # noqa: E402
 import canopen  # noqa: E402
-from helpers import Recorder  # noqa: E402
 import pytest  # noqa: E402
 
 # Every disconnect waits up to one notifier cycle; keep it short in tests.
@@ -29,16 +26,28 @@ def channel():
     from can.interfaces import virtual
     deadline = time.monotonic() + 2.0
     while name in virtual.channels and time.monotonic() < deadline:
-        time.sleep(0.01)
+        time.sleep(0.01)      # buses close on their own threads: give them a moment
     assert name not in virtual.channels, 'a bus on the test channel was left open'
 
 
 @pytest.fixture
-def recorder(channel):
-    """Record every frame on the test channel."""
-    bus = can.Bus(interface='virtual', channel=channel)
-    listener = Recorder()
-    notifier = can.Notifier(bus, [listener], timeout=0.02)
-    yield listener
-    notifier.stop()
-    bus.shutdown()
+def rig(channel):
+    """Return a factory of Rigs on the test's channel (one at a time); close them after."""
+    from crossstrip_ros.testing import Rig
+    made = []
+
+    def make(stack='master', **kwargs):
+        made.append(Rig(channel, stack, **kwargs))
+        return made[-1]
+
+    yield make
+    for each in reversed(made):
+        each.close()
+
+
+@pytest.fixture
+def hub():
+    """Start a python-can-remote hub on loopback; yield it (``.url``)."""
+    from crossstrip_ros.testing.processes import Hub
+    with Hub() as running:
+        yield running

@@ -35,6 +35,7 @@ def test_state_bits_decode_to_their_state():
     (State.OPERATION_ENABLED, None),
     (State.FAULT_REACTION_ACTIVE, None),   # the drive moves on by itself
     (State.NOT_READY_TO_SWITCH_ON, None),
+    (None, None),                          # no statusword heard yet
 ])
 def test_path_to_operation_enabled(state, controlword):
     assert next_controlword(state, State.OPERATION_ENABLED) == controlword

@@ -1,6 +1,6 @@
 """The dither planner: +A, -A repeated, then the set point; clipped to the q1 limits."""
 
-from crossstrip_ros.dither import plan_dither
+from crossstrip_ros.trajectory.dither import plan_dither
 import numpy as np
 import pytest
 

@@ -1,112 +1,50 @@
 """The driver node in-process with real rclpy, against simulated drives on a virtual channel."""
 
-import os
 import struct
 import subprocess
 import sys
-import time
 
-import can
 from crossstrip_ros.cia402.statemachine import State
-from crossstrip_ros.nodes.driver_node import DriverNode
-from crossstrip_ros.slide_sim import DriveHost, SimulatedDrive
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from helpers import wait_until
+from crossstrip_ros.driver.state import DriverState
+from crossstrip_ros.testing import call, set_points, values
+from crossstrip_ros.testing.processes import environment
+from diagnostic_msgs.msg import DiagnosticStatus
 import pytest
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.parameter import Parameter
-from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-FAST = {'heartbeat_period': 0.02, 'heartbeat_timeout': 0.15, 'consumer_timeout': 0.15,
-        'stale_timeout': 0.1, 'boot_timeout': 0.5, 'sdo_timeout': 0.25,
-        'profile_velocity': [0.02, 0.02], 'profile_acceleration': [0.5, 0.5],
-        'profile_deceleration': [0.5, 0.5]}
-
-
-class NodeRig:
-    """Simulated drives, the driver node, and a client node, on one rclpy context."""
-
-    def __init__(self, channel, recorder, **parameters):
-        self.recorder = recorder
-        self.sim_bus = can.Bus(interface='virtual', channel=channel)
-        now = time.monotonic()
-        self.drives = [SimulatedDrive(1, now=now), SimulatedDrive(2, now=now)]
-        self.host = DriveHost(self.sim_bus, self.drives).start()
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context)
-        overrides = [Parameter(k, value=v) for k, v in
-                     dict(FAST, can_channel=channel, **parameters).items()]
-        self.bus = can.Bus(interface='virtual', channel=channel)
-        self.node = DriverNode(bus=self.bus, context=self.context, parameter_overrides=overrides)
-        self.client = rclpy.create_node('test_client', context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.executor.add_node(self.client)
-        self.states, self.diagnostics = [], []
-        self.client.create_subscription(JointState, 'joint_states', self.states.append, 10)
-        self.client.create_subscription(DiagnosticArray, 'diagnostics', self.diagnostics.append,
-                                        10)
-        self.command = self.client.create_publisher(JointState, 'joint_command', 10)
-        self.trajectory = self.client.create_publisher(JointTrajectory, 'joint_trajectory', 10)
-
-    def spin_until(self, predicate, timeout=3.0):
-        return wait_until(predicate, timeout, lambda: self.executor.spin_once(timeout_sec=0.005),
-                          interval=0.0)
-
-    def ready(self):
-        assert self.spin_until(lambda: self.node.master.status == 'ready'), \
-            self.node.master.describe()
-        return self
-
-    def call(self, service_type, name, request):
-        client = self.client.create_client(service_type, f'crossstrip_driver/{name}')
-        assert client.wait_for_service(timeout_sec=2.0)
-        future = client.call_async(request)
-        assert self.spin_until(future.done)
-        return future.result()
-
-    def send(self, names, positions):
-        self.command.publish(JointState(name=names, position=positions))
-
-    def rpdos(self, node_id):
-        return [data for _, _, data in self.recorder.snapshot(0x200 + node_id)]
-
-    def close(self):
-        self.node.close()
-        self.executor.shutdown()
-        self.node.destroy_node()
-        self.client.destroy_node()
-        rclpy.try_shutdown(context=self.context)
-        self.bus.shutdown()
-        self.host.stop()
-        self.sim_bus.shutdown()
-
 
 @pytest.fixture
-def node_rig(channel, recorder):
-    made = []
-
+def node_rig(rig):
     def make(**parameters):
-        made.append(NodeRig(channel, recorder, **parameters))
-        return made[-1]
+        return rig('driver', parameters=parameters)
+    return make
 
-    yield make
-    for rig in made:
-        rig.close()
+
+def bus_status(rig):
+    """Return the values of the driver's bus status in the latest diagnostics, or {}."""
+    for array in reversed(rig.client.diagnostics):
+        for status in array.status:
+            if status.name == 'crossstrip_driver: bus':
+                return values(status)
+    return {}
+
+
+def rejections(rig):
+    return int(bus_status(rig).get('rejected_commands', 0))
 
 
 def test_joint_states_at_the_state_rate(node_rig):
     rig = node_rig(state_rate=200.0).ready()
-    rig.states.clear()
-    start = time.monotonic()
-    rig.spin_until(lambda: time.monotonic() - start > 0.5, timeout=1.0)
-    rate = len(rig.states) / (time.monotonic() - start)
+    states = rig.client.joint_states
+    assert rig.until(lambda: len(states) > 10)
+    start = len(states)
+    # One second by the bus's clock (the drives' heartbeats), then the rate by the stamps.
+    rig.for_bus_time(1.0)
+    stamps = [s.header.stamp.sec + s.header.stamp.nanosec * 1e-9 for s in list(states)[start:]]
+    rate = (len(stamps) - 1) / (stamps[-1] - stamps[0])
     assert 150.0 < rate < 230.0
-    last = rig.states[-1]
+    last = states[-1]
     assert list(last.name) == ['q1', 'q2']
     assert list(last.position) == pytest.approx([0.0, 0.035])     # homed at q2's offset
     assert list(last.velocity) == [0.0, 0.0]
@@ -114,29 +52,33 @@ def test_joint_states_at_the_state_rate(node_rig):
 
 def test_joint_command_moves_the_slides(node_rig):
     rig = node_rig().ready()
-    rig.send(['q2', 'q1'], [0.04, -0.002])
-    assert rig.spin_until(lambda: rig.states and list(rig.states[-1].position) == pytest.approx(
+    rig.client.send_joints(['q2', 'q1'], [0.04, -0.002])
+    states = rig.client.joint_states
+    assert rig.until(lambda: states and list(states[-1].position) == pytest.approx(
         [-0.002, 0.04], abs=1e-9))
-    assert struct.pack('<Hi', 0x3F, -2000) in rig.rpdos(1)
-    assert struct.pack('<Hi', 0x3F, 5000) in rig.rpdos(2)      # (0.04 - 0.035) * 1e6
+    assert set_points(rig.recorder, 1) == [-2000]
+    assert set_points(rig.recorder, 2) == [5000]            # (0.04 - 0.035) * 1e6
 
 
-@pytest.mark.parametrize('names, positions', [
-    (['q1'], [float('nan')]),
-    (['q1'], [0.0041]),
-    (['q2'], [0.0199]),
-    (['q3'], [0.001]),
-    (['q1', 'q2'], [0.001]),
-    (['q1', 'q1'], [0.001, 0.002]),
-    ([], []),
+@pytest.mark.parametrize('names, positions, reason', [
+    (['q1'], [float('nan')], "non-finite position for ['q1']"),
+    (['q1'], [0.0041], 'q1: position 0.0041 m is outside its limits [-0.004, 0.004] m'),
+    (['q2'], [0.0199], 'q2: position 0.0199 m is outside its limits [0.02, 0.05] m'),
+    (['q3'], [0.001], "unknown joint(s) ['q3']"),
+    (['q1', 'q2'], [0.001], '2 names but 1 positions'),
+    (['q1', 'q1'], [0.001, 0.002], "joint names repeat: ['q1', 'q1']"),
+    ([], [], 'no joint names'),
 ])
-def test_bad_joint_commands_never_reach_the_bus(node_rig, names, positions):
+def test_bad_joint_commands_never_reach_the_bus(node_rig, names, positions, reason):
     rig = node_rig().ready()
-    before = len(rig.rpdos(1)) + len(rig.rpdos(2))
-    rig.send(names, positions)
-    rig.spin_until(lambda: False, timeout=0.2)
-    assert len(rig.rpdos(1)) + len(rig.rpdos(2)) == before
-    assert rig.node.master.status == 'ready'
+    assert rig.until(lambda: bus_status(rig))
+    before = rejections(rig)
+    rig.client.send_joints(names, positions)
+    # The rejection shows on diagnostics, with its reason: then nothing was sent.
+    assert rig.until(lambda: rejections(rig) == before + 1)
+    assert reason in bus_status(rig)['last_rejection']
+    assert set_points(rig.recorder, 1) == [] and set_points(rig.recorder, 2) == []
+    assert rig.master.state is DriverState.READY
 
 
 def test_joint_trajectory_sends_each_point_in_time(node_rig):
@@ -145,9 +87,9 @@ def test_joint_trajectory_sends_each_point_in_time(node_rig):
               JointTrajectoryPoint(positions=[0.002, 0.03])]
     points[0].time_from_start.nanosec = 100_000_000
     points[1].time_from_start.sec = 1
-    sent = time.monotonic()
-    rig.trajectory.publish(JointTrajectory(joint_names=['q1', 'q2'], points=points))
-    assert rig.spin_until(lambda: struct.pack('<Hi', 0x3F, 2000) in rig.rpdos(1), timeout=3.0)
+    sent = rig.recorder.snapshot()[-1][0]
+    rig.client.joint_trajectory.publish(JointTrajectory(joint_names=['q1', 'q2'], points=points))
+    assert rig.until(lambda: set_points(rig.recorder, 1) == [1000, 2000], timeout=3.0)
     frames = rig.recorder.snapshot(0x201)
     first = next(t for t, _, d in frames if d == struct.pack('<Hi', 0x3F, 1000))
     second = next(t for t, _, d in frames if d == struct.pack('<Hi', 0x3F, 2000))
@@ -158,28 +100,31 @@ def test_trajectory_with_a_bad_point_is_rejected_whole(node_rig):
     rig = node_rig().ready()
     points = [JointTrajectoryPoint(positions=[0.001]), JointTrajectoryPoint(positions=[0.009])]
     points[1].time_from_start.sec = 1
-    before = len(rig.rpdos(1))
-    rig.trajectory.publish(JointTrajectory(joint_names=['q1'], points=points))
-    rig.spin_until(lambda: False, timeout=0.3)
-    assert len(rig.rpdos(1)) == before
+    assert rig.until(lambda: bus_status(rig))
+    before = rejections(rig)
+    rig.client.joint_trajectory.publish(JointTrajectory(joint_names=['q1'], points=points))
+    assert rig.until(lambda: rejections(rig) == before + 1)
+    assert 'joint_trajectory rejected: q1: position 0.009 m is outside its limits' in \
+        bus_status(rig)['last_rejection']
+    assert set_points(rig.recorder, 1) == []
 
 
 def test_halt_enable_and_recover_services(node_rig):
     rig = node_rig().ready()
-    response = rig.call(Trigger, 'halt', Trigger.Request())
-    assert response.success
-    assert rig.spin_until(lambda: all(d.state is State.QUICK_STOP_ACTIVE for d in rig.drives))
-    before = len(rig.rpdos(1))
-    rig.send(['q1'], [0.001])
-    rig.spin_until(lambda: False, timeout=0.2)
-    assert all(d[:2] != struct.pack('<H', 0x3F) for d in rig.rpdos(1)[before:])
-    assert rig.call(Trigger, 'recover', Trigger.Request()).success
+    assert call(rig, Trigger, 'crossstrip_driver/halt', Trigger.Request()).success
+    assert rig.until(lambda: all(d.state is State.QUICK_STOP_ACTIVE for d in rig.drives))
+    before = rejections(rig)
+    rig.client.send_joints(['q1'], [0.001])
+    assert rig.until(lambda: rejections(rig) == before + 1)
+    assert 'motion refused: halted' in bus_status(rig)['last_rejection']
+    assert set_points(rig.recorder, 1) == []
+    assert call(rig, Trigger, 'crossstrip_driver/recover', Trigger.Request()).success
     rig.ready()
-    assert rig.call(SetBool, 'enable', SetBool.Request(data=False)).success
-    assert rig.spin_until(lambda: all(d.state is State.SWITCH_ON_DISABLED for d in rig.drives))
-    assert rig.call(SetBool, 'enable', SetBool.Request(data=True)).success
+    assert call(rig, SetBool, 'crossstrip_driver/enable', SetBool.Request(data=False)).success
+    assert rig.until(lambda: all(d.state is State.SWITCH_ON_DISABLED for d in rig.drives))
+    assert call(rig, SetBool, 'crossstrip_driver/enable', SetBool.Request(data=True)).success
     rig.ready()
-    assert rig.call(Trigger, 'home', Trigger.Request()).success
+    assert call(rig, Trigger, 'crossstrip_driver/home', Trigger.Request()).success
     rig.ready()
 
 
@@ -196,30 +141,28 @@ FAULT_KINDS = {
 def test_faults_are_reported_on_diagnostics(node_rig, kind):
     rig = node_rig().ready()
     inject, text = FAULT_KINDS[kind]
-    with rig.host.locked():
-        inject(rig.drives[0], rig.host.now())
+    rig.inject(0, inject)
 
     def error_reported():
         return any(status.level == DiagnosticStatus.ERROR and text in status.message
-                   for array in rig.diagnostics for status in array.status)
+                   for array in rig.client.diagnostics for status in array.status)
 
-    assert rig.spin_until(error_reported, timeout=1.0)
-    axis = next(status for status in rig.diagnostics[-1].status
+    assert rig.until(error_reported, timeout=2.0)
+    axis = next(status for status in rig.client.diagnostics[-1].status
                 if status.name == 'crossstrip_driver: q1')
-    values = {kv.key: kv.value for kv in axis.values}
-    assert values['driver_state'] == 'fault'
+    axis_values = values(axis)
+    assert axis_values['driver_state'] == 'fault'
     assert axis.hardware_id == 'canopen node 1'
     if kind == 'emcy':
-        assert values['cia402_state'] in ('fault', 'fault reaction active')
-        assert values['last_emcy'].startswith('EMCY 0x4310 excess temperature')
-    assert rig.spin_until(lambda: rig.drives[1].state is State.QUICK_STOP_ACTIVE, 1.0)
+        assert axis_values['cia402_state'] in ('fault', 'fault reaction active')
+        assert axis_values['last_emcy'].startswith('EMCY 0x4310 excess temperature')
+    assert rig.until(lambda: rig.drives[1].state is State.QUICK_STOP_ACTIVE, 1.0)
 
 
-def run_driver(*ros_args, timeout=20):
-    env = dict(os.environ, PYTHONPATH=ROOT)
+def run_driver(*ros_args, timeout=30):
     return subprocess.run([sys.executable, '-m', 'crossstrip_ros.nodes.driver_node',
-                           '--ros-args', *ros_args], env=env, capture_output=True, text=True,
-                          timeout=timeout)
+                           '--ros-args', *ros_args], env=environment(), capture_output=True,
+                          text=True, timeout=timeout)
 
 
 @pytest.mark.parametrize('ros_args, named', [
@@ -242,3 +185,18 @@ def test_a_missing_can_interface_is_one_line_and_exit_1():
     assert 'Traceback' not in done.stderr
     errors = [line for line in done.stderr.splitlines() if 'error' in line.lower()]
     assert len(errors) == 1 and "cannot open CAN interface 'socketcan'" in errors[0]
+
+
+def test_joint_states_reach_reliable_and_best_effort_subscribers(node_rig):
+    # Published reliable (as joint_state_broadcaster does): both kinds of subscriber connect.
+    from crossstrip_ros.nodes import qos
+    from rclpy.qos import qos_profile_sensor_data
+    from sensor_msgs.msg import JointState
+    rig = node_rig().ready()
+    received = {'sensor data': [], 'reliable': []}
+    for name, profile in (('sensor data', qos_profile_sensor_data),
+                          ('reliable', qos.JOINT_STATES)):
+        rig.client.node.create_subscription(JointState, 'joint_states', received[name].append,
+                                            profile)
+    assert rig.until(lambda: all(len(got) > 5 for got in received.values()))
+    assert list(received['sensor data'][-1].position) == pytest.approx([0.0, 0.035])

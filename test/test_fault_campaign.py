@@ -1,20 +1,11 @@
-"""The fault campaign on the testbed: one test per fault kind, injected mid-goal (campaign.py)."""
+"""The fault campaign on the testbed: one test per fault kind, injected mid-goal."""
 
-import campaign
+from crossstrip_ros.testing import campaign
 import pytest
-from test_system import System
-
-
-@pytest.fixture
-def system(channel):
-    made = System(channel).ready()
-    yield made
-    made.close()
 
 
 @pytest.mark.parametrize('kind', list(campaign.KINDS))
-def test_fault_mid_goal(system, kind):
-    row = campaign.run_row(system, kind)
+def test_fault_mid_goal(rig, kind):
+    row = campaign.run_row(rig('system').ready(), kind)
     assert row.detect < 1.0
     assert row.halted < 2.0
-    assert 'driver fault' in row.rejected

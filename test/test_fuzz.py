@@ -1,11 +1,12 @@
 """hypothesis-driven fuzzing of every input handler's core: nothing raises but a clear error."""
 
 import math
+import re
 
-from crossstrip_ros.driver.commands import parse_joint_command, parse_trajectory
+from crossstrip_ros.driver.commands import limit_violation, parse_joint_command, \
+    parse_trajectory
 from crossstrip_ros.kinematics import CrossStripModel
-from crossstrip_ros.trajectory import GoalExecutor, TipGoal
-from crossstrip_ros.trajectory.executor import TERMINAL
+from crossstrip_ros.trajectory import GoalExecutor, TERMINAL, TipGoal
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -17,13 +18,22 @@ wild = st.one_of(floats, st.just(1e308), st.just(-1e308), st.just(5e-324), st.in
 names = st.lists(st.sampled_from(['q1', 'q2', 'q3', '', 'Q1']), max_size=4)
 
 
+# Every way a command can be refused, and nothing else (the reason names the cause).
+COMMAND_ERRORS = re.compile(r'no joint names|\d+ names but \d+ positions|joint names repeat: '
+                            r"\[.*\]|unknown joint\(s\) \[.*\] \(joints: \['q1', 'q2'\]\)|"
+                            r'non-finite position for \[.*\]')
+TRAJECTORY_ERRORS = re.compile(r'no points|point \d+: (' + COMMAND_ERRORS.pattern + r'|'
+                               r'time_from_start .* s is not a finite non-negative time|'
+                               r'time_from_start .* s does not increase \(previous .* s\))')
+
+
 @settings(max_examples=500, deadline=None)
 @given(names, st.lists(wild, max_size=4))
 def test_joint_commands_parse_or_say_why(joint_names, positions):
     try:
         command = parse_joint_command(joint_names, positions, JOINTS)
     except ValueError as error:
-        assert str(error)
+        assert COMMAND_ERRORS.fullmatch(str(error)), str(error)
         return
     # Accepted: known names once each, one finite float each.
     assert set(command) <= set(JOINTS) and len(command) == len(joint_names)
@@ -36,7 +46,7 @@ def test_trajectories_parse_or_say_why(joint_names, points):
     try:
         plan = parse_trajectory(joint_names, points, JOINTS)
     except ValueError as error:
-        assert str(error)
+        assert TRAJECTORY_ERRORS.fullmatch(str(error)), str(error)
         return
     times = [t for t, _ in plan]
     assert times == sorted(times) and len(set(times)) == len(times) and times[0] >= 0.0
@@ -48,18 +58,14 @@ def in_limits(command):
 
 @settings(max_examples=300, deadline=None)
 @given(st.dictionaries(st.sampled_from(['q1', 'q2', 'q9']), wild, max_size=3))
-def test_the_master_check_lets_only_in_limit_targets_through(command):
-    # SlideMaster.check without a bus: the same rule, bound to two axes' limits.
-    from crossstrip_ros.driver.master import SlideMaster
-
-    class Axis:
-        def __init__(self, joint):
-            self.config = type('Config', (), {'joint': joint, 'limits': LIMITS[joint]})
-
-    master = SlideMaster.__new__(SlideMaster)
-    master.axes = [Axis('q1'), Axis('q2')]
-    reason = master.check(command)
-    if not reason:
+def test_the_limit_check_lets_only_in_limit_targets_through(command):
+    reason = limit_violation(command, LIMITS)
+    if reason:
+        assert re.fullmatch(r"unknown joint 'q9' \(joints: q1, q2\)|"
+                            r'q[12]: position .* is not a finite number|'
+                            r'q[12]: position .* m is outside its limits \[.*, .*\] m',
+                            reason), reason
+    else:
         assert all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in
                    command.values())
         assert in_limits(command)

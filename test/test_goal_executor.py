@@ -3,8 +3,8 @@
 import math
 
 from crossstrip_ros.kinematics import CrossStripModel
-from crossstrip_ros.trajectory import GoalExecutor, Settings, TipGoal
-from crossstrip_ros.trajectory.executor import goal_id_from_stamp, TERMINAL
+from crossstrip_ros.trajectory import goal_id_from_stamp, GoalExecutor, Settings, TERMINAL, \
+    TipGoal
 import pytest
 
 MODEL = CrossStripModel()

@@ -3,7 +3,7 @@
 import math
 
 from crossstrip_ros.kinematics import CrossStripModel, REACHED_TOLERANCE
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 import numpy as np
 import pytest
@@ -169,3 +169,28 @@ def test_absurdly_far_goals_are_unreachable_not_errors(goal):
 def test_bad_input_raises_value_error(kwargs):
     with pytest.raises(ValueError):
         MODEL.inverse(**kwargs)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.floats(-0.004, 0.004).filter(lambda v: abs(v) > 1e-5), st.floats(0.020, 0.050))
+def test_root_polishing_agrees_with_brentq(q1, q2):
+    # The IK's own Anderson-Bjorck regula falsi against scipy's Brent on the same bracket of f.
+    from crossstrip_ros.kinematics import inverse
+    from scipy.optimize import brentq
+    x, z = (float(v) / MODEL.length for v in MODEL.tip(q1, q2))
+    w = 1.0 - z
+    rho2 = x * x + z * z
+    grid = inverse._root_grid(-0.004 * 2 / 0.004, 0.004 * 2 / 0.004, w)
+    values = inverse._residual_array(grid, x, w, rho2)
+
+    def f(k):
+        return inverse._residual(k, x, w, rho2)
+
+    cells = np.flatnonzero(values[:-1] * values[1:] < 0.0)
+    assume(len(cells) > 0)              # roots in pairs inside a cell (a fold) are f' work
+    for i in cells.tolist():
+        if f(grid[i]) * f(grid[i + 1]) >= 0.0:
+            continue                        # a root on a grid point: nothing to polish
+        ours = inverse._bracketed_root(f, grid[i], values[i], grid[i + 1], values[i + 1])
+        theirs = brentq(f, grid[i], grid[i + 1], xtol=1e-15, rtol=4 * np.finfo(float).eps)
+        assert ours == pytest.approx(theirs, abs=1e-12)

@@ -3,19 +3,10 @@
 import math
 
 from crossstrip_ros.kinematics import CrossStripModel
-from crossstrip_ros.kinematics.shapes import quaternion_about_y, sheath_segments
-from crossstrip_ros.nodes.kinematics_node import KinematicsNode
-from geometry_msgs.msg import PoseStamped
-from helpers import wait_until
-from nav_msgs.msg import Path
+from crossstrip_ros.kinematics.shapes import quaternion_about_y
 import numpy as np
 import pytest
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, QoSProfile
-from sensor_msgs.msg import JointState
-from visualization_msgs.msg import Marker, MarkerArray
+from visualization_msgs.msg import Marker
 
 MODEL = CrossStripModel()
 
@@ -26,68 +17,31 @@ def test_quaternion_is_a_rotation_about_y():
     assert (x, z) == (0.0, 0.0) and y == pytest.approx(w) == pytest.approx(math.sqrt(0.5))
 
 
-def test_sheath_cylinders_tile_the_backbone():
-    points = MODEL.backbone(0.003, 0.04, 11)
-    centres, quaternions, lengths = sheath_segments(points)
-    assert centres.shape == (10, 3) and quaternions.shape == (10, 4)
-    assert np.sum(lengths) == pytest.approx(MODEL.length, rel=1e-3)    # chords of short arcs
-    assert np.all(centres[:, 1] == 0.0)
-
-
-class Bench:
-    def __init__(self, **parameters):
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context)
-        self.node = KinematicsNode(context=self.context, parameter_overrides=[
-            Parameter(k, value=v) for k, v in parameters.items()])
-        self.client = rclpy.create_node('kinematics_client', context=self.context)
-        latched = QoSProfile(depth=100, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.paths, self.tips, self.markers = [], [], []
-        self.client.create_subscription(Path, 'backbone', self.paths.append, latched)
-        self.client.create_subscription(PoseStamped, 'tip_pose', self.tips.append, latched)
-        self.client.create_subscription(MarkerArray, 'backbone_markers', self.markers.append,
-                                        latched)
-        self.joints = self.client.create_publisher(JointState, 'joint_states', 10)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.executor.add_node(self.client)
-
-    def publish(self, names, positions, sec=1, nanosec=0):
-        # Messages sent before discovery matched the node's subscription would be lost.
-        assert self.spin_until(lambda: self.joints.get_subscription_count() > 0)
-        msg = JointState(name=names, position=positions)
-        msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
-        self.joints.publish(msg)
-
-    def spin_until(self, predicate, timeout=2.0):
-        return wait_until(predicate, timeout, lambda: self.executor.spin_once(timeout_sec=0.01),
-                          interval=0.0)
-
-    def close(self):
-        self.executor.shutdown()
-        self.node.destroy_node()
-        self.client.destroy_node()
-        rclpy.try_shutdown(context=self.context)
-
-
 @pytest.fixture
-def bench():
-    made = []
-
+def kinematics(rig):
     def make(**parameters):
-        made.append(Bench(**parameters))
-        return made[-1]
+        run = rig('kinematics', parameters=parameters)
+        # Messages sent before discovery matched the node's subscription would be lost.
+        client = run.client
+        publisher = client.publish_joint_state(['q1', 'q2'], [0.0, 0.03], sec=0)
+        assert run.until(lambda: publisher.get_subscription_count() > 0)
+        client.publish_joint_state(['q1', 'q2'], [0.0, 0.03], sec=0)
+        assert run.until(lambda: client.paths and client.tips and client.markers)
+        run.client.paths.clear(), run.client.tips.clear(), run.client.markers.clear()
+        return run
+    return make
 
-    yield make
-    for each in made:
-        each.close()
+
+def stamps(paths):
+    return [(p.header.stamp.sec, p.header.stamp.nanosec) for p in paths]
 
 
-def test_backbone_tip_and_markers_of_one_joint_state(bench):
-    run = bench(backbone_points=21)
-    run.publish(['q2', 'q1'], [0.04, 0.003], sec=7, nanosec=5)
-    assert run.spin_until(lambda: run.paths and run.tips and run.markers)
-    path, tip, markers = run.paths[-1], run.tips[-1], run.markers[-1]
+def test_backbone_tip_and_markers_of_one_joint_state(kinematics):
+    run = kinematics(backbone_points=21)
+    client = run.client
+    client.publish_joint_state(['q2', 'q1'], [0.04, 0.003], sec=7, nanosec=5)
+    assert run.until(lambda: client.paths and client.tips and client.markers)
+    path, tip, markers = client.paths[-1], client.tips[-1], client.markers[-1]
     assert path.header.frame_id == 'crossstrip_base'
     assert (path.header.stamp.sec, path.header.stamp.nanosec) == (7, 5)
     expected = MODEL.backbone(0.003, 0.04, 21)
@@ -120,21 +74,44 @@ def test_backbone_tip_and_markers_of_one_joint_state(bench):
     assert kinds['tip_disc'][0].pose == tip.pose
 
 
-def test_bad_joint_states_are_ignored(bench):
-    run = bench()
+def test_bad_joint_states_are_ignored(kinematics):
+    run = kinematics()
     for names, positions in ((['q1'], [0.001]), (['q1', 'q2'], [math.nan, 0.03]),
                              (['a', 'b'], [0.0, 0.03]), (['q1', 'q2'], [0.001, 0.5])):
-        run.publish(names, positions)
-    run.spin_until(lambda: False, timeout=0.3)
-    assert run.paths == []
-    run.publish(['q1', 'q2'], [0.001, 0.03])
-    assert run.spin_until(lambda: run.paths)
+        run.client.publish_joint_state(names, positions, sec=2)
+    # In order on one topic: once the good state's path is out, the bad ones made none.
+    run.client.publish_joint_state(['q1', 'q2'], [0.001, 0.03], sec=3)
+    assert run.until(lambda: run.client.paths)
+    assert stamps(run.client.paths) == [(3, 0)]
 
 
-def test_outputs_are_rate_limited_by_the_joint_state_stamps(bench):
-    run = bench(max_rate=10.0)
-    for step in range(20):                            # 20 states 10 ms apart: 0.2 s of data
-        run.publish(['q1', 'q2'], [0.0001 * step, 0.03], sec=1, nanosec=step * 10_000_000)
-    run.spin_until(lambda: False, timeout=0.5)
-    stamps = [p.header.stamp.nanosec for p in run.paths]
-    assert stamps == [0, 100_000_000]
+def test_outputs_are_rate_limited_by_the_joint_state_stamps(kinematics):
+    run = kinematics(max_rate=10.0)
+    published = []
+    for step in range(50):                            # 0.5 s of states 10 ms apart
+        stamp = (1, step * 10_000_000)
+        run.client.publish_joint_state(['q1', 'q2'], [0.0001 * step, 0.03], *stamp)
+        published.append(stamp)
+        run.executor.spin_once(timeout_sec=0.02)
+    run.client.publish_joint_state(['q1', 'q2'], [0.0, 0.03], sec=2)     # the last one
+    assert run.until(lambda: stamps(run.client.paths)[-1:] == [(2, 0)])
+    out = stamps(run.client.paths)[:-1]
+    seconds = [sec + nanosec * 1e-9 for sec, nanosec in out]
+    # At most one output per 0.1 s of stamps, each for a state that was published.
+    assert len(out) >= 3 and set(out) <= set(published)
+    assert all(b - a >= 0.1 - 1e-9 for a, b in zip(seconds, seconds[1:]))
+
+
+def test_joint_states_reach_the_node_from_best_effort_and_reliable_publishers(kinematics):
+    # Its subscription is best effort (sensor data): both kinds of publisher connect.
+    from crossstrip_ros.nodes import qos
+    from rclpy.qos import qos_profile_sensor_data
+    from sensor_msgs.msg import JointState
+    run = kinematics()
+    for second, profile in ((4, qos_profile_sensor_data), (5, qos.JOINT_STATES)):
+        publisher = run.client.node.create_publisher(JointState, 'joint_states', profile)
+        assert run.until(lambda: publisher.get_subscription_count() > 0)
+        msg = JointState(name=['q1', 'q2'], position=[0.001, 0.03])
+        msg.header.stamp.sec = second
+        publisher.publish(msg)
+        assert run.until(lambda: stamps(run.client.paths)[-1:] == [(second, 0)])

@@ -6,8 +6,9 @@ from pathlib import Path
 from crossstrip_ros.kinematics import CrossStripModel
 from crossstrip_ros.measured.calibration import calibrate, write_yaml
 from crossstrip_ros.measured.cli import report_main, workspace_main
-from crossstrip_ros.measured.data import load_csv, MeasurementError, save_csv, synthesize
+from crossstrip_ros.measured.data import load_csv, MeasurementError, save_csv
 from crossstrip_ros.measured.report import evaluate, summarize
+from crossstrip_ros.measured.synthetic import synthesize
 from crossstrip_ros.nodes.kinematics_node import KinematicsNode
 import numpy as np
 import pytest
@@ -79,8 +80,9 @@ def test_paper_model_on_its_own_data_has_no_error():
 
 
 def test_calibration_recovers_the_parameters():
-    data = synthesize(TRUE, PAPER_Q1, PAPER_Q2, noise=1e-4, out_of_plane=1e-3,
-                      base_rotation=0.02, seed=7)
+    turned = CrossStripModel(0.078, 0.0045, length_change=0.3, q1_offset=0.0002,
+                             q2_offset=-0.0015, base_rotation=0.02)
+    data = synthesize(turned, PAPER_Q1, PAPER_Q2, noise=1e-4, out_of_plane=1e-3, seed=7)
     result = calibrate(data)
     values, sigma = result.values, result.uncertainties
     # Stated tolerances (0.1 mm noise on 315 points): d 0.01 mm, q1 offset 0.01 mm, q2 offset

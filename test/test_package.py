@@ -65,8 +65,7 @@ def test_ament_index_registers_the_package(installed):
 def test_every_executable_answers_help_from_the_ament_index_path(installed):
     prefix, env = installed
     executables = {path.name for path in (prefix / 'lib' / 'crossstrip_ros').iterdir()}
-    assert CONTRACT_EXECUTABLES | EXTRA_EXECUTABLES == executables
-    assert executables <= CONTRACT_EXECUTABLES | EXTRA_EXECUTABLES
+    assert executables == CONTRACT_EXECUTABLES | EXTRA_EXECUTABLES
     for name in sorted(executables):
         done = subprocess.run([str(prefix / 'lib' / 'crossstrip_ros' / name), '--help'],
                               env=env, capture_output=True, text=True, timeout=60,

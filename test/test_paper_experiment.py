@@ -1,7 +1,7 @@
 """The main job: the paper's 35-configuration grid from the model."""
 
+from crossstrip_ros.demo.paper_experiment import experiment_grid, main
 from crossstrip_ros.kinematics import CrossStripModel
-from crossstrip_ros.paper_experiment import experiment_grid, main
 import pytest
 
 

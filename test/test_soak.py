@@ -1,20 +1,20 @@
 """The soak's short form: 60 s (CROSSSTRIP_SOAK_SECONDS), nothing lost, nothing crashed."""
 
 import os
-from pathlib import Path
-import sys
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'bench'))
-
-import soak  # noqa: E402
+from crossstrip_ros.testing.soak import soak
 
 SECONDS = float(os.environ.get('CROSSSTRIP_SOAK_SECONDS', '60'))
 
 
 def test_soak_loses_no_goal_and_never_crashes():
-    result = soak.soak(SECONDS, seed=2015, progress=lambda line: None)
-    assert result['sent'] > SECONDS / 5
-    assert result['lost'] == [] and result['doubled'] == [] and result['crashes'] == []
-    assert sum(result['terminal'].values()) == result['sent']
-    assert result['terminal'].get('succeeded', 0) > 0 and result['terminal'].get('rejected', 0)
-    assert result['memory_end'] < result['memory_start'] + 50.0
+    result = soak(SECONDS, seed=2015, progress=lambda line: None)
+    summary = {k: v for k, v in result.items() if k not in ('lost', 'doubled')}
+    assert result['sent'] > SECONDS / 5, summary
+    assert result['lost'] == [] and result['doubled'] == [], result
+    assert result['crashes'] == [], summary
+    assert sum(result['terminal'].values()) == result['sent'], summary
+    assert result['terminal'].get('succeeded', 0) > 0, summary
+    assert result['terminal'].get('rejected', 0) > 0, summary
+    assert result['memory_end'] < result['memory_start'] + 50.0, summary
+    assert result['driver_ready'], summary

@@ -29,8 +29,11 @@ HOMING_SPEEDS = 0x6099
 HOMING_ACCELERATION = 0x609A
 
 # Objects without which the master cannot drive a slide (contract: stop with an error).
-MANDATORY_OBJECTS = (CONTROLWORD, STATUSWORD, MODES_OF_OPERATION, MODES_OF_OPERATION_DISPLAY,
-                     POSITION_ACTUAL_VALUE, TARGET_POSITION)
+MANDATORY_OBJECTS = {CONTROLWORD: 'controlword', STATUSWORD: 'statusword',
+                     MODES_OF_OPERATION: 'modes of operation',
+                     MODES_OF_OPERATION_DISPLAY: 'modes of operation display',
+                     POSITION_ACTUAL_VALUE: 'position actual value',
+                     TARGET_POSITION: 'target position'}
 
 # Modes of operation (0x6060).
 PROFILE_POSITION_MODE = 1
@@ -43,8 +46,6 @@ HOMING_ON_NEGATIVE_LIMIT_SWITCH = 17
 # PDO mapping entries: index << 16 | subindex << 8 | bit length.
 RPDO1_ENTRIES = ((CONTROLWORD, 0, 16), (TARGET_POSITION, 0, 32))
 TPDO1_ENTRIES = ((STATUSWORD, 0, 16), (POSITION_ACTUAL_VALUE, 0, 32))
-RPDO1_FORMAT = '<Hi'      # controlword u16, target position i32
-TPDO1_FORMAT = '<Hi'      # statusword u16, position actual i32
 PDO_INVALID = 0x80000000
 TRANSMISSION_EVENT = 255   # asynchronous, event timer / on change (manufacturer specific 254)
 TRANSMISSION_SYNC = 1      # on every SYNC
@@ -69,8 +70,3 @@ NMT_BOOT_UP = 0x00
 NMT_STOPPED = 0x04
 NMT_OPERATIONAL = 0x05
 NMT_PRE_OPERATIONAL_STATE = 0x7F
-
-
-def mapping_entry(index, subindex, bits):
-    """Return the 32-bit PDO mapping entry for one object."""
-    return index << 16 | subindex << 8 | bits

@@ -1,7 +1,8 @@
 """Joint units to drive counts and back: counts = (q - offset) * counts_per_meter."""
 
 from dataclasses import dataclass
-import math
+
+from crossstrip_ros.validation import finite, require
 
 INT32_MIN, INT32_MAX = -2 ** 31, 2 ** 31 - 1
 
@@ -14,11 +15,9 @@ class JointScaling:
     offset: float = 0.0
 
     def __post_init__(self):
-        if not (math.isfinite(self.counts_per_meter) and self.counts_per_meter != 0.0):
-            raise ValueError(f'counts_per_meter must be finite and non-zero, '
-                             f'got {self.counts_per_meter!r}')
-        if not math.isfinite(self.offset):
-            raise ValueError(f'offset must be finite, got {self.offset!r}')
+        require(finite('counts_per_meter', self.counts_per_meter) != 0.0,
+                f'counts_per_meter must be finite and non-zero, got {self.counts_per_meter!r}')
+        finite('offset', self.offset)
 
     def to_counts(self, position):
         """Return the drive position (counts, rounded to the nearest count) for a joint value."""

@@ -1,26 +1,31 @@
 """
-One slide drive as the master sees it: SDO work on a worker thread, PDOs and supervision.
+One slide drive as the master sees it, cycle by cycle: feedback, supervision, set-points.
 
-Threads: the python-can Notifier thread only stores what arrives (TPDO, heartbeat, EMCY) under a
-lock; SDO transfers run on this axis's own single worker thread (canopen's SDO client is not
-thread-safe, and SDO must never block the Notifier); everything else runs in :meth:`Axis.step`,
-called periodically by the owner, and never blocks.
+canopen does the protocol: the node's NMT master (commands, heartbeat callbacks), its EMCY
+consumer and its PDO maps (RPDO1 out, TPDO1 in). Threads: canopen's callbacks run on the
+python-can Notifier thread and only store what arrives, under a lock; SDO work (boot and
+configuration, mode changes) runs on this axis's own single worker thread, because canopen's
+SDO client is not thread-safe and must never block the Notifier; everything else runs in
+:meth:`Axis.step`, called periodically by the owner, and never blocks.
 """
 
 from collections import deque
 from concurrent.futures import ThreadPoolExecutor
 import logging
-import struct
+import math
 import threading
 import time
 
 import can
 import canopen
-from canopen.sdo.exceptions import SdoAbortedError, SdoCommunicationError
 from crossstrip_ros.cia402 import objects as od
 from crossstrip_ros.cia402 import statemachine as sm
-from crossstrip_ros.cia402.codes import emcy_text, sdo_abort_text
+from crossstrip_ros.cia402.codes import emcy_text
 from crossstrip_ros.cia402.statemachine import decode_state, next_controlword, State
+from crossstrip_ros.driver.configuration import AxisError, DriveSetup, load_dictionary, \
+    NO_HOMING
+from crossstrip_ros.driver.state import Feedback, HomingPhase
+from crossstrip_ros.driver.supervision import frame_time, LinkMonitor
 
 _LOG = logging.getLogger(__name__)
 
@@ -28,30 +33,16 @@ _LOG = logging.getLogger(__name__)
 _SET_POINT = sm.ENABLE_OPERATION | sm.CW_NEW_SET_POINT | sm.CW_CHANGE_SET_IMMEDIATELY   # 0x3F
 _HOLD_SET_POINT = sm.ENABLE_OPERATION | sm.CW_CHANGE_SET_IMMEDIATELY                     # 0x2F
 _HOMING_START = sm.ENABLE_OPERATION | sm.CW_HOMING_START                                 # 0x1F
-_RESEND_AFTER = 0.1    # s before an unanswered controlword is sent again
+_RESEND_AFTER = 0.1       # s before an unanswered controlword is sent again
 _VELOCITY_WINDOW = 0.01   # s of feedback the velocity estimate spans (two TPDOs at 5 ms)
+_NMT_NAMES = {od.NMT_BOOT_UP: 'booting (it restarted)', od.NMT_STOPPED: 'stopped',
+              od.NMT_PRE_OPERATIONAL_STATE: 'pre-operational'}
+
+__all__ = ['Axis', 'AxisError', 'SendError', 'load_dictionary']
 
 
-class AxisError(Exception):
-    """A drive could not be booted, configured or driven; the message says why."""
-
-
-def load_dictionary(eds, node_id, joint):
-    """Load and check a drive's object dictionary; raise ValueError naming what is wrong."""
-    try:
-        dictionary = canopen.import_od(eds, node_id=node_id)
-    except (OSError, ValueError, KeyError) as error:
-        raise ValueError(f'{joint}: cannot read the object dictionary {eds!r}: {error}') from None
-    for index in od.MANDATORY_OBJECTS:
-        if index not in dictionary:
-            names = {od.CONTROLWORD: 'controlword', od.STATUSWORD: 'statusword',
-                     od.MODES_OF_OPERATION: 'modes of operation',
-                     od.MODES_OF_OPERATION_DISPLAY: 'modes of operation display',
-                     od.POSITION_ACTUAL_VALUE: 'position actual value',
-                     od.TARGET_POSITION: 'target position'}
-            raise ValueError(f'{joint}: the object dictionary {eds!r} lacks the mandatory '
-                             f'object 0x{index:04X} ({names[index]})')
-    return dictionary
+class SendError(AxisError):
+    """A frame could not be sent: the CAN interface failed."""
 
 
 class Axis:
@@ -64,45 +55,48 @@ class Axis:
     master : MasterConfig
     network : canopen.Network
         Connected network the drive is on.
-    dictionary : canopen.ObjectDictionary, optional
-        The drive's dictionary, already loaded by :func:`load_dictionary`.
+    dictionary : canopen.ObjectDictionary
+        The drive's dictionary, loaded by :func:`load_dictionary`.
+    sync_count : callable, optional
+        Returns how many SYNCs the master has sent (TPDOs on SYNC are judged by it).
 
     """
 
-    def __init__(self, config, master, network, dictionary=None):
+    def __init__(self, config, master, network, dictionary, sync_count=lambda: 0):
         self.config = config
         self.master = master
-        self.network = network
         self.scaling = config.scaling
-        if dictionary is None:
-            dictionary = load_dictionary(config.eds, config.node_id, config.joint)
         self.node = canopen.RemoteNode(config.node_id, dictionary)
         network.add_node(self.node)
         self.node.sdo.RESPONSE_TIMEOUT = master.sdo_timeout
         self.node.sdo.MAX_RETRIES = 1     # canopen counts attempts: 1 = no retry, fail fast
+        self._sync_count = sync_count
         self._worker = ThreadPoolExecutor(1, thread_name_prefix=f'sdo-{config.joint}')
         self._lock = threading.Lock()
         self._bootup = threading.Event()
         self._started = threading.Event()
         self._restarted = False
         # Written on the Notifier thread, read under the lock.
+        self.link = LinkMonitor()
         self._statusword = None
         self._position = None
-        self._feedback_time = None
-        self._heartbeat_time = None
         self._nmt_state = None
         self._emcys = deque()
-        self._history = deque()
+        self._history = deque()        # (bus time, counts) of the last _VELOCITY_WINDOW
+        self.malformed_frames = 0
+        self._last_arrival = None      # time.monotonic() of the latest frame's arrival
         self.last_emcy = ''
-        id_ = config.node_id
-        network.subscribe(od.TPDO1_BASE + id_, self._on_tpdo)
-        network.subscribe(od.HEARTBEAT_BASE + id_, self._on_heartbeat)
-        network.subscribe(od.EMCY_BASE + id_, self._on_emcy)
+        self.node.nmt.add_heartbeat_callback(self._on_heartbeat)
+        self.node.emcy.add_callback(self._on_emcy)
+        self._tpdo = self.node.tpdo[1]
+        self._tpdo.add_callback(self._on_tpdo)
+        self._rpdo = self.node.rpdo[1]
         # Owned by step() (the owner's thread).
         self.warnings = []
         self.operational = False
         self.power_target = None
-        self.homed = False
+        self.homed = config.homing_method == NO_HOMING
+        self.homing_record = ''        # the last homing: positions before and after
         self._job = None
         self._job_name = ''
         self._controlword = None
@@ -110,61 +104,72 @@ class Axis:
         self._target = None            # counts of the last set-point sent
         self._pending_target = None    # counts waiting for the handshake
         self._awaiting_ack = False
-        self._homing = None            # None, 'mode', 'start', 'running', 'restore'
+        self._homing = None            # a HomingPhase while homing
         self._homing_deadline = 0.0
+        self._homing_from = None
         self._faulted = False
-        self._watch_from = 0.0         # supervision ignores silence before this instant
 
     # -- Notifier thread: store only --------------------------------------------------------
 
-    def _on_tpdo(self, can_id, data, timestamp):
-        if len(data) < 6:
+    def _on_tpdo(self, pdo):
+        if len(pdo.data) * 8 < pdo.length:
+            with self._lock:
+                self.malformed_frames += 1
             return
-        statusword, position = struct.unpack_from(od.TPDO1_FORMAT, data)
-        now = time.monotonic()
+        statusword, position = pdo[od.STATUSWORD].raw, pdo[od.POSITION_ACTUAL_VALUE].raw
+        arrival = time.monotonic()
+        when = frame_time(pdo.timestamp, arrival)
         with self._lock:
-            self._statusword, self._position, self._feedback_time = statusword, position, now
-            self._history.append((now, position))
-            while self._history and now - self._history[0][0] > _VELOCITY_WINDOW:
+            self._last_arrival = arrival
+            self._statusword, self._position = statusword, position
+            self.link.heard(when, feedback=True, syncs=self._sync_count())
+            self._history.append((when, position))
+            while self._history and when - self._history[0][0] > _VELOCITY_WINDOW:
                 self._history.popleft()
 
-    def _on_heartbeat(self, can_id, data, timestamp):
-        if not data:
-            return
+    def _on_heartbeat(self, state):
+        arrival = time.monotonic()
+        when = frame_time(self.node.nmt.timestamp, arrival)
         with self._lock:
-            self._heartbeat_time, self._nmt_state = time.monotonic(), data[0] & 0x7F
-        if data[0] == od.NMT_BOOT_UP:
+            self._last_arrival = arrival
+            self.link.heard(when, heartbeat=True)
+            self._nmt_state = state
+        if state == od.NMT_BOOT_UP:
             if self.operational:
                 self._restarted = True      # not our reset: the drive restarted by itself
             self._bootup.set()
-        elif data[0] & 0x7F == od.NMT_OPERATIONAL:
+        elif state == od.NMT_OPERATIONAL:
             self._started.set()
 
-    def _on_emcy(self, can_id, data, timestamp):
-        if len(data) < 3:
-            return
-        code, register = struct.unpack_from('<HB', data)
+    def _on_emcy(self, error):
         with self._lock:
-            self._emcys.append((code, register))
+            self.link.heard(frame_time(error.timestamp, time.monotonic()))
+            self._emcys.append((error.code, error.register))
 
     # -- feedback ---------------------------------------------------------------------------
 
-    def feedback(self):
-        """Return (statusword, position m, velocity m/s, feedback age s, heartbeat age s)."""
-        now = time.monotonic()
+    @property
+    def latest_frame(self):
+        """Return the bus time of the drive's latest frame (None before any)."""
+        with self._lock:
+            return self.link.latest
+
+    def feedback(self, bus_now=None):
+        """Return the axis's Feedback; ages are by the bus's clock at ``bus_now``."""
         with self._lock:
             statusword, position = self._statusword, self._position
-            feedback_age = None if self._feedback_time is None else now - self._feedback_time
-            heartbeat_age = None if self._heartbeat_time is None else now - self._heartbeat_time
             history = list(self._history)
+            heard = (self.link.feedback, self.link.heartbeat)
+        feedback_age, heartbeat_age = (None if t is None or bus_now is None else bus_now - t
+                                       for t in heard)
         if position is None:
-            return statusword, None, None, feedback_age, heartbeat_age
+            return Feedback(statusword, None, None, feedback_age, heartbeat_age)
         velocity = 0.0
         if len(history) >= 2 and history[-1][0] > history[0][0]:
             velocity = ((history[-1][1] - history[0][1]) / (history[-1][0] - history[0][0])
                         / self.scaling.counts_per_meter)
-        return statusword, self.scaling.to_meters(position), velocity, feedback_age, \
-            heartbeat_age
+        return Feedback(statusword, self.scaling.to_meters(position), velocity, feedback_age,
+                        heartbeat_age)
 
     @property
     def state(self):
@@ -198,35 +203,14 @@ class Axis:
         """Return True while an SDO job runs."""
         return self._job is not None
 
-    def _write(self, index, subindex, value, optional=False):
-        """SDO-write one object (worker thread); skip a missing optional one with a warning."""
-        dictionary = self.node.object_dictionary
-        entry = dictionary.get(index)
-        if entry is not None and not isinstance(entry, canopen.objectdictionary.ODVariable):
-            entry = entry.get(subindex)
-        name = f'0x{index:04X}:{subindex:02X}'
-        if entry is None:
-            if optional:
-                message = (f"{self.config.joint}: the drive's dictionary lacks {name}; "
-                           'not configured')
-                if message not in self.warnings:
-                    self.warnings.append(message)
-                    _LOG.warning(message)
-                return
-            raise AxisError(f"{self.config.joint}: the drive's dictionary lacks {name}")
-        name = f'{name} ({entry.name})'
-        variable = self.node.sdo[index] if subindex == 0 and isinstance(
-            dictionary[index], canopen.objectdictionary.ODVariable) else \
-            self.node.sdo[index][subindex]
-        try:
-            variable.raw = value
-        except SdoAbortedError as error:
-            raise AxisError(f'{self.config.joint} (node {self.config.node_id}): writing {value} '
-                            f'to {name} failed: {sdo_abort_text(error.code)}') from None
-        except SdoCommunicationError as error:
-            raise AxisError(f'{self.config.joint} (node {self.config.node_id}): writing {name} '
-                            f'timed out ({error}; SDO timeout '
-                            f'{self.master.sdo_timeout} s)') from None
+    def read_object(self, index, subindex=0):
+        """Read an object over SDO on the axis's worker; return a Future of its bytes."""
+        return self._worker.submit(self.node.sdo.upload, index, subindex)
+
+    def _warn(self, message):
+        if message not in self.warnings:
+            self.warnings.append(message)
+            _LOG.warning(message)
 
     def start_boot(self, keep_homing=False):
         """
@@ -236,114 +220,21 @@ class Axis:
         the drive's position; only a drive that restarted by itself must be homed again.
         """
         self.operational = False
-        self.homed = self.homed and keep_homing and not self._restarted
+        self.homed = self.config.homing_method == NO_HOMING or (
+            self.homed and keep_homing and not self._restarted)
         self._restarted = False
         self._controlword = None
         self._awaiting_ack = False
         self._homing = None
-        self._submit('boot', self._boot_and_configure)
-
-    def _boot_and_configure(self):
-        master = self.master
-        joint, node_id = self.config.joint, self.config.node_id
-        for _ in range(master.boot_retries + 1):
-            self._bootup.clear()
-            self.network.send_message(od.NMT_COB_ID, bytes([od.NMT_RESET_COMMUNICATION,
-                                                            node_id]))
-            if self._bootup.wait(master.boot_timeout):
-                break
-        else:
-            raise AxisError(f'{joint}: drive node {node_id} did not answer: no boot-up message '
-                            f'within {master.boot_timeout} s after each of '
-                            f'{master.boot_retries + 1} NMT reset communication commands')
-        # A boot-up the drive sent on its own (it power-cycled) can arrive just after we cleared
-        # the event, and our reset's own boot-up later, in the middle of the configuration,
-        # which the reset would then have wiped. So configure until no boot-up arrived during it.
-        for _ in range(master.boot_retries + 2):
-            self._bootup.clear()
-            self._check_device_type()
-            self._configure()
-            if not self._bootup.is_set():
-                break
-            _LOG.warning('%s: drive node %d restarted while being configured; configuring '
-                         'again', joint, node_id)
-        else:
-            raise AxisError(f'{joint}: drive node {node_id} keeps restarting while being '
-                            f'configured')
-        self._started.clear()
-        self.network.send_message(od.NMT_COB_ID, bytes([od.NMT_START, node_id]))
-        # Operational once its own heartbeat says so (the drive's last one said pre-operational).
-        if not self._started.wait(master.boot_timeout):
-            raise AxisError(f'{joint}: drive node {node_id} did not report NMT operational '
-                            f'within {master.boot_timeout} s after NMT start')
-
-    def _check_device_type(self):
-        """Read 0x1000 until the drive answers; warn if it is not a CiA 402 device."""
-        # A boot-up the drive sent just before our reset (it power-cycled by itself) can
-        # arrive after it, while the drive is rebooting again and deaf: retry the first SDO.
-        joint, node_id = self.config.joint, self.config.node_id
-        for _ in range(self.master.boot_retries + 2):
-            try:
-                device_type = int.from_bytes(self.node.sdo.upload(0x1000, 0)[:4], 'little')
-                break
-            except SdoCommunicationError:
-                continue
-            except SdoAbortedError as error:
-                raise AxisError(f'{joint} (node {node_id}): reading the device type failed: '
-                                f'{sdo_abort_text(error.code)}') from None
-        else:
-            raise AxisError(f'{joint}: drive node {node_id} sent its boot-up message but does '
-                            f'not answer SDO requests (timeout {self.master.sdo_timeout} s)')
-        if device_type & 0xFFFF != 402:
-            message = (f'{joint}: drive node {node_id} reports device type 0x{device_type:08X}, '
-                       f'not a CiA 402 drive profile')
-            if message not in self.warnings:
-                self.warnings.append(message)
-                _LOG.warning(message)
-
-    def _configure(self):
-        config, master, scaling = self.config, self.master, self.config.scaling
-        node_id = config.node_id
-        self._write(od.PRODUCER_HEARTBEAT_TIME, 0, round(master.heartbeat_period * 1000))
-        self._write(od.CONSUMER_HEARTBEAT_TIME, 1,
-                    master.master_node_id << 16 | round(master.consumer_timeout * 1000),
-                    optional=True)
-        self._configure_pdo(od.RPDO1_COMMUNICATION, od.RPDO1_MAPPING, od.RPDO1_BASE + node_id,
-                            od.TRANSMISSION_EVENT, None, od.RPDO1_ENTRIES)
-        if master.feedback_sync:
-            kind, timer = od.TRANSMISSION_SYNC, None
-        else:
-            kind, timer = od.TRANSMISSION_EVENT, max(1, round(master.feedback_period * 1000))
-        self._configure_pdo(od.TPDO1_COMMUNICATION, od.TPDO1_MAPPING, od.TPDO1_BASE + node_id,
-                            kind, timer, od.TPDO1_ENTRIES)
-        self._write(od.PROFILE_VELOCITY, 0, scaling.speed_to_counts(config.velocity), True)
-        self._write(od.PROFILE_ACCELERATION, 0, scaling.speed_to_counts(config.acceleration),
-                    True)
-        self._write(od.PROFILE_DECELERATION, 0, scaling.speed_to_counts(config.deceleration),
-                    True)
-        low, high = scaling.limits_to_counts(config.limits)
-        self._write(od.SOFTWARE_POSITION_LIMIT, 1, low, True)
-        self._write(od.SOFTWARE_POSITION_LIMIT, 2, high, True)
-        self._write(od.HOMING_METHOD, 0, config.homing_method, True)
-        self._write(od.HOMING_SPEEDS, 1, scaling.speed_to_counts(config.homing_speed), True)
-        self._write(od.HOMING_SPEEDS, 2, scaling.speed_to_counts(config.homing_zero_speed), True)
-        self._write(od.HOMING_ACCELERATION, 0,
-                    scaling.speed_to_counts(config.homing_acceleration), True)
-        self._write(od.MODES_OF_OPERATION, 0, od.PROFILE_POSITION_MODE)
-
-    def _configure_pdo(self, communication, mapping, cob_id, kind, timer, entries):
-        self._write(communication, 1, od.PDO_INVALID | cob_id)
-        self._write(communication, 2, kind)
-        if timer is not None:
-            self._write(communication, 5, timer)
-        self._write(mapping, 0, 0)
-        for sub, entry in enumerate(entries, start=1):
-            self._write(mapping, sub, od.mapping_entry(*entry))
-        self._write(mapping, 0, len(entries))
-        self._write(communication, 1, cob_id)
+        setup = DriveSetup(self.node, self.config, self.master, self._bootup, self._started,
+                           self._warn)
+        self._submit('boot', setup.run)
 
     def _set_mode(self, mode):
-        self._submit(f'mode {mode}', lambda: self._write(od.MODES_OF_OPERATION, 0, mode))
+        setup = DriveSetup(self.node, self.config, self.master, self._bootup, self._started,
+                           self._warn)
+        self._submit(f'mode {mode}', lambda: setup.put(od.MODES_OF_OPERATION, 0, mode,
+                                                       'the mode of operation'))
 
     # -- PDO out ----------------------------------------------------------------------------
 
@@ -356,10 +247,11 @@ class Axis:
         self._controlword = controlword
         self._controlword_time = time.monotonic() if now is None else now
         try:
-            self.network.send_message(od.RPDO1_BASE + self.config.node_id,
-                                      struct.pack(od.RPDO1_FORMAT, controlword, target))
-        except (can.CanError, OSError, RuntimeError) as error:
-            raise AxisError(f'{self.config.joint}: sending controlword 0x{controlword:04X} '
+            self._rpdo[od.CONTROLWORD].raw = controlword
+            self._rpdo[od.TARGET_POSITION].raw = target
+            self._rpdo.transmit()
+        except (can.CanError, OSError, RuntimeError, KeyError, ValueError) as error:
+            raise SendError(f'{self.config.joint}: sending controlword 0x{controlword:04X} '
                             f'failed: {error}') from None
 
     def move(self, position):
@@ -371,21 +263,41 @@ class Axis:
             self._awaiting_ack = True
             self._send(_SET_POINT, counts)
 
-    def link_alive(self, heartbeat_timeout, stale_timeout):
-        """Return True if the drive is configured, NMT operational, heard and feeding back."""
-        now = time.monotonic()
+    def disable(self):
+        """Send disable voltage (controlword 0) if the drive is configured; never raises."""
+        if self.operational:
+            try:
+                self._send(sm.DISABLE_VOLTAGE)
+            except AxisError as error:
+                _LOG.error('%s', error)
+
+    def nmt_command(self, code):
+        """Send an NMT command to the drive (e.g. pre-operational at shutdown)."""
+        self.node.nmt.send_command(code)
+
+    def heard_within(self, seconds):
+        """Return True if a frame from the drive arrived in the last ``seconds`` (our clock)."""
         with self._lock:
-            heartbeat_time, feedback_time = self._heartbeat_time, self._feedback_time
+            arrival = self._last_arrival
+        return arrival is not None and time.monotonic() - arrival <= seconds
+
+    def link_alive(self, bus_now):
+        """Return True if the drive is configured, NMT operational, heard and feeding back."""
+        with self._lock:
+            heartbeat_silence, feedback_silence = self.link.silence(bus_now)
+            heard = self.link.heartbeat is not None and self.link.feedback is not None
             nmt_state = self._nmt_state
         return (self.operational and not self._restarted and nmt_state == od.NMT_OPERATIONAL
-                and heartbeat_time is not None and now - heartbeat_time <= heartbeat_timeout
-                and feedback_time is not None and now - feedback_time <= stale_timeout)
+                and heard and heartbeat_silence <= self.master.heartbeat_timeout
+                and feedback_silence <= self.master.stale_timeout)
 
-    def watch_from(self, now):
-        """Restart the heartbeat and feedback supervision at ``now`` (after a recover)."""
-        self._watch_from = now
-        # A fault the drive has now (perhaps raised while we could not hear it) is what the
-        # recover resets; only a fault that appears after it trips again.
+    def watch_from(self, bus_now):
+        """Restart the heartbeat and feedback supervision at bus time ``bus_now``."""
+        with self._lock:
+            self.link.restart(bus_now, self._sync_count())
+
+    def forgive_faults(self):
+        """Let the fault the drive shows now pass (a recover resets it); a new one trips."""
         self._faulted = True
 
     def quick_stop(self):
@@ -403,8 +315,9 @@ class Axis:
     def start_homing(self, now):
         """Begin the configured homing (mode 6); progress is made in step()."""
         self.homed = False
-        self._homing = 'mode'
+        self._homing = HomingPhase.SET_MODE
         self._homing_deadline = now + self.master.homing_timeout
+        self._homing_from = self.feedback().position
         self._set_mode(od.HOMING_MODE)
 
     @property
@@ -414,13 +327,19 @@ class Axis:
 
     # -- the cycle --------------------------------------------------------------------------
 
-    def supervise(self, now):
-        """Return a fault description if the drive is faulted, silent or stale, else None."""
+    def supervise(self, bus_now, judge_silence=True):
+        """
+        Return a fault description if the drive is faulted, silent or stale, else None.
+
+        Without ``judge_silence`` (a recover waiting for the bus to speak again) heartbeat and
+        feedback silence are not judged.
+        """
         with self._lock:
             emcys = list(self._emcys)
             self._emcys.clear()
-            heartbeat_time, feedback_time, statusword = (self._heartbeat_time,
-                                                         self._feedback_time, self._statusword)
+            heartbeat_silence, feedback_silence = self.link.silence(bus_now)
+            unanswered = self.link.unanswered_syncs(self._sync_count())
+            statusword, nmt_state = self._statusword, self._nmt_state
         fault = None
         for code, register in emcys:
             text = emcy_text(code, register)
@@ -430,22 +349,22 @@ class Axis:
         if not self.operational:
             return fault
         joint, master = self.config.joint, self.master
-        # After a recover, silence before it does not count: the link gets a fresh start.
-        heartbeat_time = max(heartbeat_time or self._watch_from, self._watch_from)
-        feedback_time = max(feedback_time or self._watch_from, self._watch_from)
-        if now - heartbeat_time > master.heartbeat_timeout:
-            return fault or (f'{joint}: heartbeat lost (none for {now - heartbeat_time:.3f} s; '
-                             f'timeout {master.heartbeat_timeout} s)')
-        if now - feedback_time > master.stale_timeout:
-            return fault or (f'{joint}: feedback stale (no TPDO for {now - feedback_time:.3f} s;'
-                             f' timeout {master.stale_timeout} s)')
-        with self._lock:
-            nmt_state = self._nmt_state
+        if not judge_silence:
+            heartbeat_silence = feedback_silence = unanswered = 0
+        if heartbeat_silence > master.heartbeat_timeout:
+            return fault or (f'{joint}: heartbeat lost (none for {heartbeat_silence:.3f} s '
+                             f'by the bus; timeout {master.heartbeat_timeout} s)')
+        if master.feedback_sync:
+            allowed = max(2, math.ceil(master.stale_timeout / master.feedback_period))
+            if unanswered > allowed:
+                return fault or (f'{joint}: feedback stale (no TPDO answered the last '
+                                 f'{unanswered} SYNCs; {allowed} allowed)')
+        elif feedback_silence > master.stale_timeout:
+            return fault or (f'{joint}: feedback stale (no TPDO for {feedback_silence:.3f} s '
+                             f'by the bus; timeout {master.stale_timeout} s)')
         if nmt_state is not None and nmt_state != od.NMT_OPERATIONAL:
-            names = {od.NMT_BOOT_UP: 'booting (it restarted)', od.NMT_STOPPED: 'stopped',
-                     od.NMT_PRE_OPERATIONAL_STATE: 'pre-operational'}
             return fault or (f'{joint}: the drive left NMT operational: '
-                             f'{names.get(nmt_state, hex(nmt_state))}')
+                             f'{_NMT_NAMES.get(nmt_state, hex(nmt_state))}')
         # A fault without its EMCY (lost, or a drive that sends none) shows in the statusword;
         # only its rising edge trips, so a recover can reset a fault that is still there.
         faulted = statusword is not None and bool(statusword & sm.SW_FAULT)
@@ -464,26 +383,34 @@ class Axis:
                 raise AxisError(error)
             if name == 'boot':
                 self.operational = True
-                self._watch_from = now
+                with self._lock:          # supervision starts with the drive's first frames
+                    self.link.restart(self.link.latest, self._sync_count())
                 events.append(('info', f'{self.config.joint}: drive node '
                                        f'{self.config.node_id} configured and started'))
-            elif self._homing == 'mode':
-                self._homing = 'start'
-            elif self._homing == 'restore':
+            elif self._homing is HomingPhase.SET_MODE:
+                self._homing = HomingPhase.START
+            elif self._homing is HomingPhase.RESTORE_MODE:
                 self._homing = None
                 self.homed = True
-                events.append(('info', f'{self.config.joint}: homed'))
+                self.homing_record = self._describe_homing()
+                events.append(('info', self.homing_record))
         if not self.operational or self.busy:
             return events
         state = self.state
         statusword = self.statusword or 0
-        if self._homing in ('start', 'running'):
+        if self._homing in (HomingPhase.START, HomingPhase.RUNNING):
             events += self._step_homing(now, state, statusword)
         elif self.power_target is not None:
             self._step_power(now, state)
             if state is State.OPERATION_ENABLED and self.power_target is State.OPERATION_ENABLED:
                 self._step_set_point(now, statusword)
         return events
+
+    def _describe_homing(self):
+        after = self.feedback().position
+        before = 'unknown' if self._homing_from is None else f'{self._homing_from * 1e3:.3f} mm'
+        return (f'{self.config.joint}: homed with method {self.config.homing_method}: the '
+                f'position read {before} before and {after * 1e3:.3f} mm after')
 
     def _step_power(self, now, state):
         controlword = next_controlword(state, self.power_target)
@@ -521,12 +448,12 @@ class Axis:
         if state is not State.OPERATION_ENABLED:
             self._step_power(now, state)
             return []
-        if self._homing == 'start':
+        if self._homing is HomingPhase.START:
             if self._controlword != _HOLD_SET_POINT:
                 self._send(_HOLD_SET_POINT, now=now)      # bit 4 low first: homing starts on
             else:                                         # its rising edge
                 self._send(_HOMING_START, now=now)
-                self._homing = 'running'
+                self._homing = HomingPhase.RUNNING
             return []
         if statusword & sm.SW_HOMING_ERROR:
             self._homing = None
@@ -536,7 +463,7 @@ class Axis:
             with self._lock:
                 position = self._position
             self._send(_HOLD_SET_POINT, position, now)
-            self._homing = 'restore'
+            self._homing = HomingPhase.RESTORE_MODE
             self._set_mode(od.PROFILE_POSITION_MODE)
         return []
 

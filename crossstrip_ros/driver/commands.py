@@ -6,9 +6,7 @@ Everything is checked before anything moves: a bad message is rejected whole, wi
 
 import math
 
-
-def _finite(value):
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+from crossstrip_ros.validation import is_finite_number
 
 
 def parse_joint_command(names, positions, joints):
@@ -27,10 +25,28 @@ def parse_joint_command(names, positions, joints):
     unknown = [name for name in names if name not in joints]
     if unknown:
         raise ValueError(f'unknown joint(s) {unknown} (joints: {list(joints)})')
-    bad = [name for name, value in zip(names, positions) if not _finite(value)]
+    bad = [name for name, value in zip(names, positions) if not is_finite_number(value)]
     if bad:
         raise ValueError(f'non-finite position for {bad}')
     return dict(zip(names, (float(value) for value in positions)))
+
+
+def limit_violation(positions, limits):
+    """
+    Return why set-points are unacceptable, or '' if they are fine.
+
+    ``positions`` maps joint -> m; ``limits`` maps each joint this driver has to (low, high).
+    Nothing is clamped: a value outside its limits is refused whole.
+    """
+    for joint, value in positions.items():
+        if joint not in limits:
+            return f'unknown joint {joint!r} (joints: {", ".join(limits)})'
+        if not is_finite_number(value):
+            return f'{joint}: position {value!r} is not a finite number'
+        low, high = limits[joint]
+        if not low <= value <= high:
+            return f'{joint}: position {value!r} m is outside its limits [{low}, {high}] m'
+    return ''
 
 
 def parse_trajectory(joint_names, points, joints):
@@ -49,7 +65,7 @@ def parse_trajectory(joint_names, points, joints):
             target = parse_joint_command(joint_names, positions, joints)
         except ValueError as error:
             raise ValueError(f'point {number}: {error}') from None
-        if not _finite(seconds) or seconds < 0.0:
+        if not is_finite_number(seconds) or seconds < 0.0:
             raise ValueError(f'point {number}: time_from_start {seconds!r} s is not a finite '
                              f'non-negative time')
         if seconds <= previous:

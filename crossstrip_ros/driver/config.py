@@ -1,14 +1,9 @@
 """Configuration of the master and of each axis, validated at construction."""
 
 from dataclasses import dataclass, field
-import math
 
 from crossstrip_ros.cia402.scaling import JointScaling
-
-
-def _require(condition, message):
-    if not condition:
-        raise ValueError(message)
+from crossstrip_ros.validation import limits, positive, require
 
 
 @dataclass(frozen=True)
@@ -24,25 +19,20 @@ class AxisConfig:
     velocity: float = 0.01            # m/s
     acceleration: float = 0.1         # m/s^2
     deceleration: float = 0.1         # m/s^2
-    homing_method: int = 35
+    homing_method: int = 35           # 0: no homing (absolute encoder)
     homing_speed: float = 0.002       # m/s, search for the switch
     homing_zero_speed: float = 0.0005  # m/s, search for zero
     homing_acceleration: float = 0.05  # m/s^2
 
     def __post_init__(self):
-        _require(isinstance(self.node_id, int) and 1 <= self.node_id <= 127,
-                 f'{self.joint}: node id must be 1 ... 127, got {self.node_id!r}')
-        _require(len(self.limits) == 2 and all(math.isfinite(v) for v in self.limits)
-                 and self.limits[0] < self.limits[1],
-                 f'{self.joint}: limits must be (lower, upper) with lower < upper, '
-                 f'got {self.limits!r}')
+        require(isinstance(self.node_id, int) and 1 <= self.node_id <= 127,
+                f'{self.joint}: node id must be 1 ... 127, got {self.node_id!r}')
+        limits(f'{self.joint} limits', self.limits, strict=True)
         for name in ('velocity', 'acceleration', 'deceleration', 'homing_speed',
                      'homing_zero_speed', 'homing_acceleration'):
-            value = getattr(self, name)
-            _require(math.isfinite(value) and value > 0.0,
-                     f'{self.joint}: {name} must be positive, got {value!r}')
-        _require(-128 <= self.homing_method <= 127,
-                 f'{self.joint}: homing_method must fit an INTEGER8, got {self.homing_method!r}')
+            positive(f'{self.joint}: {name}', getattr(self, name))
+        require(-128 <= self.homing_method <= 127,
+                f'{self.joint}: homing_method must fit an INTEGER8, got {self.homing_method!r}')
         self.scaling  # validates counts_per_meter and offset
 
     @property
@@ -72,21 +62,19 @@ class MasterConfig:
     homing_timeout: float = 30.0          # s
 
     def __post_init__(self):
-        _require(len(self.axes) >= 1, 'at least one axis is needed')
+        require(len(self.axes) >= 1, 'at least one axis is needed')
         ids = [axis.node_id for axis in self.axes]
-        _require(len(set(ids)) == len(ids), f'node ids must differ, got {ids}')
-        _require(self.master_node_id not in ids and 1 <= self.master_node_id <= 127,
-                 f'master_node_id must be 1 ... 127 and differ from the drives, '
-                 f'got {self.master_node_id}')
+        require(len(set(ids)) == len(ids), f'node ids must differ, got {ids}')
+        require(self.master_node_id not in ids and 1 <= self.master_node_id <= 127,
+                f'master_node_id must be 1 ... 127 and differ from the drives, '
+                f'got {self.master_node_id}')
         for name in ('heartbeat_period', 'heartbeat_timeout', 'consumer_timeout',
                      'feedback_period', 'stale_timeout', 'boot_timeout', 'sdo_timeout',
                      'homing_timeout'):
-            value = getattr(self, name)
-            _require(math.isfinite(value) and value > 0.0,
-                     f'{name} must be positive, got {value!r}')
-        _require(self.heartbeat_timeout > self.heartbeat_period,
-                 'heartbeat_timeout must exceed heartbeat_period')
-        _require(self.consumer_timeout > self.heartbeat_period,
-                 'consumer_timeout must exceed heartbeat_period')
-        _require(self.stale_timeout > self.feedback_period,
-                 'stale_timeout must exceed feedback_period')
+            positive(name, getattr(self, name))
+        require(self.heartbeat_timeout > self.heartbeat_period,
+                'heartbeat_timeout must exceed heartbeat_period')
+        require(self.consumer_timeout > self.heartbeat_period,
+                'consumer_timeout must exceed heartbeat_period')
+        require(self.stale_timeout > self.feedback_period,
+                'stale_timeout must exceed feedback_period')

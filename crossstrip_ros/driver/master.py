@@ -6,47 +6,68 @@ recover, move) return at once with (accepted, reason); the work happens in :meth
 the owner calls periodically (the driver node from a timer) and which never blocks.
 """
 
+import enum
 import logging
 import math
 import time
 
 import can
-import can.broadcastmanager
 import canopen
+from crossstrip_ros.canbus import BusError, open_bus
 from crossstrip_ros.cia402 import objects as od
-from crossstrip_ros.cia402 import statemachine as sm
 from crossstrip_ros.cia402.statemachine import State
-from crossstrip_ros.driver.axis import Axis, AxisError, load_dictionary
+from crossstrip_ros.driver.axis import Axis, AxisError, load_dictionary, SendError
+from crossstrip_ros.driver.commands import limit_violation
+from crossstrip_ros.driver.heartbeat import PeriodicSender
+from crossstrip_ros.driver.state import DriverState
+from crossstrip_ros.driver.supervision import AwakeClock
 
 _LOG = logging.getLogger(__name__)
 
-STARTING, ENABLING, HOMING, READY = 'starting', 'enabling', 'homing', 'ready'
-DISABLED, HALTED, FAULT, STOPPED = 'disabled', 'halted', 'fault', 'stopped'
+__all__ = ['BusError', 'BusWatch', 'SlideMaster', 'open_bus']
 
 
-class BusError(Exception):
-    """The CAN interface could not be opened; the message is one line for the user."""
+class _Phase(enum.Enum):
+    """The master's own steps; :data:`_PUBLIC` says which DriverState each one shows."""
+
+    BOOTING = 'starting: booting and configuring the drives'
+    ENABLING = 'starting: enabling the drives'
+    HOMING = 'homing'
+    READY = 'ready'
+    DISABLED = 'disabled; call enable'
+    HALTED = 'halted; call enable or recover'
+    FAULT = 'fault'
+    STOPPED = 'stopped'
 
 
-def open_bus(interface, channel, bitrate):
-    """Open a python-can bus, turning every way it can fail into one BusError line."""
-    try:
-        return can.Bus(interface=interface, channel=channel, bitrate=bitrate)
-    except (can.CanError, OSError, ValueError, ImportError, NotImplementedError,
-            KeyError) as error:
-        raise BusError(f'cannot open CAN interface {interface!r} channel {channel!r}: '
-                       f'{error}') from None
+_PUBLIC = {_Phase.BOOTING: DriverState.STARTING, _Phase.ENABLING: DriverState.STARTING,
+           _Phase.HOMING: DriverState.HOMING, _Phase.READY: DriverState.READY,
+           _Phase.DISABLED: DriverState.HALTED, _Phase.HALTED: DriverState.HALTED,
+           _Phase.FAULT: DriverState.FAULT, _Phase.STOPPED: DriverState.STOPPED}
 
 
-class ErrorFrameCounter(can.Listener):
-    """Counts the CAN error frames the bus delivers (shown on diagnostics)."""
+class BusWatch(can.Listener):
+    """
+    Counts the CAN error frames the bus delivers, and keeps the error that ended reception.
+
+    When the interface fails, python-can's receive thread would end with a traceback on
+    stderr; the error is kept here instead (the master reports it as a fault), and the thread
+    waits quietly until the master stops it (a recover opens the interface again).
+    """
 
     def __init__(self):
         self.count = 0
+        self.error = None
+        self.notifier = None
 
     def on_message_received(self, msg):
         if msg.is_error_frame:
             self.count += 1
+
+    def on_error(self, exc):
+        self.error = exc
+        while self.notifier is not None and not self.notifier.stopped:
+            time.sleep(0.05)
 
 
 class SlideMaster:
@@ -72,34 +93,68 @@ class SlideMaster:
         if bus is None:
             bus = open_bus(config.can_interface, config.can_channel, config.can_bitrate)
         self.network = canopen.Network(bus)
-        self.error_frames = ErrorFrameCounter()
-        self.network.listeners.append(self.error_frames)
-        self.network.connect()
-        self._heartbeat = self._sync = None
+        self.bus_watch = BusWatch()
+        self.network.listeners.append(self.bus_watch)
+        self._connect()
+        self.heartbeat = self.sync = None
         self.axes = []
         try:
             for axis, dictionary in zip(config.axes, dictionaries):
-                self.axes.append(Axis(axis, config, self.network, dictionary))
+                self.axes.append(Axis(axis, config, self.network, dictionary, self._syncs_sent))
         except Exception:
             self._disconnect()
             raise
-        self.status = STARTING
+        self._phase = _Phase.BOOTING
         self.fault = ''
         self._home_pending = home_on_start
-        self._start_heartbeat()
+        self.awake = AwakeClock()
+        self._frames_seen = None       # the drives' latest frame times at the last step
+        self._quiet_since = 0.0        # awake time of the last step that saw a new frame
+        self._watch_after = None       # after a recover: the bus time silence is judged after
+        self._start_senders()
+
+    # -- state --------------------------------------------------------------------------------
+
+    @property
+    def state(self):
+        """Return the DriverState."""
+        return _PUBLIC[self._phase]
+
+    @property
+    def reason(self):
+        """Return why the driver is in its state, in words ('ready' when ready)."""
+        if self._phase is _Phase.FAULT:
+            return f'fault: {self.fault}; call recover'
+        return self._phase.value
+
+    def describe(self):
+        """Return the state and its reason in words (for rejections and diagnostics)."""
+        return self.reason
+
+    @property
+    def bus_now(self):
+        """Return the bus time of the newest frame from any drive (None before any)."""
+        times = [t for t in (axis.latest_frame for axis in self.axes) if t is not None]
+        return max(times) if times else None
+
+    def feedback(self):
+        """Return every axis's Feedback, ages by the bus's clock."""
+        bus_now = self.bus_now
+        return [axis.feedback(bus_now) for axis in self.axes]
 
     # -- life cycle ---------------------------------------------------------------------------
 
+    def _connect(self):
+        self.bus_watch.error = None
+        self.network.connect()
+        self.bus_watch.notifier = self.network.notifier
+
     def _bus_dead(self):
-        bus = self.network.bus
-        return bus is None or getattr(bus, '_is_shutdown', False) or (
-            self.network.notifier is not None and self.network.notifier.exception is not None)
+        return self.network.bus is None or self.bus_watch.error is not None
 
     def _reopen_bus(self):
-        """Open the CAN interface again (it failed or vanished), with a new heartbeat."""
-        for task in (self._heartbeat, self._sync):
-            if task is not None:
-                task.stop()
+        """Open the CAN interface again (it failed or vanished), with new senders."""
+        self._stop_senders()
         if self.network.notifier is not None:
             self.network.notifier.stop(self.network.NOTIFIER_SHUTDOWN_TIMEOUT)
         try:
@@ -108,32 +163,29 @@ class SlideMaster:
             pass
         self.network.bus = open_bus(self.config.can_interface, self.config.can_channel,
                                     self.config.can_bitrate)
-        self.network.connect()
-        self._start_heartbeat()
+        self._connect()
+        self._start_senders()
 
-    def _periodic(self, can_id, data, period):
-        # Our own thread, never the interface's cyclic transmission: some interfaces (the
-        # python-can-remote hub, adapters with on-board cyclic messages) keep sending after
-        # this process dies, and then the drives would not notice that the master is gone.
-        message = can.Message(arbitration_id=can_id, data=data, is_extended_id=False)
-        return can.broadcastmanager.ThreadBasedCyclicSendTask(
-            self.network.bus, self.network.send_lock, message, period,
-            on_error=self._periodic_error)
-
-    def _periodic_error(self, error):
-        _LOG.error('periodic CAN message not sent: %s', error)
-        return False                    # stop: the heartbeat is gone, the drives will notice
-
-    def _start_heartbeat(self):
-        self._heartbeat = self._periodic(od.HEARTBEAT_BASE + self.config.master_node_id,
-                                         bytes([od.NMT_OPERATIONAL]),
-                                         self.config.heartbeat_period)
+    def _start_senders(self):
+        self.heartbeat = PeriodicSender(self.network, od.HEARTBEAT_BASE
+                                        + self.config.master_node_id,
+                                        bytes([od.NMT_OPERATIONAL]),
+                                        self.config.heartbeat_period, 'heartbeat').start()
         if self.config.feedback_sync:
-            self._sync = self._periodic(od.SYNC_COB_ID, b'', self.config.feedback_period)
+            self.sync = PeriodicSender(self.network, od.SYNC_COB_ID, b'',
+                                       self.config.feedback_period, 'SYNC').start()
+
+    def _stop_senders(self):
+        for sender in (self.heartbeat, self.sync):
+            if sender is not None:
+                sender.stop()
+
+    def _syncs_sent(self):
+        return 0 if self.sync is None else self.sync.sent
 
     def start(self):
         """Boot and configure every drive (the rest follows in step())."""
-        self.status = STARTING
+        self._phase = _Phase.BOOTING
         self.fault = ''
         for axis in self.axes:
             axis.power_target = None
@@ -154,22 +206,24 @@ class SlideMaster:
                 for axis in self.axes):
             time.sleep(0.005)
         for axis in self.axes:
-            if axis.operational:
-                axis._send(sm.DISABLE_VOLTAGE)
+            axis.disable()
         for axis in self.axes:
-            self.network.send_message(od.NMT_COB_ID, bytes([od.NMT_PRE_OPERATIONAL,
-                                                            axis.config.node_id]))
-        self.status = STOPPED
+            try:
+                axis.nmt_command(od.NMT_PRE_OPERATIONAL)
+            except (can.CanError, OSError, RuntimeError) as error:
+                _LOG.error('%s: NMT pre-operational not sent: %s', axis.config.joint, error)
+        self._phase = _Phase.STOPPED
         self._disconnect()
 
     def _disconnect(self):
-        for task in (self._heartbeat, self._sync):
-            if task is not None:
-                task.stop()
+        self._stop_senders()
         for axis in self.axes:
             axis.close()
         if self._own_bus:
-            self.network.disconnect()
+            try:
+                self.network.disconnect()
+            except (can.CanError, OSError) as error:  # the receive thread had died with it
+                _LOG.error('the CAN interface had failed: %s', error)
         else:
             # The bus belongs to the caller: stop our notifier and leave the bus open.
             self.network.notifier.stop(self.network.NOTIFIER_SHUTDOWN_TIMEOUT)
@@ -179,55 +233,65 @@ class SlideMaster:
 
     def enable(self, on):
         """Enable (operation enabled) or disable (switch on disabled) both drives."""
-        if self.status in (FAULT, STOPPED):
-            return False, f'cannot {"enable" if on else "disable"}: {self.describe()}'
-        if self.status == STARTING:
-            return False, f'cannot {"enable" if on else "disable"} yet: {self.describe()}'
+        verb = 'enable' if on else 'disable'
+        if self._phase in (_Phase.FAULT, _Phase.STOPPED):
+            return False, f'cannot {verb}: {self.reason}'
+        if self._phase is _Phase.BOOTING:
+            return False, f'cannot {verb} yet: {self.reason}'
         target = State.OPERATION_ENABLED if on else State.SWITCH_ON_DISABLED
         for axis in self.axes:
             axis.power_target = target
-        self.status = ENABLING if on else DISABLED
+        self._phase = _Phase.ENABLING if on else _Phase.DISABLED
         return True, 'enabling' if on else 'disabled'
 
     def home(self):
         """Run the configured homing on both axes."""
-        if self.status not in (READY, HALTED, DISABLED, ENABLING):
-            return False, f'cannot home: {self.describe()}'
+        if self._phase not in (_Phase.READY, _Phase.HALTED, _Phase.DISABLED, _Phase.ENABLING):
+            return False, f'cannot home: {self.reason}'
         self._home_pending = True
         for axis in self.axes:
             axis.power_target = State.OPERATION_ENABLED
-        self.status = ENABLING
+        self._phase = _Phase.ENABLING
         return True, 'homing'
 
     def halt(self):
         """Quick stop both axes; they hold position until enable or recover."""
-        if self.status == STOPPED:
+        if self._phase is _Phase.STOPPED:
             return False, 'the driver is stopped'
         for axis in self.axes:
             axis.quick_stop()
-        if self.status != FAULT:
-            self.status = HALTED
+        if self._phase is not _Phase.FAULT:
+            self._phase = _Phase.HALTED
         return True, 'quick stop on both axes'
 
     def recover(self):
         """Reset faults, reconfigure drives that lost their link, and re-enable."""
-        if self.status == STOPPED:
+        if self._phase is _Phase.STOPPED:
             return False, 'the driver is stopped'
-        if self._own_bus and self._bus_dead():
+        reopened = self._own_bus and self._bus_dead()
+        if reopened:
             try:
                 self._reopen_bus()
             except BusError as error:
                 return False, f'cannot recover: {error}'
-        now = time.monotonic()
+        bus_now = self.bus_now
         for axis in self.axes:
-            axis.watch_from(now)
-            if not axis.link_alive(self.config.heartbeat_timeout, self.config.stale_timeout) \
-                    or axis.busy:
+            # A drive keeps its configuration only if its link never broke: on a new interface,
+            # or with no frame from it lately, it is booted and configured again.
+            alive = not reopened and axis.link_alive(bus_now) and axis.heard_within(
+                self.config.heartbeat_timeout)
+            axis.forgive_faults()
+            if not alive or axis.busy:
                 axis.start_boot(keep_homing=True)
             axis.power_target = State.OPERATION_ENABLED
+        # Silence is judged again from the first frame after the recover (the bus may have
+        # been gone, and the last frames heard are old).
+        self._watch_after = bus_now if bus_now is not None else -math.inf
+        self._quiet_since = self.awake.awake
         self.fault = ''
         self._home_pending = self._home_pending or not all(a.homed for a in self.axes)
-        self.status = STARTING if any(axis.busy for axis in self.axes) else ENABLING
+        self._phase = _Phase.BOOTING if any(axis.busy for axis in self.axes) \
+            else _Phase.ENABLING
         return True, 'recovering'
 
     @property
@@ -237,17 +301,8 @@ class SlideMaster:
 
     def check(self, positions):
         """Return why set-points (dict joint -> m) are unacceptable, or '' if they are fine."""
-        by_joint = {axis.config.joint: axis for axis in self.axes}
-        for joint, value in positions.items():
-            if joint not in by_joint:
-                return f'unknown joint {joint!r} (joints: {", ".join(by_joint)})'
-            if isinstance(value, bool) or not isinstance(value, (int, float)) \
-                    or not math.isfinite(value):
-                return f'{joint}: position {value!r} is not a finite number'
-            low, high = by_joint[joint].config.limits
-            if not low <= value <= high:
-                return f'{joint}: position {value!r} m is outside its limits [{low}, {high}] m'
-        return ''
+        return limit_violation(positions, {axis.config.joint: axis.config.limits
+                                           for axis in self.axes})
 
     def move(self, positions):
         """
@@ -256,8 +311,8 @@ class SlideMaster:
         Rejected, with the reason, unless the driver is ready and every value is finite and
         within its joint's limits; nothing is clamped.
         """
-        if self.status != READY:
-            return False, f'motion refused: {self.describe()}'
+        if self._phase is not _Phase.READY:
+            return False, f'motion refused: {self.reason}'
         reason = self.check(positions)
         if reason:
             return False, reason
@@ -266,7 +321,7 @@ class SlideMaster:
             for joint, value in positions.items():
                 by_joint[joint].move(float(value))
         except AxisError as error:
-            self._trip(str(error))
+            self._trip(str(error), isinstance(error, SendError))
             return False, str(error)
         return True, ''
 
@@ -275,54 +330,69 @@ class SlideMaster:
     def step(self, now=None):
         """Supervise and advance both axes; return the (level, message) events of this cycle."""
         now = time.monotonic() if now is None else now
-        events = []
+        self.awake.tick(now)
+        events = self._supervise_bus()
+        bus_now = self.bus_now
+        if self._watch_after is not None and bus_now is not None and bus_now > self._watch_after:
+            for axis in self.axes:
+                axis.watch_from(bus_now)
+            self._watch_after = None
         for axis in self.axes:
-            reason = axis.supervise(now)
+            reason = axis.supervise(bus_now, judge_silence=self._watch_after is None)
             if reason:
                 events += self._trip(reason)
             try:
                 events += axis.step(now)
             except AxisError as error:
-                events += self._trip(str(error))
-        if self.status == STARTING and all(axis.operational and not axis.busy
-                                           for axis in self.axes):
+                events += self._trip(str(error), isinstance(error, SendError))
+        if self._phase is _Phase.BOOTING and all(axis.operational and not axis.busy
+                                                 for axis in self.axes):
             for axis in self.axes:
                 axis.power_target = State.OPERATION_ENABLED
-            self.status = ENABLING
-        if self.status == ENABLING and all(axis.state is State.OPERATION_ENABLED
-                                           for axis in self.axes):
+            self._phase = _Phase.ENABLING
+        # After a recover the drives' states count only once the bus has spoken again.
+        if self._phase is _Phase.ENABLING and self._watch_after is None and all(
+                axis.state is State.OPERATION_ENABLED for axis in self.axes):
             if self._home_pending:
                 self._home_pending = False
                 for axis in self.axes:
                     axis.start_homing(now)
-                self.status = HOMING
+                self._phase = _Phase.HOMING
             else:
-                self.status = READY
+                self._phase = _Phase.READY
                 events.append(('info', 'drives enabled; ready for motion'))
-        if self.status == HOMING and not any(axis.homing for axis in self.axes):
-            self.status = READY
+        if self._phase is _Phase.HOMING and not any(axis.homing for axis in self.axes):
+            self._phase = _Phase.READY
             events.append(('info', 'homing done; ready for motion'))
         return events
 
-    def _trip(self, reason):
-        if self.status == FAULT:
+    def _supervise_bus(self):
+        """Trip when no drive was heard while the master itself ran for heartbeat_timeout."""
+        seen = tuple(axis.latest_frame for axis in self.axes)
+        if seen != self._frames_seen:
+            self._frames_seen = seen
+            self._quiet_since = self.awake.awake
+        quiet = self.awake.awake - self._quiet_since
+        if self._phase in (_Phase.BOOTING, _Phase.STOPPED) or not all(
+                axis.operational for axis in self.axes):
             return []
-        self.status = FAULT
+        timeout = self.config.heartbeat_timeout
+        if quiet > timeout:
+            return self._trip(f'no frame from any drive for {quiet:.3f} s while the master '
+                              f'ran (timeout {timeout} s): the bus or the drives are silent')
+        if self.heartbeat is not None and not self.heartbeat.running:
+            return self._trip(f'our heartbeat stopped ({self.heartbeat.crashed or "stopped"});'
+                              f' the drives fault within consumer_timeout')
+        return []
+
+    def _trip(self, reason, interface_failed=False):
+        if self._phase is _Phase.FAULT:
+            return []
+        if interface_failed or (self._own_bus and self._bus_dead()):
+            reason = (f'the CAN interface {self.config.can_interface}:'
+                      f'{self.config.can_channel} failed ({reason})')
+        self._phase = _Phase.FAULT
         self.fault = reason
         for axis in self.axes:
             axis.quick_stop()
         return [('error', f'{reason}; both axes quick-stopped, motion refused until recover')]
-
-    def describe(self):
-        """Return the master's state in words (for rejections and diagnostics)."""
-        if self.status == FAULT:
-            return f'fault: {self.fault}; call recover'
-        return {
-            STARTING: 'starting (booting and configuring the drives)',
-            ENABLING: 'enabling the drives',
-            HOMING: 'homing',
-            READY: 'ready',
-            DISABLED: 'disabled; call enable',
-            HALTED: 'halted; call enable or recover',
-            STOPPED: 'stopped',
-        }[self.status]

@@ -16,10 +16,39 @@ where ``E(b) = integral_0^b exp(i kappa t) dt = b sinc(kappa b / 2) exp(i kappa 
 chord of a single arc. Everything below follows from that one identity.
 """
 
+import cmath
+import math
+
 import numpy as np
 
-# Below this |v| the series of (sin v - v cos v) / v**2 is used: its next term is below 1e-17.
-_SERIES_LIMIT = 1e-2
+# Below this |v| the Taylor series of 1 - sinc(v) and of its slope are used: their next terms
+# are below 1e-17 relative there, while the closed forms lose digits to cancellation.
+SERIES_LIMIT = 0.05
+
+
+def one_minus_sinc_series(v2):
+    """Return 1 - sinc(v) from v**2 by its Taylor series (for |v| < SERIES_LIMIT)."""
+    return v2 * (1.0 / 6.0 - v2 * (1.0 / 120.0 - v2 * (1.0 / 5040.0 - v2 / 362880.0)))
+
+
+def sinc_slope_series(v):
+    """Return (sin v - v cos v) / v**2 = -d sinc / dv by its Taylor series (small |v|)."""
+    v2 = v * v
+    return v * (1.0 / 3.0 - v2 * (1.0 / 30.0 - v2 * (1.0 / 840.0 - v2 / 45360.0)))
+
+
+def one_minus_sinc(v):
+    """Return 1 - sin(v) / v for a scalar, without cancellation near 0."""
+    if -SERIES_LIMIT < v < SERIES_LIMIT:
+        return one_minus_sinc_series(v * v)
+    return 1.0 - math.sin(v) / v
+
+
+def sinc_slope(v):
+    """Return (sin v - v cos v) / v**2 for a scalar, without cancellation near 0."""
+    if -SERIES_LIMIT < v < SERIES_LIMIT:
+        return sinc_slope_series(v)
+    return (math.sin(v) - v * math.cos(v)) / (v * v)
 
 
 def sinc(v):
@@ -29,15 +58,13 @@ def sinc(v):
     return np.where(v == 0.0, 1.0, np.sin(safe) / safe)
 
 
-def _sinc_slope(v):
-    """Return (sin v - v cos v) / v**2 = -d sinc / dv, without cancellation near 0."""
+def _sinc_slope_array(v):
+    """Return (sin v - v cos v) / v**2 = -d sinc / dv over an array."""
     v = np.asarray(v, dtype=float)
-    small = np.abs(v) < _SERIES_LIMIT
+    small = np.abs(v) < SERIES_LIMIT
     safe = np.where(small, 1.0, v)
     exact = (np.sin(safe) - safe * np.cos(safe)) / (safe * safe)
-    v2 = v * v
-    series = v * (1.0 / 3.0 - v2 * (1.0 / 30.0 - v2 / 840.0))
-    return np.where(small, series, exact)
+    return np.where(small, sinc_slope_series(v), exact)
 
 
 def chord(kappa, b):
@@ -49,7 +76,18 @@ def chord(kappa, b):
 def _chord_d_kappa(kappa, b):
     """Return dE(b)/dkappa."""
     half = 0.5 * kappa * b
-    return 0.5 * b * b * np.exp(1j * half) * (1j * sinc(half) - _sinc_slope(half))
+    return 0.5 * b * b * np.exp(1j * half) * (1j * sinc(half) - _sinc_slope_array(half))
+
+
+def chord_scalar(kappa, b):
+    """Return E(b) for scalars: :func:`chord` with math and cmath (the IK's hot path)."""
+    half = 0.5 * kappa * b
+    return b * (1.0 - one_minus_sinc(half)) * cmath.exp(1j * half)
+
+
+def tip_scalar(kappa, q2, length):
+    """Return the tip z + i x for scalars: :func:`tip_complex` with math and cmath."""
+    return 2.0 * chord_scalar(kappa, q2) - chord_scalar(kappa, 2.0 * q2 - length)
 
 
 def tip_complex(kappa, q2, length):

@@ -26,6 +26,8 @@ import functools
 import math
 
 from crossstrip_ros.kinematics import arcs
+from crossstrip_ros.kinematics.arcs import one_minus_sinc, one_minus_sinc_series, \
+    SERIES_LIMIT, sinc_slope
 import numpy as np
 
 # A goal counts as reached when the model tip is this close (m).
@@ -53,8 +55,6 @@ _UNIT_CIRCLE_SLACK = 1e-3
 _SAME_ANGLE = 1e-6
 # A crossover this close (in L) outside its limit is rounding: clipped, then polished.
 _LIMIT_SLACK = 1e-6
-# Below this |v| the Taylor series of 1 - sinc(v) is used (next term < 1e-20 relative).
-_SERIES_LIMIT = 0.05
 
 
 @dataclass(frozen=True)
@@ -88,24 +88,6 @@ class IKSolution:
     reason: str = ''
 
 
-def _series_one_minus_sinc(v2):
-    """Return 1 - sinc(v) from v**2 by its Taylor series (for |v| < _SERIES_LIMIT)."""
-    return v2 * (1.0 / 6.0 - v2 * (1.0 / 120.0 - v2 * (1.0 / 5040.0 - v2 / 362880.0)))
-
-
-def _series_sinc_slope(v):
-    """Return d(1 - sinc v)/dv = (sin v - v cos v) / v**2 by its Taylor series (small |v|)."""
-    v2 = v * v
-    return v * (1.0 / 3.0 - v2 * (1.0 / 30.0 - v2 * (1.0 / 840.0 - v2 / 45360.0)))
-
-
-def _one_minus_sinc(v):
-    """Return 1 - sin(v) / v for a scalar, without cancellation near 0."""
-    if -_SERIES_LIMIT < v < _SERIES_LIMIT:
-        return _series_one_minus_sinc(v * v)
-    return 1.0 - math.sin(v) / v
-
-
 def _residual(k, x, w, rho2):
     """
     Return f(k) = N^2 - |D|^2 (module docstring) for a scalar k.
@@ -114,40 +96,36 @@ def _residual(k, x, w, rho2):
     goal's w = 1 - z and with 1 - sinc as primitives: it never subtracts nearly equal numbers.
     """
     half = 0.5 * k
-    m = _one_minus_sinc(half)
+    m = one_minus_sinc(half)
     s = 1.0 - m
-    c = _one_minus_sinc(k) - w
+    c = one_minus_sinc(k) - w
     return -half * (x * x + (m - w) * (2.0 - w - m)) * (2.0 * x - half * (rho2 + s * s)) - c * c
 
 
 def _residual_slope(k, x, w, rho2):
     """Return df/dk for a scalar k."""
     half = 0.5 * k
-    m = _one_minus_sinc(half)
-    if -_SERIES_LIMIT < k < _SERIES_LIMIT:
-        dm, dm_k = 0.5 * _series_sinc_slope(half), _series_sinc_slope(k)
-    else:
-        dm = 0.5 * (math.sin(half) - half * math.cos(half)) / (half * half)
-        dm_k = (math.sin(k) - k * math.cos(k)) / (k * k)
+    m = one_minus_sinc(half)
+    dm, dm_k = 0.5 * sinc_slope(half), sinc_slope(k)
     s = 1.0 - m
     bend = x * x + (m - w) * (2.0 - w - m)
     b = 2.0 * x - half * (rho2 + s * s)
     da = -0.5 * bend - half * dm * (2.0 - 2.0 * m)
     db = -0.5 * (rho2 + s * s) + 2.0 * half * s * dm
-    return da * b - half * bend * db - 2.0 * (_one_minus_sinc(k) - w) * dm_k
+    return da * b - half * bend * db - 2.0 * (one_minus_sinc(k) - w) * dm_k
 
 
 def _residual_array(k, x, w, rho2):
     """Return f over an array of k (the vectorised twin of _residual, for the grid)."""
     half = 0.5 * k
-    small = np.abs(k) < _SERIES_LIMIT
+    small = np.abs(k) < SERIES_LIMIT
     safe_half = np.where(small, 1.0, half)
     sinc_half = np.sin(safe_half) / safe_half
     m = 1.0 - sinc_half
     c = 1.0 - sinc_half * np.cos(safe_half)  # 1 - sin(k)/k, as sin k = 2 sin(k/2) cos(k/2)
     if small.any():
-        m = np.where(small, _series_one_minus_sinc(half * half), m)
-        c = np.where(small, _series_one_minus_sinc(k * k), c)
+        m = np.where(small, one_minus_sinc_series(half * half), m)
+        c = np.where(small, one_minus_sinc_series(k * k), c)
     c -= w
     s = 1.0 - m
     return -half * (x * x + (m - w) * (2.0 - w - m)) * (2.0 * x - half * (rho2 + s * s)) - c * c
@@ -156,8 +134,8 @@ def _residual_array(k, x, w, rho2):
 def _zeta_denominator(k, x, w):
     """Return D (module docstring); N / D = exp(i k q2) on a root of f."""
     half = 0.5 * k
-    s = 1.0 - _one_minus_sinc(half)
-    return complex(x - half * s * s, _one_minus_sinc(k) - w)
+    s = 1.0 - one_minus_sinc(half)
+    return complex(x - half * s * s, one_minus_sinc(k) - w)
 
 
 def _bracketed_root(fun, a, fa, b, fb, tolerance=1e-15):
@@ -287,16 +265,6 @@ def _stretched(k, x, w, stretch):
     return x_k, w_k, x_k * x_k + (1.0 - w_k) ** 2
 
 
-def _chord(k, b):
-    half = 0.5 * k * b
-    return b * (math.sin(half) / half if half else 1.0) * cmath.exp(1j * half)
-
-
-def _tip(k, q2):
-    """Return the tip z + i x for L = 1 (scalar twin of arcs.tip_complex, for the hot path)."""
-    return 2.0 * _chord(k, q2) - _chord(k, 2.0 * q2 - 1.0)
-
-
 def _crossovers(k, x, w, q2_lo, q2_hi, near_fold=True):
     """Return the crossover positions q2 (in L) putting the tip on the goal at curvature k != 0."""
     angles = []
@@ -328,7 +296,7 @@ def _crossovers(k, x, w, q2_lo, q2_hi, near_fold=True):
 def _scaled_tip(k, u, stretch):
     """Return the tip (in L) at curvature k and crossover u = q2 / L, length (1 + c k) L."""
     scale = 1.0 + stretch * k
-    return scale * _tip(k, u / scale)
+    return scale * arcs.tip_scalar(k, u / scale, 1.0)
 
 
 def _scaled_partials(k, u, stretch):
@@ -336,7 +304,8 @@ def _scaled_partials(k, u, stretch):
     scale = 1.0 + stretch * k
     d_k, d_q2 = arcs.tip_partials(k, u / scale, 1.0)
     d_k, d_q2 = complex(d_k), complex(d_q2)
-    return (stretch * _tip(k, u / scale) + scale * d_k - (u * stretch / scale) * d_q2, d_q2)
+    tip = arcs.tip_scalar(k, u / scale, 1.0)
+    return (stretch * tip + scale * d_k - (u * stretch / scale) * d_q2, d_q2)
 
 
 def _polish(k, q2, goal, k_lim, q2_lim, steps=12, stretch=0.0):
@@ -481,17 +450,18 @@ def _nearest(goal, k_lim, q2_lim, stretch=0.0):
 
 
 def solve(goal, length, diameter, q1_limits, q2_limits, current, length_change=0.0,
-          q1_offset=0.0, q2_offset=0.0):
+          q1_offset=0.0, q2_offset=0.0, base_rotation=0.0):
     """
     Solve the inverse kinematics; see :meth:`CrossStripModel.inverse`.
 
     Internally lengths are in units of L and q1 is the curvature k = kappa L' = 2 (q1 - q1_offset)
     / d, whatever the length L' = L + length_change (q1 - q1_offset); q2 is u = (q2 - q2_offset)
-    / L.
+    / L. A base rotation turns the goal back into the unturned robot's frame first.
     """
-    x, z = goal[0] / length, goal[1] / length
+    turn = cmath.exp(1j * base_rotation)
+    target = complex(goal[1], goal[0]) / length / turn
+    x, z = target.imag, target.real
     w = 1.0 - z
-    target = complex(z, x)
     to_k = 2.0 / diameter
     stretch = length_change * diameter / (2.0 * length)      # L' / L = 1 + stretch k
     k_lim = ((q1_limits[0] - q1_offset) * to_k, (q1_limits[1] - q1_offset) * to_k)
@@ -529,7 +499,7 @@ def solve(goal, length, diameter, q1_limits, q2_limits, current, length_change=0
         if distance <= tolerance:
             found.append((*joints(k, u), distance * length))
         else:
-            tip = _scaled_tip(k, u, stretch)
+            tip = _scaled_tip(k, u, stretch) * turn
             nearest = (float(tip.imag * length), float(tip.real * length))
             distance = math.hypot(goal[0] - nearest[0], goal[1] - nearest[1]) / length
             reason = (f'goal (x={goal[0]:.6g}, z={goal[1]:.6g}) m is outside the workspace '

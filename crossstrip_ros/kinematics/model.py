@@ -1,37 +1,12 @@
 """The crossed-strip robot's kinematic model: joints (q1, q2) to backbone and tip."""
 
-import math
-
 from crossstrip_ros.kinematics import arcs
 from crossstrip_ros.kinematics import inverse as _inverse
+from crossstrip_ros.validation import finite, finite_array, limits, positive
 import numpy as np
 
 DEFAULT_Q1_LIMITS = (-0.004, 0.004)
 DEFAULT_Q2_LIMITS = (0.020, 0.050)
-
-
-def _finite_array(name, value):
-    array = np.asarray(value, dtype=float)
-    if not np.all(np.isfinite(array)):
-        raise ValueError(f'{name} must be finite, got {value!r}')
-    return array
-
-
-def _finite_scalar(name, value):
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f'{name} must be a finite number, got {value!r}') from None
-    if not math.isfinite(number):
-        raise ValueError(f'{name} must be finite, got {value!r}')
-    return number
-
-
-def _positive(name, value):
-    value = float(value)
-    if not (math.isfinite(value) and value > 0.0):
-        raise ValueError(f'{name} must be a positive finite number, got {value!r}')
-    return value
 
 
 class CrossStripModel:
@@ -53,20 +28,25 @@ class CrossStripModel:
         default, is 0: constant length).
     q1_offset, q2_offset : float
         Calibration: the model uses q1 - q1_offset and q2 - q2_offset (m); 0 by default.
+    base_rotation : float
+        Calibration: the robot leaves its base turned by this angle (rad) from +z toward +x,
+        in the bending plane; every position and heading turns with it. 0 by default.
 
     """
 
     def __init__(self, length=0.078, sheath_inner_diameter=0.004, length_change=0.0,
-                 q1_offset=0.0, q2_offset=0.0):
-        self.length = _positive('length', length)
-        self.sheath_inner_diameter = _positive('sheath_inner_diameter', sheath_inner_diameter)
-        self.length_change = _finite_scalar('length_change', length_change)
-        self.q1_offset = _finite_scalar('q1_offset', q1_offset)
-        self.q2_offset = _finite_scalar('q2_offset', q2_offset)
+                 q1_offset=0.0, q2_offset=0.0, base_rotation=0.0):
+        self.length = positive('length', length)
+        self.sheath_inner_diameter = positive('sheath_inner_diameter', sheath_inner_diameter)
+        self.length_change = finite('length_change', length_change)
+        self.q1_offset = finite('q1_offset', q1_offset)
+        self.q2_offset = finite('q2_offset', q2_offset)
+        self.base_rotation = finite('base_rotation', base_rotation)
+        self._turn = np.exp(1j * self.base_rotation)      # P = z + i x turns by e^{i angle}
 
     def __repr__(self):
         extra = ''.join(f', {name}={getattr(self, name)!r}'
-                        for name in ('length_change', 'q1_offset', 'q2_offset')
+                        for name in ('length_change', 'q1_offset', 'q2_offset', 'base_rotation')
                         if getattr(self, name))
         return (f'CrossStripModel(length={self.length!r}, '
                 f'sheath_inner_diameter={self.sheath_inner_diameter!r}{extra})')
@@ -75,25 +55,25 @@ class CrossStripModel:
 
     def centreline_length(self, q1):
         """Return the centreline length L + length_change * (q1 - q1_offset) (m)."""
-        return self.length + self.length_change * (_finite_array('q1', q1) - self.q1_offset)
+        return self.length + self.length_change * (finite_array('q1', q1) - self.q1_offset)
 
     def curvature(self, q1):
         """Return the curvature kappa = 2 q1 / (d L) of both sections (1/m) (paper eq. 4)."""
-        q1 = _finite_array('q1', q1)
+        q1 = finite_array('q1', q1)
         return 2.0 * (q1 - self.q1_offset) / (self.sheath_inner_diameter
                                               * self.centreline_length(q1))
 
     def insertion(self, kappa):
         """Return q1 for a curvature kappa (the inverse of :meth:`curvature`)."""
-        kappa = _finite_array('kappa', kappa)
+        kappa = finite_array('kappa', kappa)
         d, epsilon = self.sheath_inner_diameter, self.length_change
         # kappa d (L + epsilon q) / 2 = q, with q = q1 - q1_offset.
         return kappa * d * self.length / (2.0 - kappa * d * epsilon) + self.q1_offset
 
     def _joints(self, q1, q2):
         """Return (kappa, q2 - q2_offset, centreline length) after checking the joints."""
-        q1 = _finite_array('q1', q1)
-        q2 = _finite_array('q2', q2) - self.q2_offset
+        q1 = finite_array('q1', q1)
+        q2 = finite_array('q2', q2) - self.q2_offset
         length = self.centreline_length(q1)
         if np.any(length <= 0.0):
             raise ValueError(f'q1 = {q1!r} m makes the centreline length non-positive')
@@ -120,13 +100,13 @@ class CrossStripModel:
 
         """
         kappa, q2, length = self._joints(q1, q2)
-        position = arcs.tip_complex(kappa, q2, length)
+        position = arcs.tip_complex(kappa, q2, length) * self._turn
         return np.stack((position.imag, position.real), axis=-1)
 
     def tip_heading(self, q1, q2):
-        """Return the tip tangent angle phi(L) = kappa (2 q2 - L), from +z toward +x (rad)."""
+        """Return the tip tangent angle kappa (2 q2 - L) + base_rotation, from +z to +x (rad)."""
         kappa, q2, length = self._joints(q1, q2)
-        return arcs.tip_heading(kappa, q2, length)
+        return arcs.tip_heading(kappa, q2, length) + self.base_rotation
 
     def tip_jacobian(self, q1, q2):
         """
@@ -146,6 +126,7 @@ class CrossStripModel:
             1.0 - q1_effective * epsilon / length)
         # A longer robot extends the tip along its tangent: dP/dL = exp(i phi(L)).
         d_q1 = d_kappa * kappa_per_q1 + epsilon * np.exp(1j * kappa * (2.0 * q2 - length))
+        d_q1, d_q2 = d_q1 * self._turn, d_q2 * self._turn
         return np.stack((np.stack((d_q1.imag, d_q2.imag), axis=-1),
                          np.stack((d_q1.real, d_q2.real), axis=-1)), axis=-2)
 
@@ -180,11 +161,12 @@ class CrossStripModel:
         kappa, q2, length = self._joints(q1, q2)
         if kappa.ndim or q2.ndim:
             raise ValueError('backbone takes one configuration: q1 and q2 must be scalars')
-        s = _finite_array('s', s)
+        s = finite_array('s', s)
         if np.any((s < 0.0) | (s > length * (1.0 + 1e-12))):
             raise ValueError(f's must lie in [0, length={float(length)}] m')
         position, phi = arcs.backbone_complex(float(kappa), float(q2), np.atleast_1d(s))
-        return np.stack((position.imag, position.real, phi), axis=-1)
+        position = position * self._turn
+        return np.stack((position.imag, position.real, phi + self.base_rotation), axis=-1)
 
     def workspace(self, q1_limits=DEFAULT_Q1_LIMITS, q2_limits=DEFAULT_Q2_LIMITS, n1=41, n2=31):
         """
@@ -198,9 +180,9 @@ class CrossStripModel:
             ``tips[i, j]`` is (x, z) at (q1[i], q2[j]).
 
         """
-        q1_limits = self._limits('q1_limits', q1_limits)
-        q2_limits = self._limits('q2_limits', q2_limits, lower=self.q2_offset,
-                                 upper=self.q2_offset + self.length)
+        q1_limits = limits('q1_limits', q1_limits)
+        q2_limits = limits('q2_limits', q2_limits, lower=self.q2_offset,
+                           upper=self.q2_offset + self.length)
         q1 = np.linspace(*q1_limits, int(n1))
         q2 = np.linspace(*q2_limits, int(n2))
         return q1, q2, self.tip(q1[:, None], q2[None, :])
@@ -222,31 +204,18 @@ class CrossStripModel:
         IKSolution
 
         """
-        x, z = _finite_scalar('x', x), _finite_scalar('z', z)
-        q1_limits = self._limits('q1_limits', q1_limits)
-        q2_limits = self._limits('q2_limits', q2_limits, lower=self.q2_offset,
-                                 upper=self.q2_offset + self.length)
+        x, z = finite('x', x), finite('z', z)
+        q1_limits = limits('q1_limits', q1_limits)
+        q2_limits = limits('q2_limits', q2_limits, lower=self.q2_offset,
+                           upper=self.q2_offset + self.length)
         if current is None:
             current = (0.5 * sum(q1_limits), 0.5 * sum(q2_limits))
         elif len(current) != 2:
             raise ValueError(f'current must be (q1, q2), got {current!r}')
-        current = (_finite_scalar('current q1', current[0]),
-                   _finite_scalar('current q2', current[1]))
+        current = (finite('current q1', current[0]),
+                   finite('current q2', current[1]))
         return _inverse.solve(
             goal=(x, z), length=self.length, diameter=self.sheath_inner_diameter,
             q1_limits=q1_limits, q2_limits=q2_limits, current=current,
             length_change=self.length_change, q1_offset=self.q1_offset,
-            q2_offset=self.q2_offset)
-
-    @staticmethod
-    def _limits(name, limits, lower=-math.inf, upper=math.inf):
-        try:
-            low, high = limits
-        except (TypeError, ValueError):
-            raise ValueError(f'{name} must be (lower, upper), got {limits!r}') from None
-        low, high = _finite_scalar(name, low), _finite_scalar(name, high)
-        if not low <= high:
-            raise ValueError(f'{name} must be (lower, upper) with lower <= upper, got {limits!r}')
-        if low < lower or high > upper:
-            raise ValueError(f'{name} must lie within [{lower}, {upper}], got {limits!r}')
-        return low, high
+            q2_offset=self.q2_offset, base_rotation=self.base_rotation)

@@ -21,16 +21,3 @@ def poses(points):
     points = np.asarray(points, dtype=float)
     positions = np.stack((points[:, 0], np.zeros(len(points)), points[:, 1]), axis=-1)
     return positions, quaternion_about_y(points[:, 2])
-
-
-def sheath_segments(points):
-    """
-    Return cylinders that tile the backbone: (centres (n-1, 3), quaternions, lengths).
-
-    Each joins two consecutive points; its axis (z) follows the tangent at the middle of the
-    arc between them, so together they draw the sheath as a tube.
-    """
-    positions, _ = poses(points)
-    centres = 0.5 * (positions[1:] + positions[:-1])
-    lengths = np.linalg.norm(positions[1:] - positions[:-1], axis=1)
-    return centres, quaternion_about_y(0.5 * (points[1:, 2] + points[:-1, 2])), lengths

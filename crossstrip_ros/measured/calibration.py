@@ -4,8 +4,9 @@ Least-squares calibration of the model to measured shapes.
 Fitted: the effective strip offset d (the sheath_inner_diameter of eq. 4), offsets of q1 and q2,
 an in-plane rotation of the base (tracker frame to model frame), and the length-change
 coefficient epsilon (centreline L + epsilon q1; 0 is the paper's model). Residuals are the
-in-plane (x, z) differences at every measured point; the solver is Levenberg-Marquardt with a
-finite-difference Jacobian, and the uncertainties are the standard errors from the covariance
+in-plane (x, z) differences at every measured point; the solver is scipy's Levenberg-Marquardt
+(``scipy.optimize.least_squares``, an optional dependency of this offline tool, like
+matplotlib for the figures), and the uncertainties are the standard errors from the covariance
 s^2 (J^T J)^-1 at the solution.
 """
 
@@ -17,8 +18,9 @@ import numpy as np
 
 PARAMETERS = ('sheath_inner_diameter', 'q1_offset', 'q2_offset', 'base_rotation',
               'length_change')
-_STEPS = {'sheath_inner_diameter': 1e-7, 'q1_offset': 1e-8, 'q2_offset': 1e-7,
-          'base_rotation': 1e-7, 'length_change': 1e-5}
+# Typical sizes, so that the solver steps each parameter on its own scale.
+_SCALES = {'sheath_inner_diameter': 1e-3, 'q1_offset': 1e-3, 'q2_offset': 1e-3,
+           'base_rotation': 1e-2, 'length_change': 0.1}
 
 
 @dataclass(frozen=True)
@@ -43,22 +45,29 @@ class Calibration:
 
 def _model(length, values):
     return CrossStripModel(length, values['sheath_inner_diameter'], values['length_change'],
-                           values['q1_offset'], values['q2_offset'])
+                           values['q1_offset'], values['q2_offset'], values['base_rotation'])
 
 
 def _residuals(data, length, values, poses):
     model = _model(length, values)
     out = []
     for q1, q2, rows in poses:
-        points = model_points(model, q1, q2, data.s[rows], values['base_rotation'])
+        points = model_points(model, q1, q2, data.s[rows])
         out.append(points[:, 0] - data.x[rows])
         out.append(points[:, 1] - data.z[rows])
     return np.concatenate(out)
 
 
-def calibrate(data, length=0.078, sheath_inner_diameter=0.004, fit=PARAMETERS,
-              iterations=50):
-    """Fit the parameters in ``fit`` (the others stay at the paper's values)."""
+def calibrate(data, length=0.078, sheath_inner_diameter=0.004, fit=PARAMETERS):
+    """
+    Fit the parameters in ``fit`` (the others stay at the paper's values).
+
+    Raises ImportError with a clear message when scipy is not installed.
+    """
+    try:
+        from scipy.optimize import least_squares
+    except ImportError:
+        raise ImportError('the calibration needs scipy (pip install scipy)') from None
     values = {'sheath_inner_diameter': sheath_inner_diameter, 'q1_offset': 0.0,
               'q2_offset': 0.0, 'base_rotation': 0.0, 'length_change': 0.0}
     unknown = [name for name in fit if name not in values]
@@ -69,58 +78,30 @@ def calibrate(data, length=0.078, sheath_inner_diameter=0.004, fit=PARAMETERS,
 
     def residuals(vector):
         trial = dict(values, **dict(zip(fit, vector)))
-        return _residuals(data, length, trial, poses)
+        try:
+            return _residuals(data, length, trial, poses)
+        except ValueError:        # outside the model's domain: as far off as it gets
+            return np.full(2 * len(data), length)
 
-    def jacobian(vector):
-        columns = []
-        for i, name in enumerate(fit):
-            step = np.zeros(len(fit))
-            step[i] = _STEPS[name]
-            columns.append((residuals(vector + step) - residuals(vector - step))
-                           / (2.0 * _STEPS[name]))
-        return np.stack(columns, axis=1)
-
-    vector = np.array([values[name] for name in fit], dtype=float)
-    r = residuals(vector)
+    start = np.array([values[name] for name in fit], dtype=float)
+    solution = least_squares(residuals, start, method='lm', jac='3-point',
+                             x_scale=np.array([_SCALES[name] for name in fit]),
+                             xtol=1e-12, ftol=1e-12)
+    fitted = dict(values, **dict(zip(fit, solution.x.tolist())))
+    r = solution.fun
     cost = float(r @ r)
-    damping = 1e-3
-    done = 0
-    for done in range(1, iterations + 1):
-        jac = jacobian(vector)
-        normal = jac.T @ jac
-        gradient = jac.T @ r
-        improved = False
-        for _ in range(20):
-            step = np.linalg.solve(normal + damping * np.diag(np.diag(normal)), -gradient)
-            trial = vector + step
-            try:
-                r_trial = residuals(trial)
-            except ValueError:                  # left the model's domain: smaller step
-                damping *= 10.0
-                continue
-            cost_trial = float(r_trial @ r_trial)
-            if cost_trial < cost:
-                vector, r, damping, improved = trial, r_trial, damping / 3.0, True
-                relative = (cost - cost_trial) / max(cost, 1e-300)
-                cost = cost_trial
-                break
-            damping *= 10.0
-        if not improved or relative < 1e-12:
-            break
-    fitted = dict(values, **dict(zip(fit, vector.tolist())))
-    jac = jacobian(vector)
     dof = max(len(r) - len(fit), 1)
-    covariance = np.linalg.pinv(jac.T @ jac) * (cost / dof)
+    covariance = np.linalg.pinv(solution.jac.T @ solution.jac) * (cost / dof)
     uncertainties = {name: float(np.sqrt(max(covariance[i, i], 0.0)))
                      for i, name in enumerate(fit)}
     r_before = _residuals(data, length, before, poses)
     tips_before = [e.tip_error for e in evaluate(_model(length, before), data)]
-    tips_after = [e.tip_error for e in evaluate(_model(length, fitted), data,
-                                                fitted['base_rotation'])]
+    tips_after = [e.tip_error for e in evaluate(_model(length, fitted), data)]
     return Calibration(fitted, uncertainties, length,
                        float(np.sqrt(np.mean(r_before ** 2))), float(np.sqrt(cost / len(r))),
                        float(np.mean(tips_before)), float(np.mean(tips_after)),
-                       float(np.max(tips_before)), float(np.max(tips_after)), done)
+                       float(np.max(tips_before)), float(np.max(tips_after)),
+                       int(solution.nfev))
 
 
 def format_calibration(result):
@@ -128,7 +109,7 @@ def format_calibration(result):
     units = {'sheath_inner_diameter': ('mm', 1e3), 'q1_offset': ('mm', 1e3),
              'q2_offset': ('mm', 1e3), 'base_rotation': ('deg', 180.0 / np.pi),
              'length_change': ('', 1.0)}
-    lines = [f'Calibration ({result.iterations} iterations):']
+    lines = [f'Calibration ({result.iterations} model evaluations):']
     for name, value in result.values.items():
         unit, factor = units[name]
         if name in result.uncertainties:
@@ -147,18 +128,17 @@ def format_calibration(result):
 
 def write_yaml(path, result):
     """Write the calibrated robot parameters as a ros__parameters file the nodes load."""
-    values = result.values
-    u = result.uncertainties
-    lines = ['# Calibrated by crossstrip_ros model_report (least squares over every measured',
-             '# point). Load with --ros-args --params-file this.yaml; merge into your own.']
-    for name in PARAMETERS:
-        if name in u:
-            lines.append(f'# {name}: {values[name]!r} +/- {u[name]!r}')
-    lines.append(f'# base_rotation (the tracker frame, not a robot parameter): '
-                 f'{values["base_rotation"]!r} rad')
-    lines += ['/**:', '  ros__parameters:', f'    length: {result.length!r}']
-    for name in ('sheath_inner_diameter', 'length_change', 'q1_offset', 'q2_offset'):
-        lines.append(f'    {name}: {float(values[name])!r}')
+    import yaml
+
+    values, u = result.values, result.uncertainties
+    comments = ['# Calibrated by crossstrip_ros (least squares over every measured point).',
+                '# Load with --ros-args --params-file this.yaml; merge into your own.']
+    comments += [f'# {name}: {values[name]!r} +/- {u[name]!r}' for name in PARAMETERS
+                 if name in u]
+    robot = {'length': float(result.length)}
+    robot.update({name: float(values[name]) for name in PARAMETERS})
+    document = {'/**': {'ros__parameters': robot}}
     with open(path, 'w') as handle:
-        handle.write('\n'.join(lines) + '\n')
+        handle.write('\n'.join(comments) + '\n')
+        yaml.safe_dump(document, handle, default_flow_style=False, sort_keys=False)
     return path

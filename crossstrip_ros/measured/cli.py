@@ -46,28 +46,31 @@ def report_main(argv=None):
         return 2
     summary = summarize(errors, model.length)
     print(format_report(errors, summary, model.length, "Model error (the paper's model)"))
-    figure_sets = [(model, errors, summary, 0.0, 'report')]
+    figure_sets = [(model, errors, summary, 'report')]
     if args.calibrate:
-        result = calibrate(data, model.length, model.sheath_inner_diameter)
+        try:
+            result = calibrate(data, model.length, model.sheath_inner_diameter)
+        except ImportError as error:
+            print(f'model_report: error: {error}', file=sys.stderr)
+            return 2
         print(format_calibration(result))
         fitted = result.model()
-        rotation = result.values['base_rotation']
-        fitted_errors = evaluate(fitted, data, rotation)
+        fitted_errors = evaluate(fitted, data)
         fitted_summary = summarize(fitted_errors, model.length)
         print(format_report(fitted_errors, fitted_summary, model.length,
                             'Model error (calibrated)'))
         print(f'parameters: {write_yaml(args.yaml, result)}')
-        figure_sets.append((fitted, fitted_errors, fitted_summary, rotation, 'calibrated'))
+        figure_sets.append((fitted, fitted_errors, fitted_summary, 'calibrated'))
     if args.figures:
         try:
             from crossstrip_ros.measured.figures import plot_report
         except ImportError:
             print('figures skipped: matplotlib is not installed')
             return 0
-        for fig_model, fig_errors, fig_summary, rotation, prefix in figure_sets:
+        for fig_model, fig_errors, fig_summary, prefix in figure_sets:
             try:
                 paths = plot_report(fig_model, data, fig_errors, fig_summary, args.figures,
-                                    rotation, prefix)
+                                    prefix)
             except ImportError:
                 print('figures skipped: matplotlib is not installed')
                 return 0

@@ -1,4 +1,4 @@
-"""The measurement CSV: loading with errors that name file, line and column; synthetic data."""
+"""The measurement CSV: loading with errors that name file, line and column, and saving."""
 
 import csv
 from dataclasses import dataclass
@@ -97,41 +97,3 @@ def save_csv(path, data, comment=''):
         writer.writerow(COLUMNS)
         for row in zip(data.q1, data.q2, data.s, data.x, data.y, data.z):
             writer.writerow([f'{value:.9g}' for value in row])
-
-
-def rotate(x, z, angle):
-    """Rotate points of the bending plane by ``angle`` about +y (model -> tracker frame)."""
-    c, s = np.cos(angle), np.sin(angle)
-    return c * x + s * z, -s * x + c * z
-
-
-PAPER_MARKS = (0.0, 0.010, 0.020, 0.030, 0.040, 0.050, 0.060, 0.070)   # + the tip
-
-
-def synthesize(model, q1_values, q2_values, noise=0.0, out_of_plane=0.0, base_rotation=0.0,
-               seed=0, marks=PAPER_MARKS):
-    """
-    Return measurements of a model robot: the paper's 9 points per pose, with noise.
-
-    Each pose gets the base, the marks and the tip (s = the model's nominal length, stretched
-    with the centreline); positions are rotated by ``base_rotation`` in the plane, get Gaussian
-    noise of ``noise`` m on every coordinate, and bend out of the plane by up to
-    ``out_of_plane`` m (growing along s, larger for small q2, as the paper saw).
-    """
-    rng = np.random.default_rng(seed)
-    rows = []
-    length = model.length
-    for q2 in q2_values:
-        for q1 in q1_values:
-            s_nominal = np.array(list(marks) + [length])
-            stretch = float(model.centreline_length(q1)) / length
-            points = model.backbone_at(q1, q2, np.minimum(s_nominal * stretch,
-                                                          model.centreline_length(q1)))
-            x, z = rotate(points[:, 0], points[:, 1], base_rotation)
-            bulge = out_of_plane * (s_nominal / length) ** 2 * (0.05 / max(q2, 1e-3)) \
-                * rng.uniform(-1.0, 1.0)
-            for s, xi, zi, yi in zip(s_nominal, x, z, bulge):
-                noisy = np.array([xi, yi, zi]) + rng.normal(0.0, noise, 3) * (s > 0.0)
-                rows.append((q1, q2, s, noisy[0], noisy[1], noisy[2]))
-    columns = np.array(rows).T
-    return Measurements(*columns, source='synthetic')

@@ -40,7 +40,7 @@ def finish_shapes(figure, panels, title):
     figure.tight_layout(rect=(0.0, 0.06, 1.0, 1.0))
 
 
-def plot_report(model, data, errors, summary, directory, base_rotation=0.0, prefix='report'):
+def plot_report(model, data, errors, summary, directory, prefix='report'):
     """Write Figs. 7, 8 and 9 and the per-pose tip errors as PNGs; return their paths."""
     pyplot = pyplot_module()
     os.makedirs(directory, exist_ok=True)
@@ -56,7 +56,7 @@ def plot_report(model, data, errors, summary, directory, base_rotation=0.0, pref
             if pose_q2 != q2:
                 continue
             colour = colours[q1_values.index(q1)]
-            shape = model_points(model, q1, q2, np.linspace(0.0, length, 60), base_rotation)
+            shape = model_points(model, q1, q2, np.linspace(0.0, length, 60))
             axis.plot(shape[:, 0] * 1e3, shape[:, 1] * 1e3, color='black', linewidth=1.0)
             axis.plot(data.x[rows_of_pose] * 1e3, data.z[rows_of_pose] * 1e3, 'o', ms=3.5,
                       color=colour, label=f'q1 = {q1 * 1e3:g} mm')

@@ -2,7 +2,6 @@
 
 from dataclasses import dataclass
 
-from crossstrip_ros.measured.data import rotate
 import numpy as np
 
 
@@ -18,20 +17,20 @@ class PoseError:
     out_of_plane: float        # largest |y| of the pose's points
 
 
-def model_points(model, q1, q2, s, base_rotation=0.0):
-    """Return the model's (x, z) at the marks s (stretched with the centreline), rotated."""
+def model_points(model, q1, q2, s):
+    """Return the model's (x, z) at the marks s (stretched with the centreline)."""
     stretch = float(model.centreline_length(q1)) / model.length
     length = float(model.centreline_length(q1))
     points = model.backbone_at(q1, q2, np.minimum(np.asarray(s) * stretch, length))
-    return np.stack(rotate(points[:, 0], points[:, 1], base_rotation), axis=-1)
+    return points[:, :2]
 
 
-def evaluate(model, data, base_rotation=0.0):
+def evaluate(model, data):
     """Return a PoseError per pose; the tip is the pose's point of largest s."""
     errors = []
     for q1, q2, rows in data.poses():
         tip = rows[-1]
-        x, z = model_points(model, q1, q2, [data.s[tip]], base_rotation)[0]
+        x, z = model_points(model, q1, q2, [data.s[tip]])[0]
         measured = (float(data.x[tip]), float(data.y[tip]), float(data.z[tip]))
         distance = float(np.sqrt((measured[0] - x) ** 2 + measured[1] ** 2
                                  + (measured[2] - z) ** 2))

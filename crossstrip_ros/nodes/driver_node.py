@@ -8,16 +8,17 @@ and diagnostics out, commands and services passed on. The master's step runs fro
 import sys
 import time
 
+from crossstrip_ros.canbus import BusError
 from crossstrip_ros.driver import AxisConfig, MasterConfig, SlideMaster
 from crossstrip_ros.driver.commands import parse_joint_command, parse_trajectory, \
     TrajectoryPlayer
-from crossstrip_ros.driver.master import BusError, FAULT
+from crossstrip_ros.driver.state import DriverState
+from crossstrip_ros.nodes import qos
 from crossstrip_ros.nodes.lifecycle import run, StartupError
 from crossstrip_ros.nodes.parameters import declare_all, ParameterSpec
 from crossstrip_ros.resources import shared_file
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
-from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
@@ -126,11 +127,15 @@ class DriverNode(Node):
             raise StartupError(str(error)) from None
         self._trajectory = None
         self._last_status = None
-        qos = QoSProfile(depth=10)
-        self.joint_states = self.create_publisher(JointState, 'joint_states', qos)
-        self.diagnostics = self.create_publisher(DiagnosticArray, 'diagnostics', qos)
-        self.create_subscription(JointState, 'joint_command', self._on_joint_command, qos)
-        self.create_subscription(JointTrajectory, 'joint_trajectory', self._on_trajectory, qos)
+        self._rejections = 0
+        self._last_rejection = ''
+        self.joint_states = self.create_publisher(JointState, 'joint_states', qos.JOINT_STATES)
+        self.diagnostics = self.create_publisher(DiagnosticArray, 'diagnostics',
+                                                 qos.DIAGNOSTICS)
+        self.create_subscription(JointState, 'joint_command', self._on_joint_command,
+                                 qos.COMMANDS)
+        self.create_subscription(JointTrajectory, 'joint_trajectory', self._on_trajectory,
+                                 qos.COMMANDS)
         self.create_service(SetBool, '~/enable', self._on_enable)
         self.create_service(Trigger, '~/home', self._trigger(self.master.home))
         self.create_service(Trigger, '~/halt', self._trigger(self._halt))
@@ -143,16 +148,23 @@ class DriverNode(Node):
 
     # -- inputs ---------------------------------------------------------------------------
 
+    def _reject(self, what, reason):
+        """Log a rejected command and show it on diagnostics at once (with the count)."""
+        self._rejections += 1
+        self._last_rejection = f'{what} rejected: {reason}'
+        self.get_logger().warning(self._last_rejection)
+        self._publish_diagnostics()
+
     def _on_joint_command(self, msg):
         try:
             positions = parse_joint_command(msg.name, msg.position, self.master.joints)
         except ValueError as error:
-            self.get_logger().warning(f'joint_command rejected: {error}')
+            self._reject('joint_command', error)
             return
         self._trajectory = None
         accepted, reason = self.master.move(positions)
         if not accepted:
-            self.get_logger().warning(f'joint_command rejected: {reason}')
+            self._reject('joint_command', reason)
 
     def _on_trajectory(self, msg):
         points = [(point.positions, point.time_from_start.sec
@@ -164,11 +176,10 @@ class DriverNode(Node):
                 if reason:
                     raise ValueError(reason)
         except ValueError as error:
-            self.get_logger().warning(f'joint_trajectory rejected: {error}')
+            self._reject('joint_trajectory', error)
             return
-        if self.master.status != 'ready':
-            self.get_logger().warning(f'joint_trajectory rejected: motion refused: '
-                                      f'{self.master.describe()}')
+        if self.master.state is not DriverState.READY:
+            self._reject('joint_trajectory', f'motion refused: {self.master.reason}')
             return
         start = time.monotonic()
         stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
@@ -217,31 +228,31 @@ class DriverNode(Node):
             if self._trajectory is not None and self._trajectory.done:
                 self._trajectory = None
         self._publish_joint_states()
-        if self.master.status != self._last_status:
-            self._last_status = self.master.status
+        if self.master.state is not self._last_status:
+            self._last_status = self.master.state
             self._publish_diagnostics()
 
     def _publish_joint_states(self):
-        feedback = [axis.feedback() for axis in self.master.axes]
-        if any(position is None for _, position, _, _, _ in feedback):
+        feedback = self.master.feedback()
+        if any(axis.position is None for axis in feedback):
             return
         msg = JointState()
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.name = self.master.joints
-        msg.position = [position for _, position, _, _, _ in feedback]
-        msg.velocity = [velocity for _, _, velocity, _, _ in feedback]
+        msg.position = [axis.position for axis in feedback]
+        msg.velocity = [axis.velocity for axis in feedback]
         self.joint_states.publish(msg)
 
     def _publish_diagnostics(self):
         msg = DiagnosticArray()
         msg.header.stamp = self.get_clock().now().to_msg()
         master = self.master
-        for axis in master.axes:
-            statusword, position, _, feedback_age, heartbeat_age = axis.feedback()
+        for axis, feedback in zip(master.axes, master.feedback()):
+            statusword, position, _, feedback_age, heartbeat_age = feedback
             state = axis.state
-            if master.status == FAULT:
+            if master.state is DriverState.FAULT:
                 level = DiagnosticStatus.ERROR
-            elif master.status == 'ready':
+            elif master.state is DriverState.READY:
                 level = DiagnosticStatus.OK
             else:
                 level = DiagnosticStatus.WARN
@@ -253,7 +264,7 @@ class DriverNode(Node):
                 'heartbeat_age': '' if heartbeat_age is None else f'{heartbeat_age:.3f}',
                 'feedback_age': '' if feedback_age is None else f'{feedback_age:.3f}',
                 'homed': str(axis.homed).lower(),
-                'driver_state': master.status,
+                'driver_state': master.state.value,
                 'warnings': '; '.join(axis.warnings),
             }
             msg.status.append(DiagnosticStatus(
@@ -264,17 +275,21 @@ class DriverNode(Node):
         bus = master.network.bus
         bus_state = getattr(getattr(bus, 'state', None), 'name', 'unknown') if bus else 'closed'
         msg.status.append(DiagnosticStatus(
-            level=DiagnosticStatus.ERROR if master.status == FAULT else DiagnosticStatus.OK,
+            level=DiagnosticStatus.ERROR if master.state is DriverState.FAULT
+            else DiagnosticStatus.OK,
             name='crossstrip_driver: bus', message=master.describe(),
             hardware_id=f'{master.config.can_interface}:{master.config.can_channel}',
             values=[KeyValue(key='bus_state', value=bus_state),
-                    KeyValue(key='error_frames', value=str(master.error_frames.count)),
-                    KeyValue(key='fault', value=master.fault)]))
+                    KeyValue(key='error_frames', value=str(master.bus_watch.count)),
+                    KeyValue(key='fault', value=master.fault),
+                    KeyValue(key='rejected_commands', value=str(self._rejections)),
+                    KeyValue(key='last_rejection', value=self._last_rejection)]))
         self.diagnostics.publish(msg)
 
     def close(self):
         """Stop and disable the drives (Ctrl-C, SIGTERM, end of a test)."""
-        if getattr(self, 'master', None) is not None and self.master.status != 'stopped':
+        if getattr(self, 'master', None) is not None \
+                and self.master.state is not DriverState.STOPPED:
             self.master.shutdown()
 
 

@@ -8,13 +8,14 @@ import math
 import sys
 
 from crossstrip_ros.kinematics.shapes import poses, quaternion_about_y
+from crossstrip_ros.nodes import qos
 from crossstrip_ros.nodes.lifecycle import run
 from crossstrip_ros.nodes.parameters import declare_all, model_from, ParameterSpec, \
     ROBOT_PARAMETERS
+from crossstrip_ros.validation import is_finite_number
 from geometry_msgs.msg import Point, PoseStamped
 from nav_msgs.msg import Path
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -64,13 +65,12 @@ class KinematicsNode(Node):
                              f'{self.joint_names}')
         self._min_period = 1.0 / self.values['max_rate']
         self._last = -math.inf
-        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.backbone = self.create_publisher(Path, 'backbone', latched)
-        self.tip_pose = self.create_publisher(PoseStamped, 'tip_pose', latched)
-        self.markers = self.create_publisher(MarkerArray, 'backbone_markers', latched)
+        self.backbone = self.create_publisher(Path, 'backbone', qos.LATCHED)
+        self.tip_pose = self.create_publisher(PoseStamped, 'tip_pose', qos.LATCHED)
+        self.markers = self.create_publisher(MarkerArray, 'backbone_markers', qos.LATCHED)
         self._build_messages()
         self.create_subscription(JointState, 'joint_states', self._on_joint_state,
-                                 QoSProfile(depth=10))
+                                 qos.SENSOR_STREAM)
 
     def _on_joint_state(self, msg):
         try:
@@ -79,7 +79,7 @@ class KinematicsNode(Node):
             self.get_logger().warning(f'joint_states without {self.joint_names} positions: '
                                       'ignored', throttle_duration_sec=5.0)
             return
-        if not (math.isfinite(q1) and math.isfinite(q2)) or not (
+        if not (is_finite_number(q1) and is_finite_number(q2)) or not (
                 0.0 <= q2 - self.model.q2_offset <= self.model.centreline_length(q1)):
             self.get_logger().warning(f'joint_states with q1={q1}, q2={q2}: ignored',
                                       throttle_duration_sec=5.0)

@@ -52,10 +52,13 @@ ROBOT_PARAMETERS = (
                   "paper's constant length)", -10.0, 10.0),
     ParameterSpec('q1_offset', 0.0, 'calibration: the model uses q1 - q1_offset (m)', -0.1, 0.1),
     ParameterSpec('q2_offset', 0.0, 'calibration: the model uses q2 - q2_offset (m)', -0.1, 0.1),
+    ParameterSpec('base_rotation', 0.0, 'calibration: the base turned by this angle in the '
+                  'bending plane, from +z toward +x (rad)', -0.5, 0.5),
 )
 
 
 def model_from(values):
     """Return the CrossStripModel of the ROBOT_PARAMETERS values."""
     return CrossStripModel(values['length'], values['sheath_inner_diameter'],
-                           values['length_change'], values['q1_offset'], values['q2_offset'])
+                           values['length_change'], values['q1_offset'], values['q2_offset'],
+                           values['base_rotation'])

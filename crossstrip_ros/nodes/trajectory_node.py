@@ -8,15 +8,16 @@ import math
 import sys
 import time
 
+from crossstrip_ros.nodes import qos
 from crossstrip_ros.nodes.lifecycle import run
 from crossstrip_ros.nodes.parameters import declare_all, model_from, ParameterSpec, \
     ROBOT_PARAMETERS
-from crossstrip_ros.trajectory import GoalExecutor, Settings, TipGoal
-from crossstrip_ros.trajectory.executor import goal_id_from_stamp
+from crossstrip_ros.trajectory import goal_id_from_stamp, GoalExecutor, Settings, TipGoal
+from crossstrip_ros.trajectory.goals import ERROR
+from crossstrip_ros.validation import is_finite_number
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
@@ -91,16 +92,14 @@ class TrajectoryNode(Node):
             goal_timeout=v['goal_timeout'], joint_states_timeout=v['joint_states_timeout'],
             unreachable_policy=v['unreachable_policy'])
         self.goals = GoalExecutor(model, settings)
-        status_qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
-                                durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.goal_status = self.create_publisher(DiagnosticStatus, 'goal_status', status_qos)
-        self.joint_command = self.create_publisher(JointState, 'joint_command',
-                                                   QoSProfile(depth=10))
-        self.create_subscription(PointStamped, 'tip_goal', self._on_goal, QoSProfile(depth=10))
+        self.goal_status = self.create_publisher(DiagnosticStatus, 'goal_status',
+                                                 qos.GOAL_STATUS)
+        self.joint_command = self.create_publisher(JointState, 'joint_command', qos.COMMANDS)
+        self.create_subscription(PointStamped, 'tip_goal', self._on_goal, qos.COMMANDS)
         self.create_subscription(JointState, 'joint_states', self._on_joint_state,
-                                 QoSProfile(depth=10))
+                                 qos.SENSOR_STREAM)
         self.create_subscription(DiagnosticArray, 'diagnostics', self._on_diagnostics,
-                                 QoSProfile(depth=10))
+                                 qos.DIAGNOSTICS)
         self.create_service(Trigger, '~/cancel', self._on_cancel)
         self.create_timer(0.02, self._on_tick)
 
@@ -108,14 +107,14 @@ class TrajectoryNode(Node):
         statuses, set_point = result
         for status in statuses:
             msg = DiagnosticStatus(level=_LEVELS[status.level], name='crossstrip_trajectory',
-                                   message=status.state, hardware_id=status.goal_id)
+                                   message=status.state.value, hardware_id=status.goal_id)
             values = dict(status.values, reason=status.reason)
             msg.values = [KeyValue(key=k, value=_text(val)) for k, val in values.items()]
             self.goal_status.publish(msg)
-            if status.state in ('rejected', 'aborted'):
+            if status.level == ERROR:
                 self.get_logger().warning(f'goal {status.goal_id} {status.state}: '
                                           f'{status.reason}')
-            elif status.state in ('succeeded', 'preempted', 'canceled'):
+            elif status.state.terminal:
                 self.get_logger().info(f'goal {status.goal_id} {status.state}')
         if set_point is not None:
             self.joint_command.publish(JointState(name=self.joint_names,
@@ -135,7 +134,7 @@ class TrajectoryNode(Node):
                 else (0.0, 0.0)
         except (ValueError, IndexError):
             return
-        if all(math.isfinite(value) for value in (q1, q2, v1, v2)):
+        if all(is_finite_number(value) for value in (q1, q2, v1, v2)):
             self._apply(self.goals.on_joint_state(q1, q2, v1, v2, time.monotonic()))
 
     def _on_diagnostics(self, msg):

@@ -1,10 +1,22 @@
-"""Run simulated drives on a python-can bus in real time."""
+"""
+Run simulated drives on a python-can bus in real time, keeping bus time honestly.
+
+The drives are pure functions of frames and time (:class:`SimulatedDrive`); the host is the
+thread that feeds them. Its clock is the bus's: every received frame is handled at its own
+timestamp, after the drives were ticked up to it, and every frame a drive sends carries the
+time at which the drive sent it. So when this thread is late -- other work in the process, a
+busy machine -- it catches up: the queued frames are handled in order at their own times, the
+drives tick through the missed interval at the tick period, and what they would have sent
+then goes out stamped with those times. A drive whose host was late therefore neither misses
+the master's heartbeats nor looks silent to a master that judges silence by timestamps.
+"""
 
 import logging
 import threading
 import time
 
 import can
+from crossstrip_ros.slide_sim.drive import DEFAULT_EDS, SimulatedDrive
 
 _LOG = logging.getLogger(__name__)
 
@@ -20,24 +32,32 @@ class DriveHost:
     Parameters
     ----------
     bus : can.BusABC
-        The bus, owned by the caller (closed by them after :meth:`stop`).
+        The bus, owned by the caller (closed by them after :meth:`stop`). A virtual bus should
+        be opened with ``preserve_timestamps=True``, so that the stamps the drives put on their
+        frames reach the other end.
     drives : list of SimulatedDrive
     period : float
         Tick period, s.
+    clock : callable
+        The clock frames are stamped with (python-can stamps with ``time.time``).
 
     """
 
-    def __init__(self, bus, drives, period=0.001):
+    def __init__(self, bus, drives, period=0.001, clock=time.time):
         self.bus = bus
         self.drives = list(drives)
         self.period = period
+        self.clock = clock
+        self.late = 0.0                # the longest time the host was behind, s
         self._lock = threading.RLock()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name='slide-sim', daemon=True)
+        self._time = None              # the drives' time: the last instant they were ticked to
         self.error = None
 
     def start(self):
         """Start the drives' thread; return self."""
+        self._time = self.clock()
         self._thread.start()
         return self
 
@@ -58,32 +78,90 @@ class DriveHost:
 
     def now(self):
         """Return the drives' clock, s."""
-        return time.monotonic()
+        return self.clock()
 
-    def _send(self, frames):
+    def _send(self, frames, when):
         for can_id, data in frames:
             try:
-                self.bus.send(can.Message(arbitration_id=can_id, data=data,
+                self.bus.send(can.Message(arbitration_id=can_id, data=data, timestamp=when,
                                           is_extended_id=False))
             except can.CanError as error:
                 _LOG.warning('slide_sim could not send 0x%03X: %s', can_id, error)
 
+    def _tick_until(self, when):
+        """Tick the drives in steps of the period up to ``when``, sending what they send."""
+        while self._time + self.period <= when:
+            self._time += self.period
+            for drive in self.drives:
+                self._send(drive.tick(self._time), self._time)
+        if when > self._time:
+            self._time = when
+            for drive in self.drives:
+                self._send(drive.tick(when), when)
+
+    def _handle(self, message):
+        if message.is_error_frame or message.is_remote_frame or message.is_extended_id:
+            return
+        # A frame stamped before the drives' present (it waited in the queue while they ran)
+        # is handled now: their time never runs backwards.
+        when = max(message.timestamp or self.clock(), self._time)
+        self._tick_until(when)
+        for drive in self.drives:
+            self._send(drive.receive(message.arbitration_id, message.data, when), when)
+
     def _run(self):
-        next_tick = time.monotonic()
         try:
             while not self._stop.is_set():
-                message = self.bus.recv(timeout=max(0.0, next_tick - time.monotonic()))
-                now = time.monotonic()
-                if message is not None and not message.is_error_frame \
-                        and not message.is_remote_frame and not message.is_extended_id:
-                    with self._lock:
-                        for drive in self.drives:
-                            self._send(drive.receive(message.arbitration_id, message.data, now))
-                if now >= next_tick:
-                    with self._lock:
-                        for drive in self.drives:
-                            self._send(drive.tick(now))
-                    next_tick = max(next_tick + self.period, now)
+                wait = max(0.0, self._time + self.period - self.clock())
+                message = self.bus.recv(timeout=wait)
+                with self._lock:
+                    while message is not None:
+                        self._handle(message)
+                        message = self.bus.recv(timeout=0.0)
+                    now = self.clock()
+                    self.late = max(self.late, now - self._time - self.period)
+                    self._tick_until(now)
         except Exception as error:      # noqa: B902 - reported to the owner, never silent
             self.error = error
             _LOG.exception('slide_sim thread stopped')
+
+
+class VirtualDrives:
+    """
+    Simulated slide drives running on an in-process virtual CAN channel.
+
+    Parameters
+    ----------
+    channel : str
+        The python-can virtual channel (the master opens the same one).
+    node_ids : sequence of int
+    positions : sequence of int, optional
+        Slide positions at power-on, counts (0 each by default).
+    eds : str or sequence of str
+        The drives' dictionary, or one per drive.
+
+    """
+
+    def __init__(self, channel, node_ids=(1, 2), positions=None, eds=DEFAULT_EDS):
+        positions = positions or [0] * len(node_ids)
+        dictionaries = [eds] * len(node_ids) if isinstance(eds, str) else list(eds)
+        self.channel = channel
+        self.bus = can.Bus(interface='virtual', channel=channel, preserve_timestamps=True)
+        now = time.time()
+        self.drives = [SimulatedDrive(node_id, dictionary, position, now=now)
+                       for node_id, dictionary, position in zip(node_ids, dictionaries,
+                                                                positions)]
+        self.host = DriveHost(self.bus, self.drives).start()
+
+    def locked(self):
+        """Return the lock that keeps fault injection apart from the drives' thread."""
+        return self.host.locked()
+
+    def now(self):
+        """Return the drives' clock, s."""
+        return self.host.now()
+
+    def close(self):
+        """Stop the drives and close their bus."""
+        self.host.stop()
+        self.bus.shutdown()

@@ -11,7 +11,7 @@ import signal
 import sys
 import threading
 
-from crossstrip_ros.driver.master import BusError, open_bus
+from crossstrip_ros.canbus import BusError, open_bus
 from crossstrip_ros.slide_sim.drive import DEFAULT_EDS, SimulatedDrive
 from crossstrip_ros.slide_sim.host import DriveHost
 

@@ -7,17 +7,16 @@ solution again. Each set-point is sent once the previous one was reached and set
 ends in exactly one terminal state: succeeded, rejected, aborted, preempted or canceled.
 """
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 import math
 
-from crossstrip_ros.dither import plan_dither
+from crossstrip_ros.trajectory.dither import plan_dither
+from crossstrip_ros.trajectory.goals import GoalState, GoalStatus, TipGoal
+from crossstrip_ros.validation import is_finite_number
 
-ACCEPTED, EXECUTING, SUCCEEDED = 'accepted', 'executing', 'succeeded'
-REJECTED, ABORTED, PREEMPTED, CANCELED = 'rejected', 'aborted', 'preempted', 'canceled'
-TERMINAL = (SUCCEEDED, REJECTED, ABORTED, PREEMPTED, CANCELED)
-OK, WARN, ERROR = 0, 1, 2
-LEVELS = {ACCEPTED: OK, EXECUTING: OK, SUCCEEDED: OK, PREEMPTED: WARN, CANCELED: WARN,
-          REJECTED: ERROR, ABORTED: ERROR}
+ACCEPTED, EXECUTING, SUCCEEDED = GoalState.ACCEPTED, GoalState.EXECUTING, GoalState.SUCCEEDED
+REJECTED, ABORTED = GoalState.REJECTED, GoalState.ABORTED
+PREEMPTED, CANCELED = GoalState.PREEMPTED, GoalState.CANCELED
 
 
 @dataclass(frozen=True)
@@ -44,32 +43,6 @@ class Settings:
                              f'{self.unreachable_policy!r}')
 
 
-@dataclass(frozen=True)
-class TipGoal:
-    """A planar tip goal as received: id, point (m) and frame."""
-
-    goal_id: str
-    x: float
-    y: float
-    z: float
-    frame: str = ''
-
-
-@dataclass
-class GoalStatus:
-    """One goal_status message: the goal id, its state, the level, and key values."""
-
-    goal_id: str
-    state: str
-    reason: str = ''
-    values: dict = field(default_factory=dict)
-
-    @property
-    def level(self):
-        """Return OK, WARN or ERROR as the contract maps it from the state."""
-        return LEVELS[self.state]
-
-
 @dataclass
 class _Active:
     goal: TipGoal
@@ -80,11 +53,6 @@ class _Active:
     index: int = 0
     settled_since: float = None
     note: str = ''
-
-
-def goal_id_from_stamp(sec, nanosec):
-    """Return the contract's goal id for a header stamp: '<sec>.<nanosec:09d>'."""
-    return f'{sec}.{nanosec:09d}'
 
 
 class GoalExecutor:
@@ -101,6 +69,11 @@ class GoalExecutor:
         self._active = None
         self._joints = None          # (q1, q2, v1, v2, time) of the last joint state
         self._driver_fault = ''
+
+    @property
+    def driver_fault(self):
+        """Return the driver fault goals are refused for ('' when there is none)."""
+        return self._driver_fault
 
     @property
     def active(self):
@@ -203,8 +176,7 @@ class GoalExecutor:
 
     def _invalid(self, goal, now):
         settings = self.settings
-        if not all(isinstance(v, (int, float)) and math.isfinite(v)
-                   for v in (goal.x, goal.y, goal.z)):
+        if not all(is_finite_number(v) for v in (goal.x, goal.y, goal.z)):
             return f'goal ({goal.x}, {goal.y}, {goal.z}) is not finite'
         if goal.frame not in ('', settings.base_frame):
             return f"frame '{goal.frame}' is not '{settings.base_frame}' (or empty)"
@@ -248,7 +220,7 @@ class GoalExecutor:
             x, z = self.model.tip(q1, q2)
         except ValueError:
             return math.nan
-        if not all(math.isfinite(v) for v in (goal.x, goal.z)):
+        if not all(is_finite_number(v) for v in (goal.x, goal.z)):
             return math.nan
         return float(math.hypot(x - goal.x, z - goal.z))
 

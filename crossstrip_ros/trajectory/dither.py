@@ -5,8 +5,7 @@ Friction at the crossover disc makes the strip distribute unevenly between the t
 Remirez & Webster oscillated q1 by +/-1 mm about each set point for about five cycles.
 """
 
-import math
-
+from crossstrip_ros.validation import finite, limits
 import numpy as np
 
 
@@ -34,18 +33,14 @@ def plan_dither(q1, q2, amplitude=0.001, cycles=5, q1_limits=(-0.004, 0.004)):
         Rows of (q1, q2) in the order the trajectory node sends them.
 
     """
-    values = {'q1': q1, 'q2': q2, 'amplitude': amplitude}
-    for name, value in values.items():
-        if not isinstance(value, (int, float, np.floating, np.integer)) or isinstance(
-                value, bool) or not math.isfinite(value):
-            raise ValueError(f'{name} must be a finite number, got {value!r}')
+    q1, q2, amplitude = finite('q1', q1), finite('q2', q2), finite('amplitude', amplitude)
     if amplitude < 0.0:
         raise ValueError(f'amplitude must be >= 0, got {amplitude!r}')
     if isinstance(cycles, bool) or not isinstance(cycles, (int, np.integer)) or cycles < 0:
         raise ValueError(f'cycles must be an integer >= 0, got {cycles!r}')
-    low, high = (float(v) for v in q1_limits)
+    low, high = limits('q1_limits', q1_limits)
     if not low <= q1 <= high:
         raise ValueError(f'set point q1={q1!r} m lies outside q1_limits [{low}, {high}] m')
     excursions = np.tile([q1 + amplitude, q1 - amplitude], int(cycles))
-    q1_sequence = np.append(np.clip(excursions, low, high), float(q1))
-    return np.column_stack((q1_sequence, np.full(q1_sequence.shape, float(q2))))
+    q1_sequence = np.append(np.clip(excursions, low, high), q1)
+    return np.column_stack((q1_sequence, np.full(q1_sequence.shape, q2)))

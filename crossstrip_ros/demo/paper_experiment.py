@@ -75,7 +75,8 @@ def main(argv=None):
         print(format_grid(model, rows))
         return 0
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    from crossstrip_ros.experiment import format_results, plot_results, run_experiment
+    from crossstrip_ros.demo.experiment import format_results, plot_results, run_experiment
+    from crossstrip_ros.trajectory.goals import GoalState
     configurations = [(float(q1), float(q2)) for q2, q1 in rows[:, :2]]
     print(f'Running {len(configurations)} tip goals through IK -> CAN -> simulated drives -> '
           f'joint_states -> kinematics ...', flush=True)
@@ -86,7 +87,7 @@ def main(argv=None):
         print(f'figure: {os.path.abspath(plot_results(results, args.figure))}')
     except ImportError:
         print('figure skipped: matplotlib is not installed')
-    return 0 if all(r.state == 'succeeded' for r in results) else 1
+    return 0 if all(r.state == GoalState.SUCCEEDED for r in results) else 1
 
 
 if __name__ == '__main__':

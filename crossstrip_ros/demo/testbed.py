@@ -6,16 +6,14 @@ from other processes (``ros2 topic pub tip_goal ...``).
 """
 
 import sys
-import time
 import uuid
 
-import can
 from crossstrip_ros.nodes import driver_node, kinematics_node, trajectory_node
 from crossstrip_ros.nodes.driver_node import DriverNode
 from crossstrip_ros.nodes.kinematics_node import KinematicsNode
 from crossstrip_ros.nodes.lifecycle import run
 from crossstrip_ros.nodes.trajectory_node import TrajectoryNode
-from crossstrip_ros.slide_sim import DriveHost, SimulatedDrive
+from crossstrip_ros.slide_sim import VirtualDrives
 from rclpy.parameter import Parameter
 
 NAME = 'testbed'
@@ -27,12 +25,13 @@ SUMMARY = ('Runs the whole system in one process: two simulated CiA 402 slide dr
 class Testbed:
     """Simulated drives and the three nodes; ``nodes`` for an executor, ``close()`` at the end."""
 
-    def __init__(self, channel=None, node_ids=(1, 2), **node_kwargs):
-        self.channel = channel or f'testbed-{uuid.uuid4().hex[:8]}'
-        self.sim_bus = can.Bus(interface='virtual', channel=self.channel)
-        now = time.monotonic()
-        self.drives = [SimulatedDrive(node_id, now=now) for node_id in node_ids]
-        self.host = DriveHost(self.sim_bus, self.drives).start()
+    def __init__(self, channel=None, node_ids=(1, 2), simulation=None, **node_kwargs):
+        self._own_simulation = simulation is None
+        if simulation is None:
+            simulation = VirtualDrives(channel or f'testbed-{uuid.uuid4().hex[:8]}', node_ids)
+        self.simulation = simulation
+        self.channel = simulation.channel
+        self.drives, self.host = simulation.drives, simulation.host
         self.driver = self.kinematics = self.trajectory = None
         # The driver opens the virtual bus itself, as it would open can0, so that a recover
         # can open it again after the interface failed.
@@ -54,11 +53,11 @@ class Testbed:
         return [n for n in (self.driver, self.kinematics, self.trajectory) if n is not None]
 
     def close(self):
-        """Stop the driver (drives disabled), the simulated drives and the buses."""
+        """Stop the driver (drives disabled), the simulated drives (if its own) and the bus."""
         if self.driver is not None:
             self.driver.close()
-        self.host.stop()
-        self.sim_bus.shutdown()
+        if self._own_simulation:
+            self.simulation.close()
 
 
 def main(argv=None):

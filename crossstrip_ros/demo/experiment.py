@@ -3,24 +3,25 @@ The paper's experiment through the whole stack: tip goals -> IK -> CAN -> drives
 
 :func:`run_experiment` starts the testbed (simulated drives and the three nodes) in this process
 with a client node that sends each configuration's model tip as a goal on ``tip_goal`` and
-collects goal_status, tip_pose and backbone, exactly as a user's stack would.
+collects goal_status and backbone, exactly as a user's stack would.
 """
 
 from dataclasses import dataclass
 import math
 import time
 
+from crossstrip_ros.driver.state import DriverState
 from crossstrip_ros.kinematics import CrossStripModel
+from crossstrip_ros.nodes import qos
+from crossstrip_ros.trajectory.goals import GoalState, TERMINAL
 from diagnostic_msgs.msg import DiagnosticStatus
-from geometry_msgs.msg import PointStamped, PoseStamped
+from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import Path
 import numpy as np
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, QoSProfile
 
-TERMINAL = ('succeeded', 'rejected', 'aborted', 'preempted', 'canceled')
 # The demo's slides move faster than the driver's defaults, so 35 goals take about a minute.
 DEMO_PARAMETERS = {'profile_velocity': [0.02, 0.02], 'profile_acceleration': [0.5, 0.5],
                    'profile_deceleration': [0.5, 0.5]}
@@ -47,19 +48,14 @@ class GoalResult:
 class _Client:
     def __init__(self, context):
         self.node = rclpy.create_node('paper_experiment', context=context)
-        self.statuses, self.path, self.tip = [], None, None
-        latched = QoSProfile(depth=100, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.statuses, self.path = [], None
         self.node.create_subscription(DiagnosticStatus, 'goal_status', self.statuses.append,
-                                      latched)
-        self.node.create_subscription(Path, 'backbone', self._on_path, latched)
-        self.node.create_subscription(PoseStamped, 'tip_pose', self._on_tip, latched)
-        self.goals = self.node.create_publisher(PointStamped, 'tip_goal', 10)
+                                      qos.GOAL_STATUS)
+        self.node.create_subscription(Path, 'backbone', self._on_path, qos.LATCHED)
+        self.goals = self.node.create_publisher(PointStamped, 'tip_goal', qos.COMMANDS)
 
     def _on_path(self, msg):
         self.path = msg
-
-    def _on_tip(self, msg):
-        self.tip = msg
 
 
 def _spin_until(executor, predicate, timeout):
@@ -71,7 +67,7 @@ def _spin_until(executor, predicate, timeout):
 
 def run_experiment(configurations, progress=print, goal_timeout=60.0, parameters=None):
     """Run the (q1, q2) configurations as tip goals; return a list of GoalResult."""
-    from crossstrip_ros.testbed import Testbed
+    from crossstrip_ros.demo.testbed import Testbed  # here: the model-only path needs no ROS
 
     model = CrossStripModel()
     context = rclpy.Context()
@@ -84,9 +80,10 @@ def run_experiment(configurations, progress=print, goal_timeout=60.0, parameters
         executor.add_node(node)
     results = []
     try:
-        if not _spin_until(executor, lambda: testbed.driver.master.status == 'ready', 10.0):
+        if not _spin_until(executor, lambda: testbed.driver.master.state is DriverState.READY,
+                           10.0):
             raise RuntimeError(f'the testbed did not get ready: '
-                               f'{testbed.driver.master.describe()}')
+                               f'{testbed.driver.master.reason}')
         for number, (q1, q2) in enumerate(configurations, start=1):
             x, z = (float(v) for v in model.tip(q1, q2))
             goal = PointStamped()
@@ -102,14 +99,18 @@ def run_experiment(configurations, progress=print, goal_timeout=60.0, parameters
             _spin_until(executor, lambda: any(s.message in TERMINAL for s in mine()),
                         goal_timeout)
             seconds = time.monotonic() - start
-            # Let the backbone of the final joint state arrive.
-            _spin_until(executor, lambda: False, 0.05)
             history = mine()
             end = next((s for s in history if s.message in TERMINAL), None)
             values = {kv.key: kv.value for kv in end.values} if end else {}
+            if end is not None and end.message == GoalState.SUCCEEDED:
+                # The backbone of the final joint state comes just after the success.
+                final = model.tip(float(values['q1']), float(values['q2']))
+                _spin_until(executor, lambda: client.path is not None and math.hypot(
+                    client.path.poses[-1].pose.position.x - final[0],
+                    client.path.poses[-1].pose.position.z - final[1]) < 1e-6, 1.0)
             cycles = [int(kv.value) for s in history if s.message == 'executing'
                       for kv in s.values if kv.key == 'dither_cycle']
-            tip = client.tip.pose.position if client.tip else None
+            tip = client.path.poses[-1].pose.position if client.path else None
             backbone = np.array([(p.pose.position.x, p.pose.position.z)
                                  for p in client.path.poses]) if client.path else np.empty((0, 2))
             result = GoalResult(
@@ -141,9 +142,9 @@ def format_results(results):
                      f'{r.reached[0] * 1e3:10.3f} {r.reached[1] * 1e3:10.3f} '
                      f'{r.tip_error * 1e6:10.3f} {r.q1 * 1e3:8.3f} {r.q2 * 1e3:8.3f} '
                      f'{r.dither_cycles:6d} {r.seconds:8.2f}  {r.state}')
-    errors = [r.tip_error for r in results if r.state == 'succeeded']
+    errors = [r.tip_error for r in results if r.state == GoalState.SUCCEEDED]
     if errors:
-        lines.append(f'{sum(r.state == "succeeded" for r in results)}/{len(results)} succeeded; '
+        lines.append(f'{len(errors)}/{len(results)} succeeded; '
                      f'tip error mean {np.mean(errors) * 1e6:.3f} um, worst '
                      f'{np.max(errors) * 1e6:.3f} um; total '
                      f'{sum(r.seconds for r in results):.1f} s')

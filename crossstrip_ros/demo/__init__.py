@@ -1,0 +1,6 @@
+"""
+Demonstrations of the whole stack.
+
+The testbed (simulated drives and the three nodes in one process) and the paper's experiment
+run through it.
+"""

@@ -1,0 +1,255 @@
+"""
+Booting and configuring one drive over SDO: the one-off work, run on its axis's SDO worker.
+
+What is written comes from the master's parameters; how it is written from the drive's
+dictionary. An object the dictionary lacks is skipped with one warning when it is optional and
+stops the driver when it is not. An object the dictionary marks read-only (``ro``, ``const``)
+is read and compared instead of written: a drive whose fixed value differs from the parameter
+stops the driver with one error naming the parameter, the object and both values.
+"""
+
+import logging
+
+import canopen
+from canopen.objectdictionary import ODVariable
+from canopen.sdo.exceptions import SdoAbortedError, SdoCommunicationError
+from crossstrip_ros.cia402 import objects as od
+from crossstrip_ros.cia402.codes import sdo_abort_text
+
+_LOG = logging.getLogger(__name__)
+
+NO_HOMING = 0            # homing_method 0: absolute position, nothing to home
+
+
+class AxisError(Exception):
+    """A drive could not be booted, configured or driven; the message says why."""
+
+
+def load_dictionary(eds, node_id, joint):
+    """Load and check a drive's object dictionary; raise ValueError naming what is wrong."""
+    try:
+        dictionary = canopen.import_od(eds, node_id=node_id)
+    except (OSError, ValueError, KeyError) as error:
+        raise ValueError(f'{joint}: cannot read the object dictionary {eds!r}: {error}') from None
+    for index, name in od.MANDATORY_OBJECTS.items():
+        if index not in dictionary:
+            raise ValueError(f'{joint}: the object dictionary {eds!r} lacks the mandatory '
+                             f'object 0x{index:04X} ({name})')
+    return dictionary
+
+
+class DriveSetup:
+    """
+    Boot one drive and configure it: NMT reset, boot-up, SDO set-up, NMT start.
+
+    Parameters
+    ----------
+    node : canopen.RemoteNode
+    config : AxisConfig
+    master : MasterConfig
+    bootup, started : threading.Event
+        Set by the axis's heartbeat callback on a boot-up message and on NMT operational.
+    warn : callable
+        ``warn(message)`` reports a skipped optional object once.
+
+    """
+
+    def __init__(self, node, config, master, bootup, started, warn):
+        self.node = node
+        self.config = config
+        self.master = master
+        self._bootup = bootup
+        self._started = started
+        self._warn = warn
+        self._where = f'{config.joint} (node {config.node_id})'
+
+    def run(self):
+        """Boot, configure and start the drive; raise AxisError saying what failed."""
+        master, joint, node_id = self.master, self.config.joint, self.config.node_id
+        for _ in range(master.boot_retries + 1):
+            self._bootup.clear()
+            self.node.nmt.send_command(od.NMT_RESET_COMMUNICATION)
+            if self._bootup.wait(master.boot_timeout):
+                break
+        else:
+            raise AxisError(f'{joint}: drive node {node_id} did not answer: no boot-up message '
+                            f'within {master.boot_timeout} s after each of '
+                            f'{master.boot_retries + 1} NMT reset communication commands')
+        # A boot-up the drive sent on its own (it power-cycled) can arrive just after we cleared
+        # the event, and our reset's own boot-up later, in the middle of the configuration,
+        # which the reset would then have wiped. So configure until no boot-up arrived during it.
+        for _ in range(master.boot_retries + 2):
+            self._bootup.clear()
+            self._check_device_type()
+            self.configure()
+            if not self._bootup.is_set():
+                break
+            _LOG.warning('%s: drive node %d restarted while being configured; configuring '
+                         'again', joint, node_id)
+        else:
+            raise AxisError(f'{joint}: drive node {node_id} keeps restarting while being '
+                            f'configured')
+        self._started.clear()
+        self.node.nmt.send_command(od.NMT_START)
+        # Operational once its own heartbeat says so (the drive's last one said pre-operational).
+        if not self._started.wait(master.boot_timeout):
+            raise AxisError(f'{joint}: drive node {node_id} did not report NMT operational '
+                            f'within {master.boot_timeout} s after NMT start')
+
+    def _check_device_type(self):
+        """Read 0x1000 until the drive answers; warn if it is not a CiA 402 device."""
+        # A boot-up the drive sent just before our reset (it power-cycled by itself) can
+        # arrive after it, while the drive is rebooting again and deaf: retry the first SDO.
+        joint, node_id = self.config.joint, self.config.node_id
+        for _ in range(self.master.boot_retries + 2):
+            try:
+                device_type = int.from_bytes(self.node.sdo.upload(0x1000, 0)[:4], 'little')
+                break
+            except SdoCommunicationError:
+                continue
+            except SdoAbortedError as error:
+                raise AxisError(f'{self._where}: reading the device type failed: '
+                                f'{sdo_abort_text(error.code)}') from None
+        else:
+            raise AxisError(f'{joint}: drive node {node_id} sent its boot-up message but does '
+                            f'not answer SDO requests (timeout {self.master.sdo_timeout} s)')
+        if device_type & 0xFFFF != 402:
+            self._warn(f'{joint}: drive node {node_id} reports device type '
+                       f'0x{device_type:08X}, not a CiA 402 drive profile')
+
+    # -- the configuration ----------------------------------------------------------------
+
+    def configure(self):
+        """Write (or, where the dictionary fixes them, check) every configured object."""
+        config, master, scaling = self.config, self.master, self.config.scaling
+        node_id = config.node_id
+        self.put(od.PRODUCER_HEARTBEAT_TIME, 0, round(master.heartbeat_period * 1000),
+                 'heartbeat_period')
+        self.put(od.CONSUMER_HEARTBEAT_TIME, 1,
+                 master.master_node_id << 16 | round(master.consumer_timeout * 1000),
+                 'consumer_timeout', optional=True)
+        self._configure_pdo(self.node.rpdo[1], od.RPDO1_BASE + node_id, od.TRANSMISSION_EVENT,
+                            None, od.RPDO1_ENTRIES, 'the set-point RPDO1')
+        if master.feedback_sync:
+            kind, timer = od.TRANSMISSION_SYNC, None
+        else:
+            kind, timer = od.TRANSMISSION_EVENT, max(1, round(master.feedback_period * 1000))
+        self._configure_pdo(self.node.tpdo[1], od.TPDO1_BASE + node_id, kind, timer,
+                            od.TPDO1_ENTRIES, 'feedback_period/feedback_sync')
+        self.write_profile()
+        limits = f'{config.joint}_limits'
+        low, high = scaling.limits_to_counts(config.limits)
+        self.put(od.SOFTWARE_POSITION_LIMIT, 1, low, limits, optional=True)
+        self.put(od.SOFTWARE_POSITION_LIMIT, 2, high, limits, optional=True)
+        if config.homing_method != NO_HOMING:
+            self.put(od.HOMING_METHOD, 0, config.homing_method, 'homing_method', optional=True)
+            self.put(od.HOMING_SPEEDS, 1, scaling.speed_to_counts(config.homing_speed),
+                     'homing_speed', optional=True)
+            self.put(od.HOMING_SPEEDS, 2, scaling.speed_to_counts(config.homing_zero_speed),
+                     'homing_speed', optional=True)
+            self.put(od.HOMING_ACCELERATION, 0,
+                     scaling.speed_to_counts(config.homing_acceleration),
+                     'homing_acceleration', optional=True)
+        self.put(od.MODES_OF_OPERATION, 0, od.PROFILE_POSITION_MODE, 'the mode of operation')
+
+    def write_profile(self, velocity=None, acceleration=None, deceleration=None):
+        """Write the profile velocity, acceleration and deceleration (m/s, m/s^2)."""
+        config, scaling = self.config, self.config.scaling
+        for index, value, parameter in (
+                (od.PROFILE_VELOCITY, velocity or config.velocity, 'profile_velocity'),
+                (od.PROFILE_ACCELERATION, acceleration or config.acceleration,
+                 'profile_acceleration'),
+                (od.PROFILE_DECELERATION, deceleration or config.deceleration,
+                 'profile_deceleration')):
+            self.put(index, 0, scaling.speed_to_counts(value), parameter, optional=True)
+
+    def _entry(self, index, subindex):
+        entry = self.node.object_dictionary.get(index)
+        if entry is not None and not isinstance(entry, ODVariable):
+            entry = entry.get(subindex)
+        return entry
+
+    def _sdo(self, index, subindex):
+        entry = self.node.object_dictionary[index]
+        return self.node.sdo[index] if isinstance(entry, ODVariable) else \
+            self.node.sdo[index][subindex]
+
+    def put(self, index, subindex, value, parameter, optional=False):
+        """
+        Write one object, or compare it where the dictionary makes it read-only.
+
+        A missing object is skipped with one warning when ``optional``; ``parameter`` names
+        what the value comes from in an error.
+        """
+        name = f'0x{index:04X}:{subindex:02X}'
+        entry = self._entry(index, subindex)
+        if entry is None:
+            if not optional:
+                raise AxisError(f"{self.config.joint}: the drive's dictionary lacks {name}")
+            self._warn(f"{self.config.joint}: the drive's dictionary lacks {name}; "
+                       f'not configured')
+            return
+        name = f'{name} ({entry.name})'
+        variable = self._sdo(index, subindex)
+        try:
+            if entry.writable:
+                variable.raw = value
+                return
+            actual = variable.raw
+        except SdoAbortedError as error:
+            verb = f'writing {value} to' if entry.writable else 'reading'
+            raise AxisError(f'{self._where}: {verb} {name} failed: '
+                            f'{sdo_abort_text(error.code)}') from None
+        except SdoCommunicationError as error:
+            verb = 'writing' if entry.writable else 'reading'
+            raise AxisError(f'{self._where}: {verb} {name} timed out ({error}; SDO timeout '
+                            f'{self.master.sdo_timeout} s)') from None
+        if actual != value:
+            raise AxisError(f'{self._where}: {parameter} needs {value} in {name}, which the '
+                            f"drive's dictionary makes {entry.access_type} (read-only), and "
+                            f'the drive has {actual}')
+
+    def _configure_pdo(self, pdo, cob_id, kind, timer, entries, parameter):
+        """Map a PDO through canopen (or check a fixed mapping against what is needed)."""
+        com = [(pdo.com_record.od.index, 1), (pdo.com_record.od.index, 2)]
+        if timer is not None:
+            com.append((pdo.com_record.od.index, 5))
+        mapping = [(pdo.map_array.od.index, sub) for sub in range(len(entries) + 1)]
+        objects = [self._entry(index, sub) for index, sub in com + mapping]
+        missing = [f'0x{i:04X}:{s:02X}' for (i, s), e in zip(com + mapping, objects) if e is None]
+        if missing:
+            listed = ', '.join(missing)
+            raise AxisError(f"{self.config.joint}: the drive's dictionary lacks {listed} for "
+                            f'{parameter}')
+        try:
+            if all(entry.writable for entry in objects):
+                pdo.clear()
+                for index, subindex, bits in entries:
+                    pdo.add_variable(index, subindex, bits)
+                pdo.cob_id, pdo.trans_type, pdo.event_timer = cob_id, kind, timer
+                pdo.enabled = True
+                pdo.save()
+                return
+            pdo.read()             # a fixed mapping: read it and check it does what we need
+        except SdoAbortedError as error:
+            raise AxisError(f'{self._where}: configuring {parameter} failed: '
+                            f'{sdo_abort_text(error.code)}') from None
+        except SdoCommunicationError as error:
+            raise AxisError(f'{self._where}: configuring {parameter} timed out ({error}; SDO '
+                            f'timeout {self.master.sdo_timeout} s)') from None
+        have = (pdo.cob_id, pdo.trans_type, pdo.event_timer if timer is not None else None,
+                sorted((v.index, v.subindex, v.length) for v in pdo.map))
+        want = (cob_id, kind, timer, sorted(entries))
+        if not pdo.enabled or have != want:
+            disabled = '' if pdo.enabled else ' (disabled)'
+            mapped = _objects((v.index, v.subindex, v.length) for v in pdo.map)
+            raise AxisError(f'{self._where}: {parameter} needs the PDO at 0x'
+                            f'{pdo.com_record.od.index:04X} as COB-ID 0x{cob_id:03X}, type '
+                            f'{kind}, timer {timer}, objects {_objects(entries)}; the fixed PDO '
+                            f'of the drive has COB-ID 0x{pdo.cob_id:03X}, type '
+                            f'{pdo.trans_type}, timer {pdo.event_timer}, objects {mapped}'
+                            f'{disabled}')
+
+
+def _objects(entries):
+    return ', '.join(f'0x{index:04X}:{sub:02X}' for index, sub, _ in entries)

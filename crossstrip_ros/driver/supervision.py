@@ -1,0 +1,85 @@
+"""
+Telling a silent drive from a late master (pure logic; no bus, no threads).
+
+A drive is judged by the bus, not by the master's wall clock. Every frame carries the receive
+timestamp its interface gave it (the kernel's for SocketCAN, the hub's for python-can-remote,
+the sender's for the virtual bus), and the frames of one interface share one clock. So the
+silence of drive *i* is the newest timestamp of any frame from any drive minus the timestamp of
+*i*'s last heartbeat (or TPDO): frames queue while the master is paused and arrive in order,
+so a master that was not scheduled for 0.3 s finds, once it runs, that nobody was silent.
+
+That needs somebody talking. When no frame arrives from any drive at all (both silent, a cable
+cut), the master counts how long it has itself been running on schedule since the last frame
+(:class:`AwakeClock`): a step that comes more than ``late`` after the previous one adds only
+``late``, because a master that was not running has seen nothing.
+
+With TPDOs on SYNC, a drive's feedback is stale when it answered none of the last SYNCs the
+master sent; a master that sends no SYNC (because it was paused) expects no TPDO.
+"""
+
+
+class AwakeClock:
+    """Seconds the master ran on schedule: gaps between steps count up to ``late`` each."""
+
+    def __init__(self, late=0.05):
+        self.late = late
+        self.awake = 0.0
+        self.longest_gap = 0.0
+        self._last = None
+
+    def tick(self, now):
+        """Count the time since the previous tick; return it (the step's gap)."""
+        gap = 0.0 if self._last is None else max(0.0, now - self._last)
+        self._last = now
+        self.awake += min(gap, self.late)
+        self.longest_gap = max(self.longest_gap, gap)
+        return gap
+
+
+def frame_time(timestamp, arrival):
+    """Return the bus time of a frame: its interface timestamp, or its arrival without one."""
+    return timestamp if timestamp else arrival
+
+
+class LinkMonitor:
+    """
+    One drive's link, by bus time: its last heartbeat, its last TPDO, its latest frame.
+
+    Fed from the receive thread (under the owner's lock) and judged from the master's step.
+    """
+
+    def __init__(self):
+        self.heartbeat = None        # bus time of the last heartbeat
+        self.feedback = None         # bus time of the last TPDO
+        self.latest = None           # bus time of the latest frame of any kind
+        self.syncs_at_feedback = 0   # SYNCs sent by the master when the last TPDO came
+        self._watch_from = None      # silence before this bus time does not count
+
+    def heard(self, time, heartbeat=False, feedback=False, syncs=0):
+        """Note a frame from the drive at bus time ``time``."""
+        self.latest = time if self.latest is None else max(self.latest, time)
+        if heartbeat:
+            self.heartbeat = time
+        if feedback:
+            self.feedback = time
+            self.syncs_at_feedback = syncs
+
+    def restart(self, bus_now, syncs=0):
+        """Start judging afresh from ``bus_now`` (after a boot or a recover)."""
+        self._watch_from = bus_now
+        self.syncs_at_feedback = syncs
+
+    def silence(self, bus_now):
+        """Return (heartbeat silence, feedback silence) in s at bus time ``bus_now``."""
+        return self._since(self.heartbeat, bus_now), self._since(self.feedback, bus_now)
+
+    def _since(self, heard, bus_now):
+        if bus_now is None:
+            return 0.0
+        start = heard if self._watch_from is None else max(heard or self._watch_from,
+                                                           self._watch_from)
+        return 0.0 if start is None else max(0.0, bus_now - start)
+
+    def unanswered_syncs(self, syncs):
+        """Return how many SYNCs the master sent since the drive's last TPDO."""
+        return syncs - self.syncs_at_feedback

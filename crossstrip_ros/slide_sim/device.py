@@ -1,0 +1,260 @@
+"""
+The simulated drive's CiA 402 device: power states, profile position, homing and faults.
+
+The power state machine is the table of :mod:`crossstrip_ros.cia402.statemachine`; this module
+adds what the states do to a slide: profile position moves with the set-point handshake and the
+software limits, quick stop and fault reaction ramps, homing on the current position (35) or on
+a simulated negative limit switch (17), and following-error supervision.
+"""
+
+import enum
+
+from crossstrip_ros.cia402 import objects as od
+from crossstrip_ros.cia402 import statemachine as sm
+from crossstrip_ros.cia402.statemachine import State
+from crossstrip_ros.slide_sim.motion import ProfileMotion
+
+EMCY_FOLLOWING_ERROR = 0x8611
+SUPPORTED_MODES = (0, od.PROFILE_POSITION_MODE, od.HOMING_MODE)
+SUPPORTED_HOMING = (od.HOMING_ON_CURRENT_POSITION, od.HOMING_ON_NEGATIVE_LIMIT_SWITCH)
+ERROR_CODE = 0x603F
+
+
+class Homing(enum.Enum):
+    """The device's homing procedure."""
+
+    SEARCH = 'searching the limit switch'
+    DONE = 'homing attained'
+
+
+def error_register(code):
+    """Return the error register (0x1001) bits CiA 301 sets for an EMCY error code."""
+    register = 0x01 | {0x2: 0x02, 0x3: 0x04, 0x4: 0x08}.get(code >> 12, 0)
+    if code >> 8 in (0x81, 0x82):
+        register |= 0x10
+    elif code >> 12 == 0x8:
+        register |= 0x20
+    return register
+
+
+class Cia402Device:
+    """
+    One slide and its servo drive, in position counts.
+
+    Parameters
+    ----------
+    store : ObjectStore
+    faults : Faults
+        The drive's fault switches (``stalled``, ``jammed`` act on the slide).
+    emergency : callable
+        ``emergency(code, register)`` sends an EMCY.
+    position : float
+        Slide position at power-on (counts); the encoder reads it as it is until homed.
+    negative_limit_switch : float
+        Where homing method 17 finds its switch (counts, slide frame).
+
+    """
+
+    def __init__(self, store, faults, emergency, position=0.0, negative_limit_switch=-50000):
+        self.store = store
+        self.faults = faults
+        self._emergency = emergency
+        self.negative_limit_switch = negative_limit_switch
+        self.slide = ProfileMotion(position)     # physical slide position, counts
+        self.encoder_zero = 0.0                  # actual position = slide - encoder zero
+        self.state = State.NOT_READY_TO_SWITCH_ON
+        self._controlword = 0
+        self._demand = float(position)           # position demand (counts, slide frame)
+        self._demand_velocity = 0.0
+        self._target = None                      # active profile target (slide frame)
+        self._homing = None
+        self._homing_error = False
+        self._set_point_acknowledged = False
+        self._internal_limit = False
+        self._following_error = False
+
+    @property
+    def position_actual(self):
+        """Return what the encoder reports (0x6064, counts)."""
+        return int(round(self.slide.position - self.encoder_zero))
+
+    # -- power ----------------------------------------------------------------------------
+
+    def power_off(self):
+        """Lose power: the slide stops where it is; not ready to switch on until booted."""
+        self.state = State.NOT_READY_TO_SWITCH_ON
+        self.slide.stop()
+        self._target = self._homing = None
+
+    def booted(self):
+        """Finish initialisation (switch on disabled) after the boot-up message."""
+        if self.state is State.NOT_READY_TO_SWITCH_ON:
+            self.state = State.SWITCH_ON_DISABLED
+        self.update_statusword()
+
+    def fault(self, code):
+        """Enter fault reaction with an EMCY (ignored while already faulted)."""
+        if self.state in (State.FAULT, State.FAULT_REACTION_ACTIVE):
+            return
+        register = error_register(code)
+        self.store.put(od.ERROR_REGISTER, 0, register)
+        self.store.put(ERROR_CODE, 0, code)
+        self.state = State.FAULT_REACTION_ACTIVE
+        self._target = self._homing = None
+        self.update_statusword()
+        self._emergency(code, register)
+
+    # -- objects --------------------------------------------------------------------------
+
+    def check(self, index, subindex, value):
+        """Return 0x06090030 (value range) for modes and homing methods not simulated."""
+        if index == od.MODES_OF_OPERATION and value not in SUPPORTED_MODES:
+            return 0x06090030
+        if index == od.HOMING_METHOD and value not in SUPPORTED_HOMING:
+            return 0x06090030
+        return 0
+
+    def write(self, index, subindex, value):
+        """Apply a written value (SDO or RPDO) that the device acts on."""
+        self.store.put(index, subindex, value)
+        if index == od.CONTROLWORD:
+            self._on_controlword(value)
+        elif index == od.MODES_OF_OPERATION:
+            self.store.put(od.MODES_OF_OPERATION_DISPLAY, 0, value)
+            self._target = self._homing = None
+            self._homing_error = False
+
+    def _on_controlword(self, controlword):
+        previous, self._controlword = self._controlword, controlword
+        state = self.state
+        if controlword & sm.CW_FAULT_RESET and not previous & sm.CW_FAULT_RESET:
+            if state is State.FAULT:
+                self.state = State.SWITCH_ON_DISABLED
+                self.store.put(od.ERROR_REGISTER, 0, 0)
+                self.store.put(ERROR_CODE, 0, 0)
+                self._following_error = False
+                self._emergency(0x0000, 0)
+            self.update_statusword()
+            return
+        self.state = sm.device_transition(state, controlword)
+        if self.state is State.OPERATION_ENABLED and state is not State.OPERATION_ENABLED \
+                and state is not State.QUICK_STOP_ACTIVE:
+            self._demand = self.slide.position
+        if state is State.OPERATION_ENABLED and self.state not in (
+                State.OPERATION_ENABLED, State.QUICK_STOP_ACTIVE):
+            self.slide.stop()                       # power stage off: the slide stops
+            self._target = self._homing = None
+        elif self.state is State.QUICK_STOP_ACTIVE:
+            self._target = self._homing = None      # the quick stop ramp takes over
+        if self.state is State.OPERATION_ENABLED:
+            self._operation_mode_bits(previous, controlword)
+        self.update_statusword()
+
+    def _operation_mode_bits(self, previous, controlword):
+        rising = controlword & sm.CW_NEW_SET_POINT and not previous & sm.CW_NEW_SET_POINT
+        mode = self.store.get(od.MODES_OF_OPERATION_DISPLAY)
+        if mode == od.PROFILE_POSITION_MODE:
+            if rising:
+                target = self.store.get(od.TARGET_POSITION)
+                low = self.store.get(od.SOFTWARE_POSITION_LIMIT, 1)
+                high = self.store.get(od.SOFTWARE_POSITION_LIMIT, 2)
+                self._internal_limit = not low <= target <= high
+                self._target = min(max(target, low), high) + self.encoder_zero
+                self._set_point_acknowledged = True
+            elif not controlword & sm.CW_NEW_SET_POINT:
+                self._set_point_acknowledged = False
+        elif mode == od.HOMING_MODE:
+            if rising:
+                self._homing_error = False
+                if self.store.get(od.HOMING_METHOD) == od.HOMING_ON_CURRENT_POSITION:
+                    self._home_here()
+                else:
+                    self._homing = Homing.SEARCH
+            elif not controlword & sm.CW_HOMING_START and self._homing is Homing.SEARCH:
+                self._homing = None                   # homing interrupted
+
+    def _home_here(self):
+        self.encoder_zero = self.slide.position - self.store.get(od.HOME_OFFSET)
+        self._demand = self.slide.position
+        self._homing = Homing.DONE
+
+    # -- motion ---------------------------------------------------------------------------
+
+    def move(self, dt):
+        """Advance the slide by dt seconds."""
+        state = self.state
+        if state in (State.QUICK_STOP_ACTIVE, State.FAULT_REACTION_ACTIVE):
+            if self.slide.brake(dt, self.store.get(od.QUICK_STOP_DECELERATION)):
+                if state is State.FAULT_REACTION_ACTIVE:
+                    self.state = State.FAULT
+                elif self.store.get(od.QUICK_STOP_OPTION_CODE) < 5:
+                    self.state = State.SWITCH_ON_DISABLED
+            self._demand = self.slide.position
+        elif state is State.OPERATION_ENABLED and not self._controlword & sm.CW_HALT:
+            self._follow_profile(dt)
+        elif state is State.OPERATION_ENABLED:
+            self.slide.brake(dt, self.store.get(od.PROFILE_DECELERATION))
+            self._demand = self.slide.position
+
+    def _follow_profile(self, dt):
+        get = self.store.get
+        mode = get(od.MODES_OF_OPERATION_DISPLAY)
+        if mode == od.HOMING_MODE and self._homing is Homing.SEARCH:
+            self.slide.step(dt, self.negative_limit_switch, get(od.HOMING_SPEEDS, 1),
+                            get(od.HOMING_ACCELERATION), get(od.HOMING_ACCELERATION))
+            self._demand = self.slide.position
+            if self.slide.position <= self.negative_limit_switch:
+                self._home_here()
+            return
+        if mode != od.PROFILE_POSITION_MODE or self._target is None:
+            return
+        profile = (get(od.PROFILE_VELOCITY), get(od.PROFILE_ACCELERATION),
+                   get(od.PROFILE_DECELERATION))
+        if self.faults.jammed:
+            # Held fast, and the drive's position loop holds its demand with it: no fault.
+            self.slide.stop()
+            self._demand, self._demand_velocity = self.slide.position, 0.0
+            return
+        if self.faults.stalled:
+            # The demand runs on; the slide does not move.
+            demand = ProfileMotion(self._demand)
+            demand.velocity = self._demand_velocity
+            demand.step(dt, self._target, *profile)
+            self._demand, self._demand_velocity = demand.position, demand.velocity
+            self.slide.stop()
+            if abs(self._demand - self.slide.position) > get(od.FOLLOWING_ERROR_WINDOW):
+                self._following_error = True
+                self.fault(EMCY_FOLLOWING_ERROR)
+            return
+        self.slide.step(dt, self._target, *profile)
+        self._demand, self._demand_velocity = self.slide.position, self.slide.velocity
+
+    def update_statusword(self):
+        """Write the statusword (0x6041) of the current state and mode."""
+        state = self.state
+        word = sm.STATE_BITS[state] | sm.SW_REMOTE
+        if state not in (State.SWITCH_ON_DISABLED, State.NOT_READY_TO_SWITCH_ON):
+            word |= sm.SW_VOLTAGE_ENABLED
+        if state in (State.READY_TO_SWITCH_ON, State.SWITCHED_ON, State.OPERATION_ENABLED):
+            word |= sm.SW_QUICK_STOP
+        at_rest = self.slide.velocity == 0.0
+        if state is State.OPERATION_ENABLED:
+            mode = self.store.get(od.MODES_OF_OPERATION_DISPLAY)
+            if mode == od.PROFILE_POSITION_MODE:
+                if self._set_point_acknowledged:
+                    word |= sm.SW_SET_POINT_ACKNOWLEDGE
+                if at_rest and (self._target is None or self.slide.position == self._target
+                                or self._controlword & sm.CW_HALT):
+                    word |= sm.SW_TARGET_REACHED
+                if self._internal_limit:
+                    word |= sm.SW_INTERNAL_LIMIT
+            elif mode == od.HOMING_MODE:
+                if self._homing is Homing.DONE:
+                    word |= sm.SW_HOMING_ATTAINED | sm.SW_TARGET_REACHED
+                elif self._homing is None and at_rest:
+                    word |= sm.SW_TARGET_REACHED
+                if self._homing_error:
+                    word |= sm.SW_HOMING_ERROR
+        if self._following_error:
+            word |= sm.SW_FOLLOWING_ERROR
+        self.store.put(od.STATUSWORD, 0, word)

@@ -1,0 +1,145 @@
+"""
+The fault campaign: each simulated fault injected while a goal executes on the testbed.
+
+For every kind: how long until the driver reports the fault, both axes halted, the goal aborted
+with a reason, ERROR on diagnostics, new goals rejected, and after the cause is removed and
+``recover`` called, the next goal succeeding. Used by test_fault_campaign.py (one test per row)
+and by bench/bench_faults.py (the table in the README).
+"""
+
+from dataclasses import dataclass
+
+from crossstrip_ros.cia402.statemachine import State
+from crossstrip_ros.driver.state import DriverState
+from crossstrip_ros.kinematics import CrossStripModel
+from crossstrip_ros.testing.rig import call, values, wait_terminal
+from diagnostic_msgs.msg import DiagnosticStatus
+from std_srvs.srv import Trigger
+
+MODEL = CrossStripModel()
+
+
+def _emcy(index, code):
+    def inject(rig):
+        rig.inject(index, lambda drive, now: drive.inject_fault(code, now))
+    return inject, lambda rig: None
+
+
+def _switch(index, name):
+    return (lambda rig: rig.set_fault(index, name, True),
+            lambda rig: rig.set_fault(index, name, False))
+
+
+def _boot(refuse):
+    def act(rig):
+        def power_cycle(drive, now):
+            drive.faults.refuse_boot = refuse
+            drive.power_cycle(now)
+        rig.inject(1, power_cycle)
+    return act
+
+
+def _sdo_timeout(rig):
+    # The drive restarts and then answers no SDO: the master must notice the restart and,
+    # on recover, report the SDO timeout instead of enabling a drive it could not configure.
+    def deafen(drive, now):
+        drive.faults.dropped_sdo_answers = 10 ** 6
+        drive.power_cycle(now)
+    rig.inject(0, deafen)
+
+
+def _sdo_fixed(rig):
+    rig.set_fault(0, 'dropped_sdo_answers', 0)
+
+
+def _bus_gone(rig):
+    rig.master.network.bus.shutdown()
+
+
+# kind: (inject, clear, what the fault reason starts with, recovers on the first recover)
+KINDS = {
+    'EMCY fault q1': (*_emcy(0, 0x2310), 'q1: drive reported EMCY 0x2310 continuous '
+                      'over-current', True),
+    'EMCY fault q2': (*_emcy(1, 0x4310), 'q2: drive reported EMCY 0x4310 excess temperature',
+                      True),
+    'heartbeat loss': (*_switch(0, 'silent_heartbeat'), 'q1: heartbeat lost', True),
+    'stale feedback': (*_switch(1, 'frozen_feedback'), 'q2: feedback stale', True),
+    'following error': (*_switch(0, 'stalled'), 'q1: drive reported EMCY 0x8611 following '
+                        'error', True),
+    'boot failure': (_boot(True), _boot(False), 'q2: ', True),
+    'SDO timeout': (_sdo_timeout, _sdo_fixed, 'q1: the drive left NMT operational: booting',
+                    False),
+    'CAN interface gone': (_bus_gone, lambda rig: None, 'the CAN interface virtual:', True),
+}
+
+
+@dataclass
+class Row:
+    """What one fault did, measured."""
+
+    kind: str
+    detect: float          # s from injection to the driver's fault
+    halted: float          # s from injection to both slides at rest, not enabled
+    aborted: str           # the goal's abort reason
+    rejected: str          # the next goal's rejection reason
+    recovered: float       # s from the recover call to the next goal's success
+    fault: str             # the driver's fault text
+
+
+def _goal(rig, q1, q2):
+    return rig.client.send_goal(*MODEL.tip(q1, q2))
+
+
+def run_row(rig, kind):
+    """Inject one fault kind while a goal executes; return its Row (asserts the behaviour)."""
+    inject, clear, text, first_recover_works = KINDS[kind]
+    client, master = rig.client, rig.master
+    goal = _goal(rig, 0.003, 0.045)
+
+    def executing():
+        return any(s.message == 'executing' and values(s).get('dither_cycle') == '0'
+                   for s in client.history(goal))
+
+    assert rig.until(executing, 5.0)
+    if kind != 'following error':       # a stall shows only on a move longer than the window
+        assert rig.until(lambda: any(abs(d.velocity_actual) > 0 for d in rig.drives), 2.0)
+    start = rig.simulation.now()
+    inject(rig)
+    assert rig.until(lambda: master.state is DriverState.FAULT, 3.0), master.reason
+    detect = rig.simulation.now() - start
+    assert master.fault.startswith(text), master.fault
+
+    def halted():
+        return all(drive.state is not State.OPERATION_ENABLED and drive.velocity_actual == 0.0
+                   for drive in rig.drives)
+
+    assert rig.until(halted, 3.0)
+    halted_after = rig.simulation.now() - start
+    aborted = wait_terminal(rig, goal, 5.0)
+    assert aborted.message == 'aborted'
+    reason = values(aborted)['reason']
+    assert reason.startswith(f'driver fault: fault: {text}'), reason
+    assert rig.until(lambda: any(
+        status.level == DiagnosticStatus.ERROR and status.message == master.reason
+        for array in client.diagnostics for status in array.status), 2.0)
+    rejected = wait_terminal(rig, _goal(rig, 0.001, 0.03), 5.0)
+    assert rejected.message == 'rejected'
+    rejection = values(rejected)['reason']
+    assert rejection.startswith(f'driver fault: fault: {text}'), rejection
+    if not first_recover_works:
+        assert call(rig, Trigger, 'crossstrip_driver/recover', Trigger.Request()).success
+        assert rig.until(lambda: master.state is DriverState.FAULT, 5.0)
+        assert 'does not answer SDO' in master.fault, master.fault
+    fault = master.fault
+    if kind == 'CAN interface gone':
+        # Our heartbeat went with the interface: the drives stop and fault on their own.
+        assert rig.until(lambda: all(d.state is State.FAULT for d in rig.drives), 3.0)
+    clear(rig)
+    recovered_at = rig.simulation.now()
+    assert call(rig, Trigger, 'crossstrip_driver/recover', Trigger.Request()).success
+    assert rig.until(lambda: master.state is DriverState.READY, 10.0), master.reason
+    assert rig.until(lambda: not rig.testbed.trajectory.goals.driver_fault, 2.0)
+    done = wait_terminal(rig, _goal(rig, -0.002, 0.03), 15.0)
+    assert done.message == 'succeeded', values(done)
+    return Row(kind, detect, halted_after, reason, rejection,
+               rig.simulation.now() - recovered_at, fault)

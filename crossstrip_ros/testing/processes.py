@@ -1,0 +1,110 @@
+"""
+The separate-process set-up for tests and benchmarks.
+
+A python-can-remote hub on loopback, ``slide_sim`` on it, and nodes as their own processes --
+as a lab runs them on real hardware.
+
+Everything binds to 127.0.0.1, and children inherit the caller's ROS_DOMAIN_ID and
+ROS_AUTOMATIC_DISCOVERY_RANGE (the test session sets both).
+"""
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+import crossstrip_ros
+
+SOURCE_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(crossstrip_ros.__file__)))
+
+
+def free_port():
+    """Return a TCP port on 127.0.0.1 that nothing listens on now."""
+    with socket.socket() as probe:
+        probe.bind(('127.0.0.1', 0))
+        return probe.getsockname()[1]
+
+
+def _listening(port):
+    with socket.socket() as probe:
+        return probe.connect_ex(('127.0.0.1', port)) == 0
+
+
+def environment(**extra):
+    """Return the environment for a child: this source tree first on PYTHONPATH."""
+    path = os.pathsep.join(p for p in (SOURCE_ROOT, os.environ.get('PYTHONPATH', '')) if p)
+    env = dict(os.environ, PYTHONPATH=path, PYTHONUNBUFFERED='1')
+    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    env.update(extra)
+    return env
+
+
+class Hub:
+    """A python-can-remote hub on 127.0.0.1 (the CAN bus of the separate processes)."""
+
+    def __init__(self, timeout=15.0):
+        self.port = free_port()
+        self.url = f'ws://127.0.0.1:{self.port}/'
+        self.process = subprocess.Popen(
+            [sys.executable, '-m', 'can_remote', '-i', 'virtual', '-c', f'hub-{self.port}',
+             '-H', '127.0.0.1', '-p', str(self.port)],
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        deadline = time.monotonic() + timeout
+        while not _listening(self.port):
+            if time.monotonic() > deadline or self.process.poll() is not None:
+                self.close()
+                raise RuntimeError('the python-can-remote hub did not start')
+            time.sleep(0.05)
+
+    def close(self):
+        """Stop the hub."""
+        stop(self.process)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def start_slide_sim(url, *arguments, stderr=subprocess.PIPE):
+    """Start ``slide_sim`` on the hub; return the Popen (its log on stderr)."""
+    return subprocess.Popen([sys.executable, '-m', 'crossstrip_ros.slide_sim.main',
+                             '--interface', 'remote', '--channel', url, *arguments],
+                            env=environment(), stdout=subprocess.DEVNULL, stderr=stderr,
+                            text=True)
+
+
+NODE_MODULES = {'driver': 'crossstrip_ros.nodes.driver_node',
+                'kinematics': 'crossstrip_ros.nodes.kinematics_node',
+                'trajectory': 'crossstrip_ros.nodes.trajectory_node',
+                'testbed': 'crossstrip_ros.demo.testbed'}
+
+
+def start_node(name, *ros_args, stderr=subprocess.PIPE, env=None):
+    """Start one of the package's nodes as a process with ``--ros-args ros_args``."""
+    command = [sys.executable, '-m', NODE_MODULES[name]]
+    if ros_args:
+        command += ['--ros-args', *ros_args]
+    return subprocess.Popen(command, env=environment(**(env or {})),
+                            stdout=subprocess.DEVNULL, stderr=stderr, text=True)
+
+
+def driver_on_hub(url, *ros_args, **kwargs):
+    """Start the driver process on the hub."""
+    return start_node('driver', '-p', 'can_interface:=remote', '-p', f'can_channel:={url}',
+                      *ros_args, **kwargs)
+
+
+def stop(process, signum=signal.SIGTERM, timeout=20.0):
+    """Stop a child with ``signum`` (SIGKILL after ``timeout``); return its exit status."""
+    if process.poll() is None:
+        process.send_signal(signum)
+        try:
+            process.wait(timeout)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait(timeout)
+    return process.returncode

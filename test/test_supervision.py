@@ -1,0 +1,101 @@
+"""Telling a silent drive from a late master: the pure supervision rules and our senders."""
+
+import threading
+
+import can
+from crossstrip_ros.driver.heartbeat import PeriodicSender
+from crossstrip_ros.driver.supervision import AwakeClock, frame_time, LinkMonitor
+import pytest
+
+
+def test_awake_clock_counts_late_steps_as_late_only():
+    clock = AwakeClock(late=0.05)
+    for now in (0.0, 0.01, 0.02, 0.03):
+        clock.tick(now)
+    assert clock.awake == pytest.approx(0.03)
+    assert clock.tick(0.33) == pytest.approx(0.3)         # paused 0.3 s: counted as 0.05
+    assert clock.awake == pytest.approx(0.08)
+    assert clock.longest_gap == pytest.approx(0.3)
+
+
+def test_silence_is_judged_by_bus_time():
+    link = LinkMonitor()
+    link.heard(10.000, heartbeat=True)
+    link.heard(10.005, feedback=True)
+    # The master was away for 0.3 s; the frames that queued meanwhile are what it sees next.
+    assert link.silence(10.005) == (pytest.approx(0.005), 0.0)
+    link.heard(10.055, heartbeat=True)
+    link.heard(10.300, feedback=True)
+    assert link.silence(10.300) == (pytest.approx(0.245), 0.0)   # its heartbeat is late
+    assert link.latest == 10.300
+
+
+def test_a_restart_forgives_old_silence():
+    link = LinkMonitor()
+    link.heard(1.0, heartbeat=True, feedback=True)
+    assert link.silence(5.0) == (4.0, 4.0)
+    link.restart(5.0)
+    assert link.silence(5.1) == (pytest.approx(0.1), pytest.approx(0.1))
+    link.heard(5.05, feedback=True)
+    assert link.silence(5.1) == (pytest.approx(0.1), pytest.approx(0.05))
+
+
+def test_nothing_heard_yet_is_no_silence():
+    assert LinkMonitor().silence(None) == (0.0, 0.0)
+    assert LinkMonitor().silence(3.0) == (0.0, 0.0)
+
+
+def test_sync_driven_feedback_counts_unanswered_syncs():
+    link = LinkMonitor()
+    link.heard(1.0, feedback=True, syncs=40)
+    assert link.unanswered_syncs(40) == 0
+    assert link.unanswered_syncs(65) == 25
+    link.restart(2.0, syncs=70)
+    assert link.unanswered_syncs(71) == 1
+
+
+def test_frame_time_falls_back_to_arrival_without_a_timestamp():
+    assert frame_time(123.5, 7.0) == 123.5
+    assert frame_time(0.0, 7.0) == 7.0
+
+
+class _Network:
+    """Stands in for canopen.Network.send_message: records, or fails on demand."""
+
+    def __init__(self):
+        self.sent = []
+        self.failures = 0
+        self.fail = threading.Event()
+        self.two_sent = threading.Event()
+        self.three_failed = threading.Event()
+
+    def send_message(self, can_id, data):
+        if self.fail.is_set():
+            self.failures += 1
+            if self.failures >= 3:
+                self.three_failed.set()
+            raise can.CanOperationError('Cannot operate on a closed bus')
+        self.sent.append((can_id, data))
+        if len(self.sent) >= 2:
+            self.two_sent.set()
+
+
+def test_our_heartbeat_survives_send_errors_and_says_so():
+    network = _Network()
+    sender = PeriodicSender(network, 0x77F, b'\x05', 0.005, 'heartbeat').start()
+    try:
+        assert network.two_sent.wait(2.0)
+        network.fail.set()
+        assert network.three_failed.wait(2.0)          # it keeps trying, counting failures
+        assert sender.errors >= 3 and sender.running
+        assert 'Cannot operate on a closed bus' in sender.last_error
+        stalled = sender.age()
+        network.two_sent.clear()
+        network.sent.clear()
+        network.fail.clear()
+        assert network.two_sent.wait(2.0)              # and sends again once it can
+        assert sender.age() < stalled + 0.1
+    finally:
+        sender.stop()
+    assert not sender.running and sender.crashed == ''
+    assert network.sent[0] == (0x77F, b'\x05')
