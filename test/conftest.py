@@ -18,6 +18,15 @@ import pytest  # noqa: E402
 canopen.Network.NOTIFIER_CYCLE = 0.02
 
 
+@pytest.fixture(autouse=True)
+def ros_home(tmp_path, monkeypatch):
+    """Give each test a ROS_HOME of its own: the drivers' session records never meet."""
+    home = tmp_path / 'ros_home'
+    home.mkdir()
+    monkeypatch.setenv('ROS_HOME', str(home))
+    return home
+
+
 @pytest.fixture
 def channel():
     """Return a virtual CAN channel name of this test's own; assert nothing leaks from it."""

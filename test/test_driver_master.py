@@ -279,8 +279,9 @@ def test_random_can_traffic_kills_nothing(rig, channel):
         rng.shuffle(frames)
         for frame in frames:
             noise.send(frame)
-        assert setup.until(lambda: setup.master.bus_watch.count == 50, 3.0)
-        assert [axis.malformed_frames for axis in setup.master.axes] == [6, 6]
+        # Every error frame counted, every short TPDO (lengths 0 ... 5 per drive) set aside.
+        assert setup.until(lambda: setup.master.bus_watch.count == 50 and [
+            axis.malformed_frames for axis in setup.master.axes] == [6, 6], 3.0)
         assert setup.master.state is READY, setup.master.reason
         assert setup.master.move({'q1': -0.0035, 'q2': 0.049})[0]
         assert setup.until(lambda: setup.drives[0].position_actual == -3500)
@@ -291,3 +292,20 @@ def test_random_can_traffic_kills_nothing(rig, channel):
         targets = [struct.unpack('<Hi', d)[1] for d in setup.recorder.data(0x200 + node)
                    if len(d) == 6]
         assert targets and all(low <= t <= high for t in targets)
+
+
+class _RefusingNetwork:
+    """A network whose sends fail (an interface that refuses frames: a full TX queue)."""
+
+    def send_message(self, can_id, data):
+        raise can.CanOperationError('Transmit buffer full')
+
+
+def test_heartbeat_send_errors_trip_the_master_and_are_kept(rig):
+    setup = rig().ready()
+    heartbeat = setup.master.heartbeat
+    heartbeat.network = _RefusingNetwork()           # only our heartbeat's sends fail
+    assert setup.until(lambda: setup.master.state is FAULT, 2.0)
+    assert setup.master.fault.startswith('our heartbeat has not gone out for ')
+    assert 'CanOperationError: Transmit buffer full' in setup.master.fault
+    assert heartbeat.running and heartbeat.errors > 0          # still trying

@@ -81,6 +81,7 @@ goal_values = st.one_of(st.floats(-0.1, 0.1), floats, st.just(1e300), st.just(-1
                 min_size=1, max_size=12))
 def test_every_goal_ends_exactly_once_whatever_arrives(events):
     executor = GoalExecutor(CrossStripModel())
+    executor.on_driver_state(True, '', 0.0)
     ends, now, q = {}, 0.0, (0.0, 0.035)
     executor.on_joint_state(q[0], q[1], 0.0, 0.0, now)
     submitted = []
@@ -93,9 +94,9 @@ def test_every_goal_ends_exactly_once_whatever_arrives(events):
         elif kind == 'cancel':
             statuses, command = executor.cancel(now)
         elif kind == 'fault':
-            statuses, command = executor.on_driver_fault('injected', now)
+            statuses, command = executor.on_driver_state(False, 'fault: injected', now)
         elif kind == 'clear':
-            statuses, command = executor.on_driver_fault('', now)
+            statuses, command = executor.on_driver_state(True, '', now)
         else:
             statuses, command = executor.on_joint_state(q[0], q[1], 0.0, 0.0, now)
         for status in statuses:

@@ -13,9 +13,11 @@ MODEL = CrossStripModel()
 class Plant:
     """Joints that reach every set-point at once and a clock that advances by hand."""
 
-    def __init__(self, **settings):
+    def __init__(self, driver_ready=True, **settings):
         self.executor = GoalExecutor(MODEL, Settings(**settings))
         self.now = 0.0
+        if driver_ready:
+            self.executor.on_driver_state(True, '', self.now)
         self.q = (0.0, 0.035)
         self.statuses = []
         self.sent = []
@@ -119,12 +121,13 @@ def test_cancel_driver_fault_timeout_and_lost_joint_states():
     plant.take(plant.executor.cancel(plant.now))
     assert plant.states()[-1] == 'canceled' and plant.statuses[-1].level == 1
     plant.submit(*MODEL.tip(0.002, 0.03), goal_id='2.000000000')
-    plant.take(plant.executor.on_driver_fault('q1: heartbeat lost', plant.now))
+    plant.take(plant.executor.on_driver_state(False, 'fault: q1: heartbeat lost', plant.now))
     assert plant.states('2.000000000')[-1] == 'aborted'
-    assert plant.statuses[-1].reason == 'driver fault: q1: heartbeat lost'
+    assert plant.statuses[-1].reason == 'driver not ready: fault: q1: heartbeat lost'
     plant.submit(*MODEL.tip(0.002, 0.03), goal_id='3.000000000')
     assert plant.states('3.000000000') == ['rejected']
-    plant.take(plant.executor.on_driver_fault('', plant.now))
+    assert plant.statuses[-1].reason == 'driver not ready: fault: q1: heartbeat lost'
+    plant.take(plant.executor.on_driver_state(True, '', plant.now))
     plant.submit(*MODEL.tip(0.001, 0.03), goal_id='4.000000000')
     plant.now += 0.6                                 # no joint states for 0.6 s
     plant.take(plant.executor.tick(plant.now))
@@ -135,6 +138,22 @@ def test_cancel_driver_fault_timeout_and_lost_joint_states():
     slow.executor.on_joint_state(0.0, 0.035, 0.0, 0.0, slow.now + 0.04)   # not arrived
     slow.take(slow.executor.tick(slow.now + 0.06))
     assert slow.states()[-1] == 'aborted' and 'timeout' in slow.statuses[-1].reason
+
+
+def test_goals_wait_for_no_driver_but_are_rejected_until_it_says_ready():
+    plant = Plant(driver_ready=False)
+    plant.submit(*MODEL.tip(0.002, 0.03))
+    assert plant.states() == ['rejected']
+    assert plant.statuses[-1].reason == ('driver not ready: no driver_state received yet (is '
+                                         'the driver running?)')
+    plant.take(plant.executor.on_driver_state(False, 'halted; call enable or recover',
+                                              plant.now))
+    plant.submit(*MODEL.tip(0.002, 0.03), goal_id='2.000000000')
+    assert plant.statuses[-1].reason == 'driver not ready: halted; call enable or recover'
+    plant.take(plant.executor.on_driver_state(True, '', plant.now))
+    plant.submit(*MODEL.tip(0.002, 0.03), goal_id='3.000000000')
+    plant.run()
+    assert plant.states('3.000000000')[-1] == 'succeeded'
 
 
 def test_every_goal_gets_exactly_one_terminal_state():

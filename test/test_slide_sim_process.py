@@ -127,7 +127,8 @@ def test_sigkill_faults_the_drives_and_a_restarted_driver_recovers(hub, slide_si
                      for d in recorder.data(0x181)[-60:]]
         assert len(set(positions)) == 1 and 0 < positions[0] < 4000
         # A new driver boots and configures the drives, finds them faulted and says so; a
-        # recover resets the faults and enables them again.
+        # recover resets the faults and enables them, but the previous driver did not stop
+        # cleanly: homing on the current position waits for a deliberate home.
         restarted = recorder.snapshot()[-1][0]
         driver = driver_on_hub(hub.url)
         deadline = time.monotonic() + 30.0
@@ -145,11 +146,16 @@ def test_sigkill_faults_the_drives_and_a_restarted_driver_recovers(hub, slide_si
         answered = None
         while answered is None and time.monotonic() < deadline:
             future = recover.call_async(Trigger.Request())
-            executor.spin_until_future_complete(future, timeout_sec=2.0)
+            executor.spin_until_future_complete(future, timeout_sec=10.0)
             answered = future.result()
-        assert answered is not None and answered.success
+        assert answered is not None and not answered.success
+        assert 'did not stop cleanly' in answered.message
         assert recorder.wait_for(lambda: operation_enabled(recorder, 1, restarted)
                                  and operation_enabled(recorder, 2, restarted), 30.0)
+        home = client.service(Trigger, 'crossstrip_driver/home')
+        future = home.call_async(Trigger.Request())
+        executor.spin_until_future_complete(future, timeout_sec=30.0)
+        assert future.result() is not None and future.result().success
     finally:
         stop(driver)
         executor.shutdown()

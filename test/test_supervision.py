@@ -4,7 +4,7 @@ import threading
 
 import can
 from crossstrip_ros.driver.heartbeat import PeriodicSender
-from crossstrip_ros.driver.supervision import AwakeClock, frame_time, LinkMonitor
+from crossstrip_ros.driver.supervision import AwakeClock, frame_time, LinkMonitor, ProgressWatch
 import pytest
 
 
@@ -99,3 +99,56 @@ def test_our_heartbeat_survives_send_errors_and_says_so():
         sender.stop()
     assert not sender.running and sender.crashed == ''
     assert network.sent[0] == (0x77F, b'\x05')
+
+
+def watch():
+    # v = 0.01 m/s, a = d = 0.1 m/s^2, epsilon 5 um, slack 0.1 s:
+    # move within sqrt(2 * 5e-6 / 0.1) + 0.1 = 0.11 s, approach within 0.11 + 0.1 = 0.21 s.
+    return ProgressWatch(0.01, 0.1, 0.1, 5e-6, 0.1)
+
+
+def test_progress_allowances_come_from_the_profile():
+    progress = watch()
+    assert progress.move_within == pytest.approx(0.11)
+    assert progress.approach_within == pytest.approx(0.21)
+
+
+def test_a_moving_slide_makes_progress_and_arrives():
+    progress = watch()
+    progress.set_point(0.002)
+    for step in range(41):                             # 5 mm/s for 0.4 s: arrived
+        progress.update(min(0.002, step * 0.005 * 0.01), step * 0.01)
+        assert progress.stalled(step * 0.01) == ''
+    assert progress.target is None
+
+
+def test_a_jammed_slide_is_seen_within_its_allowance():
+    progress = watch()
+    progress.set_point(0.002)
+    progress.update(0.0005, 1.0)
+    for step in range(1, 12):
+        progress.update(0.0005, 1.0 + step * 0.01)
+    assert progress.stalled(1.10) == ''
+    assert progress.stalled(1.12).startswith('it has not moved for 0.120 s (0.110 s allowed), '
+                                             '1.500 mm from its set-point')
+
+
+def test_a_slide_braking_for_a_new_set_point_behind_it_is_not_stalled():
+    progress = watch()
+    progress.set_point(0.004)
+    progress.update(0.001, 0.0)
+    progress.set_point(0.0)                            # behind the moving slide
+    position, velocity = 0.001, 0.01
+    for step in range(1, 30):                          # braking at 0.1 m/s^2 for 0.1 s
+        velocity = max(velocity - 0.1 * 0.01, -0.01)
+        position += velocity * 0.01
+        progress.update(position, step * 0.01)
+        assert progress.stalled(step * 0.01) == '', step
+
+
+def test_a_slide_going_nowhere_near_its_set_point_is_stalled():
+    progress = watch()
+    progress.set_point(0.003)
+    for step in range(40):                             # wobbles +/- 20 um, never closer
+        progress.update(0.001 + (2e-5 if step % 2 else -2e-5), step * 0.01)
+    assert progress.stalled(0.39).startswith('it has come no closer to its set-point')

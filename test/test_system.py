@@ -93,10 +93,10 @@ def test_drive_fault_mid_goal_aborts(system):
     aborted = wait_terminal(run, goal_id)
     assert aborted.message == 'aborted'
     assert values(aborted)['reason'].startswith(
-        'driver fault: fault: q2: drive reported EMCY 0x2310 continuous over-current')
+        'driver not ready: fault: q2: drive reported EMCY 0x2310 continuous over-current')
     rejected = wait_terminal(run, run.client.send_goal(*MODEL.tip(0.001, 0.03)))
     assert rejected.message == 'rejected'
-    assert values(rejected)['reason'].startswith('driver fault: fault: q2: drive reported EMCY')
+    assert values(rejected)['reason'].startswith('driver not ready: fault: q2: drive reported')
 
 
 def test_testbed_process_takes_goals_from_another_process():
@@ -112,16 +112,18 @@ def test_testbed_process_takes_goals_from_another_process():
     executor.add_node(client.node)
 
     try:
-        # Ready: the driver says so on diagnostics, and the trajectory node listens.
-        def ready():
-            return client.goals.get_subscription_count() > 0 and any(
-                values(s).get('driver_state') == 'ready' for a in list(client.diagnostics)[-1:]
-                for s in a.status)
-
-        assert spin_until(executor, ready, 30.0)
-        goal_id = client.send_goal(*MODEL.tip(-0.002, 0.03), stamp=42)
-        assert spin_until(executor, lambda: client.terminal(goal_id) is not None, 30.0)
-        assert client.terminal(goal_id).message == 'succeeded'
+        # Ready: the driver says so on driver_state, and the trajectory node listens.
+        assert spin_until(executor, lambda: client.driver_ready
+                          and client.goals.get_subscription_count() > 0, 30.0)
+        # The trajectory node hears the same driver_state on its own: a goal sent in the same
+        # instant can still meet the state before, and is then rejected at once. Resend then.
+        for stamp in (42, 43, 44):
+            goal_id = client.send_goal(*MODEL.tip(-0.002, 0.03), stamp=stamp)
+            assert spin_until(executor, lambda: client.terminal(goal_id) is not None, 30.0)
+            end = client.terminal(goal_id)
+            if not values(end)['reason'].startswith('driver not ready'):
+                break
+        assert end.message == 'succeeded', values(end)
     finally:
         status = stop(process)
         executor.shutdown()

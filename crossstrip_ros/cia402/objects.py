@@ -41,6 +41,7 @@ HOMING_MODE = 6
 
 # Homing methods the simulated drive implements.
 HOMING_ON_CURRENT_POSITION = 35
+HOMING_ON_CURRENT_POSITION_2017 = 37     # the same, as CiA 402 (2017) numbers it
 HOMING_ON_NEGATIVE_LIMIT_SWITCH = 17
 
 # PDO mapping entries: index << 16 | subindex << 8 | bit length.

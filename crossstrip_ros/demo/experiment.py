@@ -13,13 +13,13 @@ import time
 from crossstrip_ros.driver.state import DriverState
 from crossstrip_ros.kinematics import CrossStripModel
 from crossstrip_ros.nodes import qos
+from crossstrip_ros.nodes.lifecycle import Spinner
 from crossstrip_ros.trajectory.goals import GoalState, TERMINAL
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import Path
 import numpy as np
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
 # The demo's slides move faster than the driver's defaults, so 35 goals take about a minute.
@@ -75,13 +75,11 @@ def run_experiment(configurations, progress=print, goal_timeout=60.0, parameters
     overrides = [Parameter(k, value=v) for k, v in (parameters or DEMO_PARAMETERS).items()]
     testbed = Testbed(context=context, parameter_overrides=overrides)
     client = _Client(context)
-    executor = SingleThreadedExecutor(context=context)
-    for node in testbed.nodes + [client.node]:
-        executor.add_node(node)
+    executor = Spinner(testbed.nodes + [client.node], context)
     results = []
     try:
-        if not _spin_until(executor, lambda: testbed.driver.master.state is DriverState.READY,
-                           10.0):
+        if not _spin_until(executor, lambda: testbed.driver.master.state is DriverState.READY
+                           and testbed.trajectory.goals.driver_ready, 10.0):
             raise RuntimeError(f'the testbed did not get ready: '
                                f'{testbed.driver.master.reason}')
         for number, (q1, q2) in enumerate(configurations, start=1):

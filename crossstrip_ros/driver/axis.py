@@ -25,7 +25,7 @@ from crossstrip_ros.cia402.statemachine import decode_state, next_controlword, S
 from crossstrip_ros.driver.configuration import AxisError, DriveSetup, load_dictionary, \
     NO_HOMING
 from crossstrip_ros.driver.state import Feedback, HomingPhase
-from crossstrip_ros.driver.supervision import frame_time, LinkMonitor
+from crossstrip_ros.driver.supervision import frame_time, LinkMonitor, ProgressWatch
 
 _LOG = logging.getLogger(__name__)
 
@@ -35,6 +35,7 @@ _HOLD_SET_POINT = sm.ENABLE_OPERATION | sm.CW_CHANGE_SET_IMMEDIATELY            
 _HOMING_START = sm.ENABLE_OPERATION | sm.CW_HOMING_START                                 # 0x1F
 _RESEND_AFTER = 0.1       # s before an unanswered controlword is sent again
 _VELOCITY_WINDOW = 0.01   # s of feedback the velocity estimate spans (two TPDOs at 5 ms)
+_PROGRESS_COUNTS = 5      # counts a slide must move to count as moving
 _NMT_NAMES = {od.NMT_BOOT_UP: 'booting (it restarted)', od.NMT_STOPPED: 'stopped',
               od.NMT_PRE_OPERATIONAL_STATE: 'pre-operational'}
 
@@ -78,12 +79,19 @@ class Axis:
         self._restarted = False
         # Written on the Notifier thread, read under the lock.
         self.link = LinkMonitor()
+        self.progress = self._progress_watch()
+        self.stalled = ''              # why the slide stopped progressing (until a recover)
         self._statusword = None
         self._position = None
         self._nmt_state = None
         self._emcys = deque()
         self._history = deque()        # (bus time, counts) of the last _VELOCITY_WINDOW
         self.malformed_frames = 0
+        self._reset_sent = threading.Event()    # our NMT reset of this boot went out
+        self._state_before_boot = None
+        self._state_after_boot = None  # the CiA 402 state of the first TPDO after our reset
+        self._restart_check = False    # a boot is done; its states are still to be compared
+        self._lost_reference = ''
         self._last_arrival = None      # time.monotonic() of the latest frame's arrival
         self.last_emcy = ''
         self.node.nmt.add_heartbeat_callback(self._on_heartbeat)
@@ -96,6 +104,7 @@ class Axis:
         self.operational = False
         self.power_target = None
         self.homed = config.homing_method == NO_HOMING
+        self.unreferenced = ''         # why the axis is not homed and must not home by itself
         self.homing_record = ''        # the last homing: positions before and after
         self._job = None
         self._job_name = ''
@@ -121,7 +130,10 @@ class Axis:
         when = frame_time(pdo.timestamp, arrival)
         with self._lock:
             self._last_arrival = arrival
+            if self._reset_sent.is_set() and self._state_after_boot is None:
+                self._state_after_boot = decode_state(statusword)
             self._statusword, self._position = statusword, position
+            self.progress.update(self.scaling.to_meters(position), when)
             self.link.heard(when, feedback=True, syncs=self._sync_count())
             self._history.append((when, position))
             while self._history and when - self._history[0][0] > _VELOCITY_WINDOW:
@@ -135,7 +147,7 @@ class Axis:
             self.link.heard(when, heartbeat=True)
             self._nmt_state = state
         if state == od.NMT_BOOT_UP:
-            if self.operational:
+            if self.operational or not self._reset_sent.is_set():
                 self._restarted = True      # not our reset: the drive restarted by itself
             self._bootup.set()
         elif state == od.NMT_OPERATIONAL:
@@ -191,12 +203,11 @@ class Axis:
         self._job = self._worker.submit(function)
 
     def job_result(self):
-        """Return None while an SDO job runs, else (name, error message or None) once."""
+        """Return None while an SDO job runs, else (name, its exception or None) once."""
         if self._job is None or not self._job.done():
             return None
         job, self._job = self._job, None
-        error = job.exception()
-        return self._job_name, None if error is None else str(error)
+        return self._job_name, job.exception()
 
     @property
     def busy(self):
@@ -220,6 +231,11 @@ class Axis:
         the drive's position; only a drive that restarted by itself must be homed again.
         """
         self.operational = False
+        self._state_before_boot = self.state
+        with self._lock:
+            self._state_after_boot = None
+            self._reset_sent.clear()
+        self._restart_check = False
         self.homed = self.config.homing_method == NO_HOMING or (
             self.homed and keep_homing and not self._restarted)
         self._restarted = False
@@ -227,7 +243,7 @@ class Axis:
         self._awaiting_ack = False
         self._homing = None
         setup = DriveSetup(self.node, self.config, self.master, self._bootup, self._started,
-                           self._warn)
+                           self._warn, self._reset_sent)
         self._submit('boot', setup.run)
 
     def _set_mode(self, mode):
@@ -254,9 +270,20 @@ class Axis:
             raise SendError(f'{self.config.joint}: sending controlword 0x{controlword:04X} '
                             f'failed: {error}') from None
 
+    def _progress_watch(self):
+        config = self.config
+        epsilon = _PROGRESS_COUNTS / abs(config.counts_per_meter)
+        # Slack: two feedback periods, and half a second for what a real drive adds before a
+        # slide moves (brake release, jerk-limited starts, settling).
+        slack = 2.0 * self.master.feedback_period + 0.5
+        return ProgressWatch(config.velocity, config.acceleration, config.deceleration,
+                             epsilon, slack)
+
     def move(self, position):
         """Send a new set-point (m) now, or as soon as the previous one is acknowledged."""
         counts = self.scaling.to_counts(position)
+        with self._lock:
+            self.progress.set_point(self.scaling.to_meters(counts))
         if self._awaiting_ack:
             self._pending_target = counts
         else:
@@ -299,9 +326,12 @@ class Axis:
     def forgive_faults(self):
         """Let the fault the drive shows now pass (a recover resets it); a new one trips."""
         self._faulted = True
+        self.stalled = ''
 
     def quick_stop(self):
         """Command a quick stop at once (the drive ramps down and holds); never raises."""
+        with self._lock:
+            self.progress.clear()
         self.power_target = State.QUICK_STOP_ACTIVE
         self._pending_target = None
         self._awaiting_ack = False
@@ -314,6 +344,10 @@ class Axis:
 
     def start_homing(self, now):
         """Begin the configured homing (mode 6); progress is made in step()."""
+        if self.config.homing_method == NO_HOMING:
+            return                    # absolute position: nothing to home
+        with self._lock:
+            self.progress.clear()
         self.homed = False
         self._homing = HomingPhase.SET_MODE
         self._homing_deadline = now + self.master.homing_timeout
@@ -340,6 +374,8 @@ class Axis:
             heartbeat_silence, feedback_silence = self.link.silence(bus_now)
             unanswered = self.link.unanswered_syncs(self._sync_count())
             statusword, nmt_state = self._statusword, self._nmt_state
+            stalled = self.progress.stalled(self.link.feedback) \
+                if self.link.feedback is not None else ''
         fault = None
         for code, register in emcys:
             text = emcy_text(code, register)
@@ -371,6 +407,9 @@ class Axis:
         rising, self._faulted = faulted and not self._faulted, faulted
         if rising:
             return fault or f'{joint}: drive in fault (statusword 0x{statusword:04X})'
+        if stalled and self.power_target is State.OPERATION_ENABLED and self._homing is None:
+            self.stalled = stalled
+            return fault or f'no progress on {joint}: {stalled}'
         return fault
 
     def step(self, now):
@@ -379,12 +418,22 @@ class Axis:
         result = self.job_result()
         if result is not None:
             name, error = result
-            if error:
-                raise AxisError(error)
+            if isinstance(error, AxisError):
+                raise error
+            if error is not None:
+                raise AxisError(f'{self.config.joint}: {name} failed: '
+                                f'{type(error).__name__}: {error}')
             if name == 'boot':
                 self.operational = True
                 with self._lock:          # supervision starts with the drive's first frames
                     self.link.restart(self.link.latest, self._sync_count())
+                if self._restarted and self.homed and self.config.homing_method != NO_HOMING:
+                    # It restarted by itself before our reset came: its reference is lost.
+                    self.homed = False
+                    self._lost_reference = ('the drive restarted by itself (its position '
+                                            'reference is lost)')
+                self._restarted = False
+                self._restart_check = True
                 events.append(('info', f'{self.config.joint}: drive node '
                                        f'{self.config.node_id} configured and started'))
             elif self._homing is HomingPhase.SET_MODE:
@@ -392,10 +441,12 @@ class Axis:
             elif self._homing is HomingPhase.RESTORE_MODE:
                 self._homing = None
                 self.homed = True
+                self.unreferenced = ''
                 self.homing_record = self._describe_homing()
                 events.append(('info', self.homing_record))
         if not self.operational or self.busy:
             return events
+        self._compare_states_across_boot()
         state = self.state
         statusword = self.statusword or 0
         if self._homing in (HomingPhase.START, HomingPhase.RUNNING):
@@ -405,6 +456,41 @@ class Axis:
             if state is State.OPERATION_ENABLED and self.power_target is State.OPERATION_ENABLED:
                 self._step_set_point(now, statusword)
         return events
+
+    @property
+    def restart_check_pending(self):
+        """Return True while the state after a boot is not yet compared with the one before."""
+        return self._restart_check
+
+    def _compare_states_across_boot(self):
+        """
+        Tell a drive that restarted from one whose communication we reset.
+
+        NMT reset communication leaves the CiA 402 power state as it was; a drive that lost
+        power comes back in switch on disabled. So an axis that was switched on (or quick
+        stopped, or faulted) before our reset and is switch on disabled after it restarted by
+        itself -- even when its own boot-up message went by unseen -- and lost its reference.
+        """
+        with self._lock:
+            after = self._state_after_boot
+        if not self._restart_check or after is None:
+            return
+        self._restart_check = False
+        before = self._state_before_boot
+        powered = (State.READY_TO_SWITCH_ON, State.SWITCHED_ON, State.OPERATION_ENABLED,
+                   State.QUICK_STOP_ACTIVE, State.FAULT_REACTION_ACTIVE, State.FAULT)
+        if before in powered and after in (State.SWITCH_ON_DISABLED,
+                                           State.NOT_READY_TO_SWITCH_ON) \
+                and self.homed and self.config.homing_method != NO_HOMING:
+            self.homed = False
+            self._lost_reference = (f'the drive restarted by itself ({before.value} before our '
+                                    f'reset, {after.value} after it): its position reference '
+                                    f'is lost')
+
+    def take_lost_reference(self):
+        """Return (once) why the axis lost its position reference in a restart, or ''."""
+        lost, self._lost_reference = self._lost_reference, ''
+        return lost
 
     def _describe_homing(self):
         after = self.feedback().position

@@ -19,10 +19,15 @@ from crossstrip_ros.cia402.codes import sdo_abort_text
 _LOG = logging.getLogger(__name__)
 
 NO_HOMING = 0            # homing_method 0: absolute position, nothing to home
+ZEROING_METHODS = (35, 37)   # homing methods that make zero wherever the slide stands
 
 
 class AxisError(Exception):
     """A drive could not be booted, configured or driven; the message says why."""
+
+
+class ConfigurationError(AxisError):
+    """The parameters do not fit the drive's dictionary: no recover can help."""
 
 
 def load_dictionary(eds, node_id, joint):
@@ -51,11 +56,14 @@ class DriveSetup:
         Set by the axis's heartbeat callback on a boot-up message and on NMT operational.
     warn : callable
         ``warn(message)`` reports a skipped optional object once.
+    reset_sent : threading.Event, optional
+        Set just before the NMT reset goes out (a boot-up before it was not ours).
 
     """
 
-    def __init__(self, node, config, master, bootup, started, warn):
+    def __init__(self, node, config, master, bootup, started, warn, reset_sent=None):
         self.node = node
+        self._reset_sent = reset_sent
         self.config = config
         self.master = master
         self._bootup = bootup
@@ -68,6 +76,8 @@ class DriveSetup:
         master, joint, node_id = self.master, self.config.joint, self.config.node_id
         for _ in range(master.boot_retries + 1):
             self._bootup.clear()
+            if self._reset_sent is not None:
+                self._reset_sent.set()
             self.node.nmt.send_command(od.NMT_RESET_COMMUNICATION)
             if self._bootup.wait(master.boot_timeout):
                 break
@@ -185,7 +195,8 @@ class DriveSetup:
         entry = self._entry(index, subindex)
         if entry is None:
             if not optional:
-                raise AxisError(f"{self.config.joint}: the drive's dictionary lacks {name}")
+                raise ConfigurationError(f"{self.config.joint}: the drive's dictionary lacks "
+                                         f'{name}')
             self._warn(f"{self.config.joint}: the drive's dictionary lacks {name}; "
                        f'not configured')
             return
@@ -205,9 +216,9 @@ class DriveSetup:
             raise AxisError(f'{self._where}: {verb} {name} timed out ({error}; SDO timeout '
                             f'{self.master.sdo_timeout} s)') from None
         if actual != value:
-            raise AxisError(f'{self._where}: {parameter} needs {value} in {name}, which the '
-                            f"drive's dictionary makes {entry.access_type} (read-only), and "
-                            f'the drive has {actual}')
+            raise ConfigurationError(
+                f'{self._where}: {parameter} needs {value} in {name}, which the dictionary of '
+                f'the drive makes {entry.access_type} (read-only), and the drive has {actual}')
 
     def _configure_pdo(self, pdo, cob_id, kind, timer, entries, parameter):
         """Map a PDO through canopen (or check a fixed mapping against what is needed)."""
@@ -219,8 +230,8 @@ class DriveSetup:
         missing = [f'0x{i:04X}:{s:02X}' for (i, s), e in zip(com + mapping, objects) if e is None]
         if missing:
             listed = ', '.join(missing)
-            raise AxisError(f"{self.config.joint}: the drive's dictionary lacks {listed} for "
-                            f'{parameter}')
+            raise ConfigurationError(f"{self.config.joint}: the drive's dictionary lacks "
+                                     f'{listed} for {parameter}')
         try:
             if all(entry.writable for entry in objects):
                 pdo.clear()
@@ -243,12 +254,12 @@ class DriveSetup:
         if not pdo.enabled or have != want:
             disabled = '' if pdo.enabled else ' (disabled)'
             mapped = _objects((v.index, v.subindex, v.length) for v in pdo.map)
-            raise AxisError(f'{self._where}: {parameter} needs the PDO at 0x'
-                            f'{pdo.com_record.od.index:04X} as COB-ID 0x{cob_id:03X}, type '
-                            f'{kind}, timer {timer}, objects {_objects(entries)}; the fixed PDO '
-                            f'of the drive has COB-ID 0x{pdo.cob_id:03X}, type '
-                            f'{pdo.trans_type}, timer {pdo.event_timer}, objects {mapped}'
-                            f'{disabled}')
+            raise ConfigurationError(
+                f'{self._where}: {parameter} needs the PDO at 0x{pdo.com_record.od.index:04X} '
+                f'as COB-ID 0x{cob_id:03X}, type {kind}, timer {timer}, objects '
+                f'{_objects(entries)}; the fixed PDO of the drive has COB-ID '
+                f'0x{pdo.cob_id:03X}, type {pdo.trans_type}, timer {pdo.event_timer}, objects '
+                f'{mapped}{disabled}')
 
 
 def _objects(entries):

@@ -31,6 +31,7 @@ class PeriodicSender:
         self.name = name
         self.sent = 0
         self.errors = 0
+        self.failing = 0               # failed sends since the last one that went out
         self.last_error = ''
         self.last_sent = None          # time.monotonic() of the last frame sent
         self.crashed = ''              # why the thread ended, if it ended by itself
@@ -81,6 +82,8 @@ class PeriodicSender:
             if text != self.last_error:
                 _LOG.error('%s not sent: %s', self.name, text)
             self.last_error = text
+            self.failing += 1
             return
         self.sent += 1
+        self.failing = 0
         self.last_sent = time.monotonic()

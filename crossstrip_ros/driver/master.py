@@ -18,6 +18,7 @@ from crossstrip_ros.cia402 import objects as od
 from crossstrip_ros.cia402.statemachine import State
 from crossstrip_ros.driver.axis import Axis, AxisError, load_dictionary, SendError
 from crossstrip_ros.driver.commands import limit_violation
+from crossstrip_ros.driver.configuration import ConfigurationError, NO_HOMING, ZEROING_METHODS
 from crossstrip_ros.driver.heartbeat import PeriodicSender
 from crossstrip_ros.driver.state import DriverState
 from crossstrip_ros.driver.supervision import AwakeClock
@@ -36,6 +37,7 @@ class _Phase(enum.Enum):
     READY = 'ready'
     DISABLED = 'disabled; call enable'
     HALTED = 'halted; call enable or recover'
+    NOT_HOMED = 'not homed'
     FAULT = 'fault'
     STOPPED = 'stopped'
 
@@ -43,6 +45,7 @@ class _Phase(enum.Enum):
 _PUBLIC = {_Phase.BOOTING: DriverState.STARTING, _Phase.ENABLING: DriverState.STARTING,
            _Phase.HOMING: DriverState.HOMING, _Phase.READY: DriverState.READY,
            _Phase.DISABLED: DriverState.HALTED, _Phase.HALTED: DriverState.HALTED,
+           _Phase.NOT_HOMED: DriverState.HALTED,
            _Phase.FAULT: DriverState.FAULT, _Phase.STOPPED: DriverState.STOPPED}
 
 
@@ -81,10 +84,13 @@ class SlideMaster:
         An open bus to use (tests); by default one is opened from the configuration.
     home_on_start : bool
         Home both axes once they are enabled after start.
+    unclean_stop : str
+        Why the previous driver's stop was not clean ('' if it was): axes homed on their
+        current position (methods 35, 37) are then not homed at start but wait for ``home``.
 
     """
 
-    def __init__(self, config, bus=None, home_on_start=True):
+    def __init__(self, config, bus=None, home_on_start=True, unclean_stop=''):
         self.config = config
         # Check the object dictionaries before touching the bus: a bad EDS is a set-up error.
         dictionaries = [load_dictionary(axis.eds, axis.node_id, axis.joint)
@@ -106,7 +112,15 @@ class SlideMaster:
             raise
         self._phase = _Phase.BOOTING
         self.fault = ''
-        self._home_pending = home_on_start
+        self.fatal = ''                # a configuration that does not fit the drives
+        self._homes = any(axis.homing_method != NO_HOMING for axis in config.axes)
+        self._home_pending = home_on_start and self._homes
+        if unclean_stop and any(a.config.homing_method in ZEROING_METHODS for a in self.axes):
+            # Homing where the slides stand now would shift the joint frame without a word.
+            self._home_pending = False
+            for axis in self.axes:
+                if axis.config.homing_method in ZEROING_METHODS:
+                    axis.unreferenced = f'{unclean_stop}: the slides may have moved since'
         self.awake = AwakeClock()
         self._frames_seen = None       # the drives' latest frame times at the last step
         self._quiet_since = 0.0        # awake time of the last step that saw a new frame
@@ -125,6 +139,12 @@ class SlideMaster:
         """Return why the driver is in its state, in words ('ready' when ready)."""
         if self._phase is _Phase.FAULT:
             return f'fault: {self.fault}; call recover'
+        if self._phase is _Phase.NOT_HOMED:
+            lost = '; '.join(f'{a.config.joint}: {a.unreferenced}' for a in self.axes
+                             if a.unreferenced)
+            return (f'not homed ({lost}); check where the slides stand, then call home '
+                    f'(homing method {self.config.axes[0].homing_method} zeroes the current '
+                    f'position)')
         return self._phase.value
 
     def describe(self):
@@ -187,6 +207,7 @@ class SlideMaster:
         """Boot and configure every drive (the rest follows in step())."""
         self._phase = _Phase.BOOTING
         self.fault = ''
+        self.fatal = ''                # a configuration that does not fit the drives
         for axis in self.axes:
             axis.power_target = None
             axis.start_boot()
@@ -246,7 +267,10 @@ class SlideMaster:
 
     def home(self):
         """Run the configured homing on both axes."""
-        if self._phase not in (_Phase.READY, _Phase.HALTED, _Phase.DISABLED, _Phase.ENABLING):
+        if not self._homes:
+            return False, 'no homing configured (homing_method 0: absolute positions)'
+        if self._phase not in (_Phase.READY, _Phase.HALTED, _Phase.DISABLED, _Phase.ENABLING,
+                               _Phase.NOT_HOMED):
             return False, f'cannot home: {self.reason}'
         self._home_pending = True
         for axis in self.axes:
@@ -268,6 +292,9 @@ class SlideMaster:
         """Reset faults, reconfigure drives that lost their link, and re-enable."""
         if self._phase is _Phase.STOPPED:
             return False, 'the driver is stopped'
+        if self.fatal:
+            return False, (f'cannot recover: {self.fatal}; change the parameter (or the '
+                           f'dictionary) and start the driver again')
         reopened = self._own_bus and self._bus_dead()
         if reopened:
             try:
@@ -289,7 +316,15 @@ class SlideMaster:
         self._watch_after = bus_now if bus_now is not None else -math.inf
         self._quiet_since = self.awake.awake
         self.fault = ''
-        self._home_pending = self._home_pending or not all(a.homed for a in self.axes)
+        # An axis that lost its reference (it restarted) is homed again by itself only with a
+        # method that finds a switch; one that zeroes the current position waits for home.
+        lost = [a for a in self.axes if not a.homed]
+        for axis in lost:
+            if axis.config.homing_method in ZEROING_METHODS and not axis.unreferenced:
+                axis.unreferenced = ('the drive restarted by itself (its position reference '
+                                     'is lost)')
+        self._home_pending = self._homes and (self._home_pending or any(
+            a.config.homing_method not in ZEROING_METHODS for a in lost))
         self._phase = _Phase.BOOTING if any(axis.busy for axis in self.axes) \
             else _Phase.ENABLING
         return True, 'recovering'
@@ -329,6 +364,8 @@ class SlideMaster:
 
     def step(self, now=None):
         """Supervise and advance both axes; return the (level, message) events of this cycle."""
+        if self._phase is _Phase.STOPPED:
+            return []
         now = time.monotonic() if now is None else now
         self.awake.tick(now)
         events = self._supervise_bus()
@@ -343,6 +380,14 @@ class SlideMaster:
                 events += self._trip(reason)
             try:
                 events += axis.step(now)
+                lost = axis.take_lost_reference()
+                if lost:
+                    events += self._reference_lost(axis, lost)
+            except ConfigurationError as error:
+                if not self.fatal:
+                    self._trip(str(error))
+                    self.fatal = str(error)
+                    events.append(('fatal', self.fatal))
             except AxisError as error:
                 events += self._trip(str(error), isinstance(error, SendError))
         if self._phase is _Phase.BOOTING and all(axis.operational and not axis.busy
@@ -350,14 +395,19 @@ class SlideMaster:
             for axis in self.axes:
                 axis.power_target = State.OPERATION_ENABLED
             self._phase = _Phase.ENABLING
-        # After a recover the drives' states count only once the bus has spoken again.
+        # After a recover the drives' states count only once the bus has spoken again, and a
+        # rebooted drive's only once its state after the reset was compared with the one before.
         if self._phase is _Phase.ENABLING and self._watch_after is None and all(
-                axis.state is State.OPERATION_ENABLED for axis in self.axes):
+                axis.state is State.OPERATION_ENABLED and not axis.restart_check_pending
+                for axis in self.axes):
             if self._home_pending:
                 self._home_pending = False
                 for axis in self.axes:
                     axis.start_homing(now)
                 self._phase = _Phase.HOMING
+            elif any(axis.unreferenced for axis in self.axes):
+                self._phase = _Phase.NOT_HOMED
+                events.append(('warning', self.reason))
             else:
                 self._phase = _Phase.READY
                 events.append(('info', 'drives enabled; ready for motion'))
@@ -365,6 +415,14 @@ class SlideMaster:
             self._phase = _Phase.READY
             events.append(('info', 'homing done; ready for motion'))
         return events
+
+    def _reference_lost(self, axis, why):
+        """Handle an axis that lost its reference in a restart: home it, or wait for ``home``."""
+        if axis.config.homing_method in ZEROING_METHODS:
+            axis.unreferenced = why
+        else:
+            self._home_pending = True        # a switch finds the reference again by itself
+        return [('warning', f'{axis.config.joint}: {why}')]
 
     def _supervise_bus(self):
         """Trip when no drive was heard while the master itself ran for heartbeat_timeout."""
@@ -380,9 +438,16 @@ class SlideMaster:
         if quiet > timeout:
             return self._trip(f'no frame from any drive for {quiet:.3f} s while the master '
                               f'ran (timeout {timeout} s): the bus or the drives are silent')
-        if self.heartbeat is not None and not self.heartbeat.running:
-            return self._trip(f'our heartbeat stopped ({self.heartbeat.crashed or "stopped"});'
-                              f' the drives fault within consumer_timeout')
+        heartbeat = self.heartbeat
+        if heartbeat is not None and not heartbeat.running:
+            return self._trip(f'our heartbeat stopped ({heartbeat.crashed or "stopped"}); '
+                              f'the drives fault within consumer_timeout')
+        # Sends failing (not a pause of the process: that the drives judge for themselves).
+        if heartbeat is not None and heartbeat.failing and heartbeat.age() > \
+                0.5 * self.config.consumer_timeout:
+            return self._trip(f'our heartbeat has not gone out for {heartbeat.age():.3f} s '
+                              f'({heartbeat.last_error}); the drives fault within '
+                              f'consumer_timeout')
         return []
 
     def _trip(self, reason, interface_failed=False):

@@ -83,3 +83,65 @@ class LinkMonitor:
     def unanswered_syncs(self, syncs):
         """Return how many SYNCs the master sent since the drive's last TPDO."""
         return syncs - self.syncs_at_feedback
+
+
+class ProgressWatch:
+    """
+    Whether a slide makes progress toward its set-point, by bus time (a jam trips no drive).
+
+    Two rules, both from the motion profile (velocity v, acceleration a, deceleration d) and a
+    step ``epsilon`` (m) that counts as motion:
+
+    - a slide with a set-point farther than ``epsilon`` must move by ``epsilon`` within
+      ``sqrt(2 epsilon / a) + slack`` (from rest it covers epsilon in sqrt(2 epsilon / a));
+    - it must get ``epsilon`` closer to the same set-point within ``v / d`` more (a new
+      set-point behind a moving slide first brakes it, for at most v / d).
+
+    ``slack`` covers the feedback period and the drive's own settling. Fed one position (m) at
+    a time with its bus time; :meth:`stalled` says why not, or ''.
+    """
+
+    def __init__(self, velocity, acceleration, deceleration, epsilon, slack):
+        self.epsilon = epsilon
+        self.move_within = (2.0 * epsilon / acceleration) ** 0.5 + slack
+        self.approach_within = self.move_within + velocity / deceleration
+        self.clear()
+
+    def clear(self):
+        """No set-point to watch (reached, halted, homing)."""
+        self.target = None
+        self._moved = self._closer = None      # (position or distance, bus time)
+
+    def set_point(self, target):
+        """Watch a new set-point (m)."""
+        if target != self.target:
+            self.target = target
+            self._closer = None
+
+    def update(self, position, time):
+        """Take a position (m) at bus time ``time``."""
+        if self.target is None:
+            return
+        distance = abs(self.target - position)
+        if distance <= self.epsilon:
+            self.clear()                          # arrived
+            return
+        if self._moved is None or abs(position - self._moved[0]) > self.epsilon:
+            self._moved = (position, time)
+        if self._closer is None or distance < self._closer[0] - self.epsilon:
+            self._closer = (distance, time)
+
+    def stalled(self, time):
+        """Return why the slide makes no progress at bus time ``time``, or ''."""
+        if self.target is None or self._moved is None:
+            return ''
+        still = time - self._moved[1]
+        if still > self.move_within:
+            return (f'it has not moved for {still:.3f} s ({self.move_within:.3f} s allowed), '
+                    f'{abs(self.target - self._moved[0]) * 1e3:.3f} mm from its set-point')
+        away = 0.0 if self._closer is None else time - self._closer[1]
+        if away > self.approach_within:
+            return (f'it has come no closer to its set-point for {away:.3f} s '
+                    f'({self.approach_within:.3f} s allowed), {self._closer[0] * 1e3:.3f} mm '
+                    f'away')
+        return ''

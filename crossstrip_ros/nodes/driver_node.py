@@ -1,23 +1,30 @@
 """
 ``ros2 run crossstrip_ros driver``: node ``crossstrip_driver``, the two slides over CAN.
 
-A thin shell around :class:`crossstrip_ros.driver.SlideMaster`: parameters in, joint states
-and diagnostics out, commands and services passed on. The master's step runs from a timer.
+A thin shell around :class:`crossstrip_ros.driver.SlideMaster`: parameters in, joint states,
+diagnostics and the driver's state out, commands and services passed on. The master's step runs
+from a timer in a callback group of its own; the services run in another and wait (on the
+step, never by sleeping) until what they started is over, so ``recover`` answers when the
+drives are ready for motion. Every call into the master holds one lock.
 """
 
 import sys
+import threading
 import time
 
 from crossstrip_ros.canbus import BusError
+from crossstrip_ros.cia402.statemachine import State
 from crossstrip_ros.driver import AxisConfig, MasterConfig, SlideMaster
 from crossstrip_ros.driver.commands import parse_joint_command, parse_trajectory, \
     TrajectoryPlayer
+from crossstrip_ros.driver.session import default_path, SessionRecord
 from crossstrip_ros.driver.state import DriverState
 from crossstrip_ros.nodes import qos
 from crossstrip_ros.nodes.lifecycle import run, StartupError
 from crossstrip_ros.nodes.parameters import declare_all, ParameterSpec
 from crossstrip_ros.resources import shared_file
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
@@ -26,14 +33,17 @@ from trajectory_msgs.msg import JointTrajectory
 NAME = 'driver'
 SUMMARY = ('Runs node crossstrip_driver: boots, configures, enables and homes the two CiA 402 '
            'slide drives (q1: strip insertion, q2: crossover disc) over CANopen, publishes their '
-           'joint states, executes joint commands and trajectories within the joint limits, and '
-           'quick-stops both axes on any fault.')
+           'joint states and its own state, executes joint commands and trajectories within '
+           'the joint limits, and quick-stops both axes on any fault.')
 TOPICS = (
     'publishes  joint_states (sensor_msgs/JointState): measured positions (m), velocities (m/s)',
+    'publishes  driver_state (diagnostic_msgs/DiagnosticStatus, latched, liveliness): starting,',
+    '           homing, ready, halted, fault or stopped, the reason, each joint homed or not',
     'publishes  diagnostics (diagnostic_msgs/DiagnosticArray): per-axis drive state and faults',
     'subscribes joint_command (sensor_msgs/JointState): position set-points by joint name',
     'subscribes joint_trajectory (trajectory_msgs/JointTrajectory): timed set-points',
-    'service    ~/enable (std_srvs/SetBool), ~/home, ~/halt, ~/recover (std_srvs/Trigger)',
+    'service    ~/enable (std_srvs/SetBool), ~/home, ~/halt, ~/recover (std_srvs/Trigger):',
+    '           each answers when done (ready for motion), or with the reason it failed',
 )
 PARAMETERS = (
     ParameterSpec('can_interface', 'virtual', 'python-can interface (virtual, socketcan, pcan, '
@@ -54,27 +64,37 @@ PARAMETERS = (
     ParameterSpec('profile_deceleration', [0.1, 0.1], 'profile deceleration of each axis '
                   '(m/s^2)'),
     ParameterSpec('home_on_start', True, 'home both axes once they are enabled at start'),
-    ParameterSpec('homing_method', 35, 'CiA 402 homing method (0x6098) of both axes', -128, 127),
+    ParameterSpec('homing_method', 35, 'CiA 402 homing method (0x6098) of both axes; 0: none '
+                  '(absolute encoders)', -128, 127),
     ParameterSpec('homing_speed', 0.002, 'homing speed, search for the switch (m/s)', 1e-6, 1.0),
     ParameterSpec('homing_acceleration', 0.05, 'homing acceleration (m/s^2)', 1e-6, 100.0),
     ParameterSpec('homing_timeout', 30.0, 'time allowed for homing (s)', 0.1, 600.0),
     ParameterSpec('master_node_id', 127, 'node id of our heartbeat', 1, 127),
-    ParameterSpec('heartbeat_period', 0.05, 'heartbeat period of the master and the drives (s)',
+    ParameterSpec('heartbeat_period', 0.02, 'heartbeat period of the master and the drives (s)',
                   0.001, 10.0),
-    ParameterSpec('heartbeat_timeout', 0.2, 'a drive silent this long is lost (s)', 0.002, 60.0),
-    ParameterSpec('consumer_timeout', 0.2, 'the drives fault if our heartbeat stops this long '
+    ParameterSpec('heartbeat_timeout', 0.2, 'a drive silent this long by the bus is lost (s)',
+                  0.002, 60.0),
+    ParameterSpec('consumer_timeout', 0.4, 'the drives fault if our heartbeat stops this long '
                   '(s)', 0.002, 60.0),
     ParameterSpec('feedback_period', 0.005, 'TPDO period (s): event timer, or SYNC period with '
                   'feedback_sync', 0.001, 1.0),
     ParameterSpec('feedback_sync', False, 'drive the TPDOs by SYNC instead of event timers'),
-    ParameterSpec('stale_timeout', 0.1, 'feedback older than this is stale (s)', 0.002, 10.0),
+    ParameterSpec('stale_timeout', 0.1, 'feedback older than this by the bus is stale (s)',
+                  0.002, 10.0),
     ParameterSpec('boot_timeout', 2.0, 'wait for a boot-up message (s)', 0.01, 60.0),
     ParameterSpec('boot_retries', 2, 'NMT resets to try more before giving up', 0, 100),
-    ParameterSpec('sdo_timeout', 0.3, 'SDO answer timeout (s)', 0.001, 10.0),
+    ParameterSpec('sdo_timeout', 1.0, 'SDO answer timeout (s)', 0.001, 10.0),
+    ParameterSpec('service_timeout', 60.0, 'enable, home and recover answer within this (s)',
+                  0.1, 3600.0),
+    ParameterSpec('session_file', '', 'record of how the driver last stopped; '
+                  "'' = $ROS_HOME/crossstrip_ros/<node>.session.yaml"),
     ParameterSpec('state_rate', 100.0, 'joint_states rate and control cycle (Hz)', 1.0, 2000.0),
     ParameterSpec('diagnostics_rate', 1.0, 'diagnostics rate (Hz); also sent on every change',
                   0.01, 100.0),
 )
+_LEVELS = {DriverState.READY: DiagnosticStatus.OK, DriverState.STARTING: DiagnosticStatus.WARN,
+           DriverState.HOMING: DiagnosticStatus.WARN, DriverState.HALTED: DiagnosticStatus.WARN,
+           DriverState.FAULT: DiagnosticStatus.ERROR, DriverState.STOPPED: DiagnosticStatus.STALE}
 
 
 def master_config(values):
@@ -114,39 +134,66 @@ def master_config(values):
     return MasterConfig(axes=tuple(axes), **{name: values[name] for name in names})
 
 
+def _seconds(stamp):
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
 class DriverNode(Node):
     """Node crossstrip_driver."""
+
+    NEEDS_THREADS = True      # its services wait on its step (see lifecycle.Spinner)
 
     def __init__(self, bus=None, **node_kwargs):
         super().__init__('crossstrip_driver', **node_kwargs)
         self.values = declare_all(self, PARAMETERS)
         config = master_config(self.values)
+        self.session = SessionRecord(self.values['session_file']
+                                     or default_path(self.get_fully_qualified_name()))
+        unclean = self.session.unclean_stop()
         try:
-            self.master = SlideMaster(config, bus=bus, home_on_start=self.values['home_on_start'])
+            self.master = SlideMaster(config, bus=bus,
+                                      home_on_start=self.values['home_on_start'],
+                                      unclean_stop=unclean)
         except BusError as error:
             raise StartupError(str(error)) from None
+        self.session.mark_running()
+        self._lock = threading.Lock()
+        self._stepped = threading.Condition(self._lock)    # notified after every step
         self._trajectory = None
-        self._last_status = None
+        self._published_state = None
+        self._asserted = -float('inf')
         self._rejections = 0
         self._last_rejection = ''
+        cycle, services = MutuallyExclusiveCallbackGroup(), ReentrantCallbackGroup()
         self.joint_states = self.create_publisher(JointState, 'joint_states', qos.JOINT_STATES)
+        self.driver_state = self.create_publisher(DiagnosticStatus, 'driver_state',
+                                                  qos.DRIVER_STATE)
         self.diagnostics = self.create_publisher(DiagnosticArray, 'diagnostics',
                                                  qos.DIAGNOSTICS)
         self.create_subscription(JointState, 'joint_command', self._on_joint_command,
                                  qos.COMMANDS)
         self.create_subscription(JointTrajectory, 'joint_trajectory', self._on_trajectory,
                                  qos.COMMANDS)
-        self.create_service(SetBool, '~/enable', self._on_enable)
-        self.create_service(Trigger, '~/home', self._trigger(self.master.home))
-        self.create_service(Trigger, '~/halt', self._trigger(self._halt))
-        self.create_service(Trigger, '~/recover', self._trigger(self.master.recover))
-        self.create_timer(1.0 / self.values['state_rate'], self._on_cycle)
-        self.create_timer(1.0 / self.values['diagnostics_rate'], self._publish_diagnostics)
+        self.create_service(SetBool, '~/enable', self._on_enable, callback_group=services)
+        self.create_service(Trigger, '~/home', self._service(self.master.home, 'home'),
+                            callback_group=services)
+        self.create_service(Trigger, '~/halt', self._service(self._halt, 'halt'),
+                            callback_group=services)
+        self.create_service(Trigger, '~/recover',
+                            self._service(self.master.recover, 'recover'),
+                            callback_group=services)
+        self.create_timer(1.0 / self.values['state_rate'], self._on_cycle, callback_group=cycle)
+        self.create_timer(1.0 / self.values['diagnostics_rate'], self._on_diagnostics_timer,
+                          callback_group=cycle)
         self.master.start()
-        self.get_logger().info(f'booting drives {list(self.values["node_ids"])} on '
-                               f'{config.can_interface}:{config.can_channel}')
+        self.get_logger().info(
+            f'booting drives {list(self.values["node_ids"])} on {config.can_interface}:'
+            f'{config.can_channel}; joint limits q1 {list(self.values["q1_limits"])}, '
+            f'q2 {list(self.values["q2_limits"])} m; homing method '
+            f'{self.values["homing_method"]}'
+            + (f'; {unclean}: not homing by itself' if unclean else ''))
 
-    # -- inputs ---------------------------------------------------------------------------
+    # -- commands -------------------------------------------------------------------------
 
     def _reject(self, what, reason):
         """Log a rejected command and show it on diagnostics at once (with the count)."""
@@ -156,81 +203,141 @@ class DriverNode(Node):
         self._publish_diagnostics()
 
     def _on_joint_command(self, msg):
-        try:
-            positions = parse_joint_command(msg.name, msg.position, self.master.joints)
-        except ValueError as error:
-            self._reject('joint_command', error)
-            return
-        self._trajectory = None
-        accepted, reason = self.master.move(positions)
-        if not accepted:
-            self._reject('joint_command', reason)
+        with self._lock:
+            try:
+                positions = parse_joint_command(msg.name, msg.position, self.master.joints)
+            except ValueError as error:
+                self._reject('joint_command', error)
+                return
+            self._trajectory = None
+            accepted, reason = self.master.move(positions)
+            if not accepted:
+                self._reject('joint_command', reason)
 
     def _on_trajectory(self, msg):
-        points = [(point.positions, point.time_from_start.sec
-                   + point.time_from_start.nanosec * 1e-9) for point in msg.points]
-        try:
-            plan = parse_trajectory(msg.joint_names, points, self.master.joints)
-            for _, target in plan:
-                reason = self.master.check(target)
-                if reason:
-                    raise ValueError(reason)
-        except ValueError as error:
-            self._reject('joint_trajectory', error)
-            return
-        if self.master.state is not DriverState.READY:
-            self._reject('joint_trajectory', f'motion refused: {self.master.reason}')
-            return
-        start = time.monotonic()
-        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-        if stamp > 0.0:
-            start += stamp - self.get_clock().now().nanoseconds * 1e-9
-        self._trajectory = TrajectoryPlayer(plan, start)
+        points = [(point.positions, _seconds(point.time_from_start)) for point in msg.points]
+        with self._lock:
+            try:
+                plan = parse_trajectory(msg.joint_names, points, self.master.joints)
+                for _, target in plan:
+                    reason = self.master.check(target)
+                    if reason:
+                        raise ValueError(reason)
+            except ValueError as error:
+                self._reject('joint_trajectory', error)
+                return
+            if self.master.state is not DriverState.READY:
+                self._reject('joint_trajectory', f'motion refused: {self.master.reason}')
+                return
+            start = time.monotonic()
+            stamp = _seconds(msg.header.stamp)
+            if stamp > 0.0:
+                start += stamp - self.get_clock().now().nanoseconds * 1e-9
+            self._trajectory = TrajectoryPlayer(plan, start)
+
+    # -- services: each answers when what it started is over --------------------------------
+
+    def _wait(self, done, timeout):
+        """Wait (lock held) until ``done()`` returns (success, message) or the time is up."""
+        deadline = time.monotonic() + timeout
+        while True:
+            result = done()
+            if result is not None:
+                return result
+            remaining = deadline - time.monotonic()
+            if remaining <= 0.0:
+                return False, (f'not done within service_timeout {timeout} s: '
+                               f'{self.master.reason}')
+            self._stepped.wait(min(remaining, 0.5))
+
+    def _ready_for_motion(self, verb):
+        state = self.master.state
+        if state is DriverState.READY:
+            return True, f'{verb}: ready for motion'
+        if state not in (DriverState.STARTING, DriverState.HOMING):
+            return False, f'{verb}: {self.master.reason}'
+        return None
+
+    def _stopped(self, verb, target):
+        if any(axis.state is not target for axis in self.master.axes):
+            return None
+        return True, f'{verb}: both drives {target.value}'
+
+    def _run_service(self, verb, command):
+        timeout = self.values['service_timeout']
+        with self._lock:
+            accepted, message = command()
+            if not accepted:
+                return False, message
+            if verb == 'halt':
+                return self._wait(lambda: self._stopped(verb, State.QUICK_STOP_ACTIVE)
+                                  if self.master.state is not DriverState.FAULT
+                                  else (True, f'{verb}: {self.master.reason}'), timeout)
+            if verb == 'disable':
+                return self._wait(lambda: self._stopped(verb, State.SWITCH_ON_DISABLED),
+                                  timeout)
+            return self._wait(lambda: self._ready_for_motion(verb), timeout)
 
     def _on_enable(self, request, response):
-        response.success, response.message = self.master.enable(request.data)
-        self._log_service('enable' if request.data else 'disable', response)
+        verb = 'enable' if request.data else 'disable'
+        response.success, response.message = self._run_service(
+            verb, lambda: self.master.enable(request.data))
+        self._log_service(response)
         return response
 
     def _halt(self):
         self._trajectory = None
         return self.master.halt()
 
-    def _trigger(self, command):
+    def _service(self, command, verb):
         def serve(request, response):
-            response.success, response.message = command()
-            self._log_service(command.__name__.strip('_'), response)
+            response.success, response.message = self._run_service(verb, command)
+            self._log_service(response)
             return response
         return serve
 
-    def _log_service(self, name, response):
+    def _log_service(self, response):
         # rclpy ties a severity to each call site: one call per severity.
         if response.success:
-            self.get_logger().info(f'{name}: {response.message}')
+            self.get_logger().info(response.message)
         else:
-            self.get_logger().warning(f'{name}: {response.message}')
+            self.get_logger().warning(response.message)
 
     # -- the cycle ------------------------------------------------------------------------
 
     def _on_cycle(self):
-        for level, message in self.master.step():
+        with self._stepped:
+            events = self.master.step()
+            self._play_trajectory()
+            self._publish_joint_states()
+            self._publish_state()
+            now = time.monotonic()
+            if now - self._asserted >= qos.DRIVER_STATE_ASSERT:
+                self._asserted = now
+                self.driver_state.assert_liveliness()
+            self._stepped.notify_all()
+        for level, message in events:
+            if level == 'fatal':
+                # The parameters do not fit the drives: stop, as for a bad parameter.
+                raise StartupError(message)
             if level == 'error':
                 self.get_logger().error(message)
+            elif level == 'warning':
+                self.get_logger().warning(message)
             else:
                 self.get_logger().info(message)
-        if self._trajectory is not None:
-            target = self._trajectory.due(time.monotonic())
-            if target is not None:
-                accepted, reason = self.master.move(target)
-                if not accepted:
-                    self.get_logger().warning(f'joint_trajectory stopped: {reason}')
-                    self._trajectory = None
-            if self._trajectory is not None and self._trajectory.done:
+
+    def _play_trajectory(self):
+        if self._trajectory is None:
+            return
+        target = self._trajectory.due(time.monotonic())
+        if target is not None:
+            accepted, reason = self.master.move(target)
+            if not accepted:
+                self._reject('joint_trajectory', f'stopped: {reason}')
                 self._trajectory = None
-        self._publish_joint_states()
-        if self.master.state is not self._last_status:
-            self._last_status = self.master.state
-            self._publish_diagnostics()
+        if self._trajectory is not None and self._trajectory.done:
+            self._trajectory = None
 
     def _publish_joint_states(self):
         feedback = self.master.feedback()
@@ -243,19 +350,39 @@ class DriverNode(Node):
         msg.velocity = [axis.velocity for axis in feedback]
         self.joint_states.publish(msg)
 
+    def _state_values(self):
+        master = self.master
+        values = {'reason': '' if master.state is DriverState.READY else master.reason}
+        for axis in master.axes:
+            values[f'{axis.config.joint}_homed'] = str(axis.homed).lower()
+        return values
+
+    def _publish_state(self):
+        """Publish driver_state (and diagnostics) when the state or what it says changes."""
+        master = self.master
+        state = (master.state, tuple(self._state_values().items()))
+        if state == self._published_state:
+            return
+        self._published_state = state
+        self.driver_state.publish(DiagnosticStatus(
+            level=_LEVELS[master.state], name=self.get_fully_qualified_name(),
+            message=master.state.value,
+            hardware_id=f'{master.config.can_interface}:{master.config.can_channel}',
+            values=[KeyValue(key=k, value=v) for k, v in self._state_values().items()]))
+        self._publish_diagnostics()
+
+    def _on_diagnostics_timer(self):
+        with self._lock:
+            self._publish_diagnostics()
+
     def _publish_diagnostics(self):
         msg = DiagnosticArray()
         msg.header.stamp = self.get_clock().now().to_msg()
         master = self.master
+        level = _LEVELS[master.state]
         for axis, feedback in zip(master.axes, master.feedback()):
             statusword, position, _, feedback_age, heartbeat_age = feedback
             state = axis.state
-            if master.state is DriverState.FAULT:
-                level = DiagnosticStatus.ERROR
-            elif master.state is DriverState.READY:
-                level = DiagnosticStatus.OK
-            else:
-                level = DiagnosticStatus.WARN
             values = {
                 'cia402_state': state.value if state else 'unknown',
                 'statusword': '' if statusword is None else f'0x{statusword:04X}',
@@ -264,33 +391,49 @@ class DriverNode(Node):
                 'heartbeat_age': '' if heartbeat_age is None else f'{heartbeat_age:.3f}',
                 'feedback_age': '' if feedback_age is None else f'{feedback_age:.3f}',
                 'homed': str(axis.homed).lower(),
+                'not_homed_because': axis.unreferenced,
+                'last_homing': axis.homing_record,
+                'stalled': axis.stalled,
+                'malformed_frames': str(axis.malformed_frames),
                 'driver_state': master.state.value,
                 'warnings': '; '.join(axis.warnings),
             }
             msg.status.append(DiagnosticStatus(
-                level=level, name=f'crossstrip_driver: {axis.config.joint}',
-                message=master.describe(),
+                level=DiagnosticStatus.ERROR if axis.stalled else level,
+                name=f'crossstrip_driver: {axis.config.joint}', message=master.reason,
                 hardware_id=f'canopen node {axis.config.node_id}',
                 values=[KeyValue(key=k, value=v) for k, v in values.items()]))
         bus = master.network.bus
         bus_state = getattr(getattr(bus, 'state', None), 'name', 'unknown') if bus else 'closed'
+        heartbeat = master.heartbeat
+        values = {
+            'bus_state': bus_state, 'error_frames': str(master.bus_watch.count),
+            'fault': master.fault, 'rejected_commands': str(self._rejections),
+            'last_rejection': self._last_rejection,
+            'heartbeat_age': f'{heartbeat.age():.3f}', 'heartbeat_errors': str(heartbeat.errors),
+            'heartbeat_last_error': heartbeat.last_error,
+            'longest_cycle_gap': f'{master.awake.longest_gap:.3f}',
+        }
         msg.status.append(DiagnosticStatus(
             level=DiagnosticStatus.ERROR if master.state is DriverState.FAULT
             else DiagnosticStatus.OK,
-            name='crossstrip_driver: bus', message=master.describe(),
+            name='crossstrip_driver: bus', message=master.reason,
             hardware_id=f'{master.config.can_interface}:{master.config.can_channel}',
-            values=[KeyValue(key='bus_state', value=bus_state),
-                    KeyValue(key='error_frames', value=str(master.bus_watch.count)),
-                    KeyValue(key='fault', value=master.fault),
-                    KeyValue(key='rejected_commands', value=str(self._rejections)),
-                    KeyValue(key='last_rejection', value=self._last_rejection)]))
+            values=[KeyValue(key=k, value=v) for k, v in values.items()]))
         self.diagnostics.publish(msg)
 
     def close(self):
-        """Stop and disable the drives (Ctrl-C, SIGTERM, end of a test)."""
-        if getattr(self, 'master', None) is not None \
-                and self.master.state is not DriverState.STOPPED:
-            self.master.shutdown()
+        """Stop and disable the drives (Ctrl-C, SIGTERM, end of a test); note a clean stop."""
+        master = getattr(self, 'master', None)
+        if master is None or master.state is DriverState.STOPPED:
+            return
+        with self._lock:
+            joints = {name: feedback.position for name, feedback in
+                      zip(master.joints, master.feedback()) if feedback.position is not None}
+            master.shutdown()
+        self.session.mark_stopped(joints)
+        self.get_logger().info(f'stopped: drives quick-stopped, disabled and pre-operational '
+                               f'at {", ".join(f"{k} {v:.6f}" for k, v in joints.items())} m')
 
 
 def main(argv=None):

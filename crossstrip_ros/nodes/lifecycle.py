@@ -27,6 +27,92 @@ def print_help(name, summary, specs, topics):
     print('\n'.join(lines))
 
 
+def freeze_garbage():
+    """
+    Move everything built so far out of the garbage collector's reach (``gc.freeze``).
+
+    A full collection walks every object the process holds -- rclpy's, canopen's, numpy's --
+    and stops every thread while it does: measured in the testbed, 100-170 ms of nothing, our
+    heartbeat thread included. What exists after start-up lives until the end anyway.
+    """
+    import gc
+
+    gc.collect()
+    gc.freeze()
+
+
+class Spinner:
+    """
+    Spin nodes as each needs: the driver on a multi-threaded executor, the rest on one thread.
+
+    A node whose services wait for what they started (``NEEDS_THREADS``, the driver) gets a
+    multi-threaded executor of its own, in a thread, so that its step keeps running while a
+    service waits. The others share a single-threaded executor: rclpy's multi-threaded one
+    costs about twice the CPU per callback (measured: a 200 Hz joint-state stream fell to
+    about 100 Hz beside a client node on it), and the kinematics node runs a callback for
+    every joint state.
+    """
+
+    def __init__(self, nodes, context=None):
+        from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
+
+        self.context = context
+        threaded = [n for n in nodes if getattr(n, 'NEEDS_THREADS', False)]
+        single = [n for n in nodes if n not in threaded]
+        self.threaded = MultiThreadedExecutor(num_threads=3, context=context) \
+            if threaded else None
+        self.single = SingleThreadedExecutor(context=context) if single else None
+        for executor, group in ((self.threaded, threaded), (self.single, single)):
+            for node in group:
+                executor.add_node(node)
+        self._thread = None
+        self._stopped = False
+        self.error = None
+
+    def _spin_threaded(self):
+        try:
+            self.threaded.spin()
+        except Exception as error:      # noqa: B902 - handed to the main thread, raised there
+            self.error = error
+
+    def start(self):
+        """Start the multi-threaded executor's thread (when there is a single one as well)."""
+        if self.threaded is not None and self.single is not None and self._thread is None:
+            import threading
+            self._thread = threading.Thread(target=self._spin_threaded, daemon=True)
+            self._thread.start()
+
+    def spin_once(self, timeout_sec):
+        """Spin the single-threaded executor once (the other runs in its thread)."""
+        self.start()
+        if self.error is not None:
+            raise self.error
+        if self.single is not None:
+            self.single.spin_once(timeout_sec=timeout_sec)
+        else:
+            self.threaded.spin_once(timeout_sec=timeout_sec)
+
+    def spin(self):
+        """Spin until the context shuts down; re-raise what stopped the threaded executor."""
+        import rclpy
+
+        if self.single is None:
+            self.threaded.spin()
+            return
+        self.start()
+        while rclpy.ok(context=self.context) and not self._stopped:
+            self.spin_once(0.1)
+
+    def shutdown(self):
+        """Shut both executors down and join the thread."""
+        self._stopped = True
+        for executor in (self.threaded, self.single):
+            if executor is not None:
+                executor.shutdown()
+        if self._thread is not None:
+            self._thread.join(5.0)
+
+
 def run(node_factory, argv=None, name='node', summary='', specs=(), topics=()):
     """
     Run a node until Ctrl-C or SIGTERM; return the process exit status.
@@ -36,21 +122,20 @@ def run(node_factory, argv=None, name='node', summary='', specs=(), topics=()):
     parameters, which ends the process with one error line.
     """
     import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.executors import ExternalShutdownException
 
     argv = sys.argv if argv is None else argv
     if wants_help(argv):
         print_help(name, summary, specs, topics)
         return 0
     rclpy.init(args=argv)
-    node = None
+    node = spinner = None
     status = 0
     try:
         node = node_factory()
-        executor = SingleThreadedExecutor()
-        for each in getattr(node, 'nodes', [node]):
-            executor.add_node(each)
-        executor.spin()
+        spinner = Spinner(getattr(node, 'nodes', [node]))
+        freeze_garbage()
+        spinner.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ValueError, ParameterException) as error:
@@ -65,6 +150,8 @@ def run(node_factory, argv=None, name='node', summary='', specs=(), topics=()):
         if rclpy.ok():
             raise
     finally:
+        if spinner is not None:
+            spinner.shutdown()
         if node is not None:
             node.close()
             for each in getattr(node, 'nodes', [node]):

@@ -16,9 +16,12 @@ for no more than the common publishers offer, so that each connects to the other
 - state a late joiner needs (``backbone``, ``tip_pose``, ``backbone_markers``): reliable,
   transient local, depth 1.
 - ``tip_measured``: a tracker's stream; subscribed best effort like joint states.
+- ``driver_state``: reliable, transient local, depth 1, with a liveliness lease (below).
 """
 
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.duration import Duration
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, \
+    ReliabilityPolicy
 
 JOINT_STATES = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.VOLATILE)
@@ -33,3 +36,15 @@ GOAL_STATUS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+# ``driver_state``: latched, and alive only while the driver's control cycle runs: the driver
+# asserts the topic's liveliness from its cycle (every DRIVER_STATE_ASSERT s), so a process that
+# dies or hangs lapses within the lease, and its subscribers hear of it from rclpy's liveliness
+# event, not at a timeout of their own. (Automatic liveliness lapsed here with the driver
+# alive: rmw_fastrtps does not assert it often enough for a lease under a second.)
+DRIVER_STATE_LEASE = 0.75          # s
+DRIVER_STATE_ASSERT = 0.1          # s
+DRIVER_STATE = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                          liveliness=LivelinessPolicy.MANUAL_BY_TOPIC,
+                          liveliness_lease_duration=Duration(seconds=DRIVER_STATE_LEASE))

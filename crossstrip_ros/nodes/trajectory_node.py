@@ -8,6 +8,7 @@ import math
 import sys
 import time
 
+from crossstrip_ros.driver.state import DriverState
 from crossstrip_ros.nodes import qos
 from crossstrip_ros.nodes.lifecycle import run
 from crossstrip_ros.nodes.parameters import declare_all, model_from, ParameterSpec, \
@@ -15,8 +16,9 @@ from crossstrip_ros.nodes.parameters import declare_all, model_from, ParameterSp
 from crossstrip_ros.trajectory import goal_id_from_stamp, GoalExecutor, Settings, TipGoal
 from crossstrip_ros.trajectory.goals import ERROR
 from crossstrip_ros.validation import is_finite_number
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -28,7 +30,8 @@ SUMMARY = ('Runs node crossstrip_trajectory: takes planar tip goals, solves the 
            'at the set point, and reports the life of every goal on goal_status.')
 TOPICS = (
     'subscribes tip_goal (geometry_msgs/PointStamped): frame crossstrip_base or empty, y = 0',
-    'subscribes joint_states (sensor_msgs/JointState), diagnostics (driver faults)',
+    'subscribes joint_states (sensor_msgs/JointState); driver_state (diagnostic_msgs/',
+    '           DiagnosticStatus, latched, liveliness): goals only while the driver is ready',
     'publishes  joint_command (sensor_msgs/JointState): set-points for the driver',
     'publishes  goal_status (diagnostic_msgs/DiagnosticStatus): accepted, executing, succeeded, '
     'rejected, aborted, preempted, canceled; reliable, transient local',
@@ -53,8 +56,6 @@ PARAMETERS = ROBOT_PARAMETERS + (
     ParameterSpec('unreachable_policy', 'reject', "unreachable goals: 'reject' or 'nearest' "
                   '(move to the nearest reachable point)'),
     ParameterSpec('out_of_plane_tolerance', 0.001, 'largest |y| of a goal (m)', 0.0, 1.0),
-    ParameterSpec('driver_name', 'crossstrip_driver', 'diagnostics of this driver abort goals '
-                  'on ERROR'),
 )
 _LEVELS = {0: DiagnosticStatus.OK, 1: DiagnosticStatus.WARN, 2: DiagnosticStatus.ERROR}
 
@@ -98,8 +99,9 @@ class TrajectoryNode(Node):
         self.create_subscription(PointStamped, 'tip_goal', self._on_goal, qos.COMMANDS)
         self.create_subscription(JointState, 'joint_states', self._on_joint_state,
                                  qos.SENSOR_STREAM)
-        self.create_subscription(DiagnosticArray, 'diagnostics', self._on_diagnostics,
-                                 qos.DIAGNOSTICS)
+        self.create_subscription(
+            DiagnosticStatus, 'driver_state', self._on_driver_state, qos.DRIVER_STATE,
+            event_callbacks=SubscriptionEventCallbacks(liveliness=self._on_driver_liveliness))
         self.create_service(Trigger, '~/cancel', self._on_cancel)
         self.create_timer(0.02, self._on_tick)
 
@@ -122,7 +124,11 @@ class TrajectoryNode(Node):
                                                             float(set_point[1])]))
 
     def _on_goal(self, msg):
-        goal = TipGoal(goal_id_from_stamp(msg.header.stamp.sec, msg.header.stamp.nanosec),
+        stamp = msg.header.stamp
+        if stamp.sec == 0 and stamp.nanosec == 0:
+            # `ros2 topic pub` sends no stamp: stamped on receipt, so every goal id is unique.
+            stamp = self.get_clock().now().to_msg()
+        goal = TipGoal(goal_id_from_stamp(stamp.sec, stamp.nanosec),
                        msg.point.x, msg.point.y, msg.point.z, msg.header.frame_id)
         self._apply(self.goals.submit(goal, time.monotonic()))
 
@@ -137,14 +143,16 @@ class TrajectoryNode(Node):
         if all(is_finite_number(value) for value in (q1, q2, v1, v2)):
             self._apply(self.goals.on_joint_state(q1, q2, v1, v2, time.monotonic()))
 
-    def _on_diagnostics(self, msg):
-        driver = [status for status in msg.status
-                  if status.name.startswith(self.values['driver_name'])]
-        if not driver:
-            return
-        errors = [status.message for status in driver if status.level == DiagnosticStatus.ERROR]
-        reason = errors[0] if errors else ''
-        self._apply(self.goals.on_driver_fault(reason, time.monotonic()))
+    def _on_driver_state(self, msg):
+        reason = next((kv.value for kv in msg.values if kv.key == 'reason'), '') or msg.message
+        self._apply(self.goals.on_driver_state(msg.message == DriverState.READY, reason,
+                                               time.monotonic()))
+
+    def _on_driver_liveliness(self, info):
+        if info.alive_count == 0:
+            self._apply(self.goals.on_driver_state(
+                False, 'driver gone: its driver_state lost liveliness (the driver process '
+                       'stopped or hangs)', time.monotonic()))
 
     def _on_cancel(self, request, response):
         active = self.goals.active

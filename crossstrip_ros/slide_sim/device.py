@@ -16,7 +16,8 @@ from crossstrip_ros.slide_sim.motion import ProfileMotion
 
 EMCY_FOLLOWING_ERROR = 0x8611
 SUPPORTED_MODES = (0, od.PROFILE_POSITION_MODE, od.HOMING_MODE)
-SUPPORTED_HOMING = (od.HOMING_ON_CURRENT_POSITION, od.HOMING_ON_NEGATIVE_LIMIT_SWITCH)
+SUPPORTED_HOMING = (od.HOMING_ON_CURRENT_POSITION, od.HOMING_ON_CURRENT_POSITION_2017,
+                    od.HOMING_ON_NEGATIVE_LIMIT_SWITCH)
 ERROR_CODE = 0x603F
 
 
@@ -52,11 +53,15 @@ class Cia402Device:
         Slide position at power-on (counts); the encoder reads it as it is until homed.
     negative_limit_switch : float
         Where homing method 17 finds its switch (counts, slide frame).
+    absolute_encoder : bool
+        Whether the encoder keeps its reading through a power cycle.
 
     """
 
-    def __init__(self, store, faults, emergency, position=0.0, negative_limit_switch=-50000):
+    def __init__(self, store, faults, emergency, position=0.0, negative_limit_switch=-50000,
+                 absolute_encoder=False):
         self.store = store
+        self.absolute_encoder = absolute_encoder
         self.faults = faults
         self._emergency = emergency
         self.negative_limit_switch = negative_limit_switch
@@ -81,10 +86,17 @@ class Cia402Device:
     # -- power ----------------------------------------------------------------------------
 
     def power_off(self):
-        """Lose power: the slide stops where it is; not ready to switch on until booted."""
+        """
+        Lose power: the slide stops where it is; not ready to switch on until booted.
+
+        An incremental encoder then counts from zero where the slide stands (the reference is
+        lost: the drive must be homed again); an absolute one keeps its reading.
+        """
         self.state = State.NOT_READY_TO_SWITCH_ON
         self.slide.stop()
         self._target = self._homing = None
+        if not self.absolute_encoder:
+            self.encoder_zero = self.slide.position
 
     def booted(self):
         """Finish initialisation (switch on disabled) after the boot-up message."""
@@ -166,7 +178,8 @@ class Cia402Device:
         elif mode == od.HOMING_MODE:
             if rising:
                 self._homing_error = False
-                if self.store.get(od.HOMING_METHOD) == od.HOMING_ON_CURRENT_POSITION:
+                if self.store.get(od.HOMING_METHOD) in (od.HOMING_ON_CURRENT_POSITION,
+                                                        od.HOMING_ON_CURRENT_POSITION_2017):
                     self._home_here()
                 else:
                     self._homing = Homing.SEARCH
@@ -193,7 +206,8 @@ class Cia402Device:
         elif state is State.OPERATION_ENABLED and not self._controlword & sm.CW_HALT:
             self._follow_profile(dt)
         elif state is State.OPERATION_ENABLED:
-            self.slide.brake(dt, self.store.get(od.PROFILE_DECELERATION))
+            self.slide.brake(dt, self.store.get(od.PROFILE_DECELERATION, 0,
+                                                self.store.get(od.PROFILE_ACCELERATION)))
             self._demand = self.slide.position
 
     def _follow_profile(self, dt):
@@ -208,8 +222,9 @@ class Cia402Device:
             return
         if mode != od.PROFILE_POSITION_MODE or self._target is None:
             return
+        # A drive without a profile deceleration (0x6084) brakes with its acceleration.
         profile = (get(od.PROFILE_VELOCITY), get(od.PROFILE_ACCELERATION),
-                   get(od.PROFILE_DECELERATION))
+                   get(od.PROFILE_DECELERATION, 0, get(od.PROFILE_ACCELERATION)))
         if self.faults.jammed:
             # Held fast, and the drive's position loop holds its demand with it: no fault.
             self.slide.stop()

@@ -68,11 +68,13 @@ class SimulatedDrive:
         Slide position of the negative limit switch used by homing method 17, counts.
     now : float
         Time of power-on, s.
+    absolute_encoder : bool
+        The encoder keeps its reading through a power cycle (an incremental one restarts at 0).
 
     """
 
     def __init__(self, node_id, eds=DEFAULT_EDS, position=0, negative_limit_switch=-50000,
-                 now=0.0):
+                 now=0.0, absolute_encoder=False):
         if not 1 <= node_id <= 127:
             raise ValueError(f'node_id must be 1 ... 127, got {node_id!r}')
         self.node_id = node_id
@@ -81,7 +83,7 @@ class SimulatedDrive:
         self.store = ObjectStore(self.dictionary)
         self.nmt = NmtSlave(node_id, self.store, now)
         self.device = Cia402Device(self.store, self.faults, self._emergency, position,
-                                   negative_limit_switch)
+                                   negative_limit_switch, absolute_encoder)
         self.sdo = SdoServer(self.store, self._check, self._sdo_write)
         self.rpdo = Pdo(self.store, od.RPDO1_COMMUNICATION, od.RPDO1_MAPPING)
         self.tpdo = TransmitPdo(self.store)

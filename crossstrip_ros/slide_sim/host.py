@@ -139,16 +139,20 @@ class VirtualDrives:
         Slide positions at power-on, counts (0 each by default).
     eds : str or sequence of str
         The drives' dictionary, or one per drive.
+    absolute_encoder : bool
+        The drives' encoders keep their readings through a power cycle.
 
     """
 
-    def __init__(self, channel, node_ids=(1, 2), positions=None, eds=DEFAULT_EDS):
+    def __init__(self, channel, node_ids=(1, 2), positions=None, eds=DEFAULT_EDS,
+                 absolute_encoder=False):
         positions = positions or [0] * len(node_ids)
         dictionaries = [eds] * len(node_ids) if isinstance(eds, str) else list(eds)
         self.channel = channel
         self.bus = can.Bus(interface='virtual', channel=channel, preserve_timestamps=True)
         now = time.time()
-        self.drives = [SimulatedDrive(node_id, dictionary, position, now=now)
+        self.drives = [SimulatedDrive(node_id, dictionary, position, now=now,
+                                      absolute_encoder=absolute_encoder)
                        for node_id, dictionary, position in zip(node_ids, dictionaries,
                                                                 positions)]
         self.host = DriveHost(self.bus, self.drives).start()

@@ -2,7 +2,9 @@
 ``ros2 run crossstrip_ros slide_sim``: simulated slide drives on a CAN channel.
 
 A separate process, like real hardware: point it at socketcan vcan0 on a Linux testbed, or at
-a python-can-remote hub on loopback where there is no kernel CAN.
+a python-can-remote hub on loopback where there is no kernel CAN. With ``--commands`` it reads
+fault commands on stdin, one per line (``help`` lists them), so a test or a user can jam a
+slide or fault a drive in the running process.
 """
 
 import argparse
@@ -14,6 +16,46 @@ import threading
 from crossstrip_ros.canbus import BusError, open_bus
 from crossstrip_ros.slide_sim.drive import DEFAULT_EDS, SimulatedDrive
 from crossstrip_ros.slide_sim.host import DriveHost
+
+COMMANDS = {
+    'fault NODE CODE': 'raise a drive fault with the EMCY code (e.g. fault 1 0x2310)',
+    'jam NODE / unjam NODE': 'hold the slide fast, the drive seeing no error (or free it)',
+    'stall NODE / unstall NODE': 'the slide stops while its demand runs on (following error)',
+    'silence NODE / unsilence NODE': "stop (or resume) the drive's heartbeat",
+    'freeze NODE / unfreeze NODE': "stop (or resume) the drive's TPDOs",
+    'power-cycle NODE': 'switch the drive off and on',
+}
+_SWITCHES = {'jam': ('jammed', True), 'unjam': ('jammed', False),
+             'stall': ('stalled', True), 'unstall': ('stalled', False),
+             'silence': ('silent_heartbeat', True), 'unsilence': ('silent_heartbeat', False),
+             'freeze': ('frozen_feedback', True), 'unfreeze': ('frozen_feedback', False)}
+
+
+def apply_command(drives, line, now):
+    """Apply one command line to the drives (by node id); return what it did, in words."""
+    words = line.split()
+    if not words:
+        return ''
+    if words[0] == 'help':
+        return '; '.join(f'{usage}: {meaning}' for usage, meaning in COMMANDS.items())
+    by_id = {drive.node_id: drive for drive in drives}
+    try:
+        verb, node = words[0], int(words[1], 0)
+        drive = by_id[node]
+    except (IndexError, ValueError, KeyError):
+        raise ValueError(f'not a command for a drive of {sorted(by_id)}: {line!r} '
+                         f'(try help)') from None
+    if verb in _SWITCHES and len(words) == 2:
+        name, value = _SWITCHES[verb]
+        setattr(drive.faults, name, value)
+        return f'node {node}: {name} = {value}'
+    if verb == 'fault' and len(words) == 3:
+        drive.inject_fault(int(words[2], 0), now)
+        return f'node {node}: fault {words[2]}'
+    if verb == 'power-cycle' and len(words) == 2:
+        drive.power_cycle(now)
+        return f'node {node}: power cycled'
+    raise ValueError(f'unknown command {line!r} (try help)')
 
 
 def build_parser():
@@ -33,8 +75,27 @@ def build_parser():
     parser.add_argument('--eds', default=DEFAULT_EDS, help='object dictionary of the drives')
     parser.add_argument('--positions', type=int, nargs='+', default=None,
                         help='slide positions at power-on, counts (default 0 each)')
+    parser.add_argument('--absolute-encoders', action='store_true',
+                        help='encoders keep their readings through a power cycle')
     parser.add_argument('--period', type=float, default=0.001, help='tick period, s')
+    parser.add_argument('--commands', action='store_true',
+                        help='read fault commands on stdin, one per line: '
+                             + '; '.join(f'{usage} ({meaning})'
+                                         for usage, meaning in COMMANDS.items()))
     return parser
+
+
+def _read_commands(host, drives, stop):
+    for line in sys.stdin:
+        try:
+            with host.locked():
+                done = apply_command(drives, line, host.now())
+        except ValueError as error:
+            logging.error('%s', error)
+            continue
+        if done:
+            logging.info('%s', done)
+    stop.set()          # stdin closed: the test (or the user) is gone
 
 
 def main(argv=None):
@@ -55,11 +116,15 @@ def main(argv=None):
         signal.signal(signum, lambda *_: stop.set())
     try:
         host = DriveHost(bus, [], args.period)
-        drives = [SimulatedDrive(node_id, args.eds, position, now=host.now())
+        drives = [SimulatedDrive(node_id, args.eds, position, now=host.now(),
+                                 absolute_encoder=args.absolute_encoders)
                   for node_id, position in zip(args.node_ids, positions)]
         host.drives.extend(drives)
         host.start()
         logging.info('drives %s on %s:%s', args.node_ids, args.interface, args.channel)
+        if args.commands:
+            threading.Thread(target=_read_commands, args=(host, drives, stop),
+                             daemon=True).start()
         while not stop.wait(0.2):
             if host.error is not None:
                 print(f'slide_sim: error: {host.error}', file=sys.stderr)

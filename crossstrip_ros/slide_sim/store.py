@@ -42,8 +42,10 @@ class ObjectStore:
     def __contains__(self, key):
         return key in self._values
 
-    def get(self, index, subindex=0):
-        """Return the value of an object."""
+    def get(self, index, subindex=0, default=None):
+        """Return the value of an object; ``default`` if given and the dictionary lacks it."""
+        if default is not None:
+            return self._values.get((index, subindex), default)
         return self._values[(index, subindex)]
 
     def put(self, index, subindex, value):

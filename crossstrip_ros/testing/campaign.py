@@ -73,6 +73,10 @@ KINDS = {
 }
 
 
+# Kinds in which a drive restarts (its incremental encoder loses the reference).
+RESTARTS = ('boot failure', 'SDO timeout')
+
+
 @dataclass
 class Row:
     """What one fault did, measured."""
@@ -118,27 +122,34 @@ def run_row(rig, kind):
     aborted = wait_terminal(rig, goal, 5.0)
     assert aborted.message == 'aborted'
     reason = values(aborted)['reason']
-    assert reason.startswith(f'driver fault: fault: {text}'), reason
+    assert reason.startswith(f'driver not ready: fault: {text}'), reason
     assert rig.until(lambda: any(
         status.level == DiagnosticStatus.ERROR and status.message == master.reason
         for array in client.diagnostics for status in array.status), 2.0)
     rejected = wait_terminal(rig, _goal(rig, 0.001, 0.03), 5.0)
     assert rejected.message == 'rejected'
     rejection = values(rejected)['reason']
-    assert rejection.startswith(f'driver fault: fault: {text}'), rejection
+    assert rejection.startswith(f'driver not ready: fault: {text}'), rejection
     if not first_recover_works:
-        assert call(rig, Trigger, 'crossstrip_driver/recover', Trigger.Request()).success
-        assert rig.until(lambda: master.state is DriverState.FAULT, 5.0)
-        assert 'does not answer SDO' in master.fault, master.fault
+        # recover answers when it is over: here with why it failed.
+        answer = call(rig, Trigger, 'crossstrip_driver/recover', Trigger.Request())
+        assert not answer.success and 'does not answer SDO' in answer.message, answer.message
+        assert master.state is DriverState.FAULT
     fault = master.fault
     if kind == 'CAN interface gone':
         # Our heartbeat went with the interface: the drives stop and fault on their own.
         assert rig.until(lambda: all(d.state is State.FAULT for d in rig.drives), 3.0)
     clear(rig)
     recovered_at = rig.simulation.now()
-    assert call(rig, Trigger, 'crossstrip_driver/recover', Trigger.Request()).success
-    assert rig.until(lambda: master.state is DriverState.READY, 10.0), master.reason
-    assert rig.until(lambda: not rig.testbed.trajectory.goals.driver_fault, 2.0)
+    answer = call(rig, Trigger, 'crossstrip_driver/recover', Trigger.Request())
+    if kind in RESTARTS:
+        # The drive restarted: its reference is lost, and homing on the current position
+        # waits for a deliberate home.
+        assert not answer.success and 'not homed (q' in answer.message, answer.message
+        answer = call(rig, Trigger, 'crossstrip_driver/home', Trigger.Request())
+    assert answer.success, answer.message
+    assert master.state is DriverState.READY, master.reason
+    assert rig.until(lambda: rig.testbed.trajectory.goals.driver_ready, 2.0)
     done = wait_terminal(rig, _goal(rig, -0.002, 0.03), 15.0)
     assert done.message == 'succeeded', values(done)
     return Row(kind, detect, halted_after, reason, rejection,

@@ -69,12 +69,23 @@ class Hub:
         self.close()
 
 
-def start_slide_sim(url, *arguments, stderr=subprocess.PIPE):
-    """Start ``slide_sim`` on the hub; return the Popen (its log on stderr)."""
+def start_slide_sim(url, *arguments, stderr=subprocess.PIPE, commands=False):
+    """
+    Start ``slide_sim`` on the hub; return the Popen (its log on stderr).
+
+    With ``commands`` its stdin takes fault commands (:func:`command`).
+    """
+    extra = ['--commands'] if commands else []
     return subprocess.Popen([sys.executable, '-m', 'crossstrip_ros.slide_sim.main',
-                             '--interface', 'remote', '--channel', url, *arguments],
+                             '--interface', 'remote', '--channel', url, *extra, *arguments],
                             env=environment(), stdout=subprocess.DEVNULL, stderr=stderr,
-                            text=True)
+                            stdin=subprocess.PIPE if commands else None, text=True)
+
+
+def command(slide_sim, line):
+    """Send one fault command to a ``slide_sim`` started with ``commands=True``."""
+    slide_sim.stdin.write(line + '\n')
+    slide_sim.stdin.flush()
 
 
 NODE_MODULES = {'driver': 'crossstrip_ros.nodes.driver_node',
@@ -92,6 +103,16 @@ def start_node(name, *ros_args, stderr=subprocess.PIPE, env=None):
                             stdout=subprocess.DEVNULL, stderr=stderr, text=True)
 
 
+def ros_args(parameters):
+    """Return ``-p name:=value`` arguments for a dict of parameters."""
+    out = []
+    for name, value in parameters.items():
+        text = '[' + ', '.join(repr(v) for v in value) + ']' if isinstance(value, (list, tuple)) \
+            else str(value).lower() if isinstance(value, bool) else repr(value)
+        out += ['-p', f'{name}:={text}']
+    return out
+
+
 def driver_on_hub(url, *ros_args, **kwargs):
     """Start the driver process on the hub."""
     return start_node('driver', '-p', 'can_interface:=remote', '-p', f'can_channel:={url}',
@@ -100,6 +121,8 @@ def driver_on_hub(url, *ros_args, **kwargs):
 
 def stop(process, signum=signal.SIGTERM, timeout=20.0):
     """Stop a child with ``signum`` (SIGKILL after ``timeout``); return its exit status."""
+    if process.stdin is not None:
+        process.stdin.close()
     if process.poll() is None:
         process.send_signal(signum)
         try:

@@ -85,19 +85,21 @@ class Rig:
     fast_supervision : bool
         ROS stacks: the tests' short heartbeat and timeouts (FAST_NODES); False keeps the
         driver's defaults and speeds up only the motion (FAST_MOTION).
+    absolute_encoder : bool
+        The simulated drives' encoders keep their readings through a power cycle.
 
     """
 
     def __init__(self, channel, stack='master', parameters=None, master=None, axes=None,
                  positions=(0, 0), eds=DEFAULT_EDS, home_on_start=True, before_start=None,
-                 fast_supervision=True):
+                 fast_supervision=True, absolute_encoder=False):
         self.channel = channel
         self.stack = stack
         self.events = []
         self.master = self.node = self.testbed = self.client = self.executor = None
         self.context = self.simulation = self.recorder = None
         if stack != 'kinematics':
-            self.simulation = VirtualDrives(channel, (1, 2), positions, eds)
+            self.simulation = VirtualDrives(channel, (1, 2), positions, eds, absolute_encoder)
             self.drives = self.simulation.drives
             self._recorder_bus, self.recorder, self._notifier = open_recorder(channel)
         try:
@@ -125,7 +127,7 @@ class Rig:
 
     def _start_ros(self, stack, parameters, eds):
         import rclpy
-        from rclpy.executors import SingleThreadedExecutor
+        from crossstrip_ros.nodes.lifecycle import freeze_garbage, Spinner
         from rclpy.parameter import Parameter
 
         self.context = rclpy.Context()
@@ -154,9 +156,9 @@ class Rig:
             nodes = self.testbed.nodes
         self.master = getattr(self.node, 'master', None)
         self.client = Client(self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        for node in nodes + [self.client.node]:
-            self.executor.add_node(node)
+        # As `ros2 run` spins them: the driver on threads of its own, the rest on this one.
+        self.executor = Spinner(nodes + [self.client.node], self.context)
+        freeze_garbage()
 
     # -- waiting --------------------------------------------------------------------------
 
@@ -178,9 +180,11 @@ class Rig:
                 self.recorder.wait_for(lambda: len(self.recorder.frames) > count, 0.005)
 
     def ready(self, timeout=10.0):
-        """Wait until the driver is ready for motion; return self."""
+        """Wait until the driver is ready for motion (and the trajectory knows); return self."""
         assert self.until(lambda: self.master.state is DriverState.READY, timeout), \
             self.master.reason
+        if self.testbed is not None:
+            assert self.until(lambda: self.testbed.trajectory.goals.driver_ready, timeout)
         return self
 
     def for_bus_time(self, seconds):
@@ -205,7 +209,7 @@ class Rig:
         """Stop everything the rig started, last first (each step even if one fails)."""
         import contextlib
 
-        with contextlib.ExitStack() as steps:
+        with contextlib.ExitStack() as steps:       # callbacks run last-registered first
             if self.simulation is not None:
                 steps.callback(self.simulation.close)
                 steps.callback(close_recorder, self._recorder_bus, self._notifier)
@@ -214,8 +218,8 @@ class Rig:
             if self.context is not None:
                 import rclpy
                 steps.callback(rclpy.try_shutdown, context=self.context)
-            if self.executor is not None:
-                steps.callback(self.executor.shutdown)
+            if self.client is not None:
+                steps.callback(self.client.node.destroy_node)
             if self.testbed is not None:
                 for node in self.testbed.nodes:
                     steps.callback(node.destroy_node)
@@ -225,8 +229,8 @@ class Rig:
                 steps.callback(self.node.close)
             elif self.master is not None and self.master.state is not DriverState.STOPPED:
                 steps.callback(self.master.shutdown)
-            if self.client is not None:
-                steps.callback(self.client.node.destroy_node)
+            if self.executor is not None:
+                steps.callback(self.executor.shutdown)      # first: no callback runs after
 
 
 class Client:
@@ -261,6 +265,9 @@ class Client:
                                  qos.LATCHED)
         node.create_subscription(JointState, 'joint_states', self._keep(self.joint_states),
                                  qos.JOINT_STATES)
+        self.driver_states = deque(maxlen=100)
+        node.create_subscription(DiagnosticStatus, 'driver_state', self._keep(self.driver_states),
+                                 qos.DRIVER_STATE)
         node.create_subscription(DiagnosticArray, 'diagnostics', self._keep(self.diagnostics),
                                  qos.DIAGNOSTICS)
         self.goals = node.create_publisher(PointStamped, 'tip_goal', qos.COMMANDS)
@@ -307,6 +314,11 @@ class Client:
         msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
         self._joint_states_out.publish(msg)
         return self._joint_states_out
+
+    @property
+    def driver_ready(self):
+        """Return True if the latest driver_state says ready."""
+        return bool(self.driver_states) and self.driver_states[-1].message == 'ready'
 
     def history(self, goal_id):
         """Return the goal_status messages of one goal, in order."""

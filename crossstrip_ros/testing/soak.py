@@ -129,7 +129,7 @@ def soak(seconds, seed=1, progress=print):
         with arrived:                # every goal must come to exactly one end
             arrived.wait_for(lambda: ended(sent), 20.0)
         memory_end, frame_rate = resident_mb(), (frames.count - frames_start) / elapsed
-        driver_state = rig.master.state
+        driver_state, driver_fault = rig.master.state, rig.master.fault
     finally:
         running.clear()
         thread.join(5.0)
@@ -143,4 +143,4 @@ def soak(seconds, seed=1, progress=print):
             'terminal': dict(by_state), 'lost': [g for g, end in ends.items() if not end],
             'doubled': [g for g, end in ends.items() if len(end) > 1], 'crashes': crashes,
             'memory_start': memory_start, 'memory_end': memory_end, 'frame_rate': frame_rate,
-            'driver_ready': driver_state is DriverState.READY}
+            'driver_ready': driver_state is DriverState.READY, 'driver_fault': driver_fault}

@@ -68,12 +68,13 @@ class GoalExecutor:
         self.settings = settings
         self._active = None
         self._joints = None          # (q1, q2, v1, v2, time) of the last joint state
-        self._driver_fault = ''
+        self._driver_ready = False
+        self._driver_reason = 'no driver_state received yet (is the driver running?)'
 
     @property
-    def driver_fault(self):
-        """Return the driver fault goals are refused for ('' when there is none)."""
-        return self._driver_fault
+    def driver_ready(self):
+        """Return True while the driver says it is ready for motion."""
+        return self._driver_ready
 
     @property
     def active(self):
@@ -150,11 +151,17 @@ class GoalExecutor:
                                          dither_cycle=cycle))
         return statuses, active.set_points[active.index]
 
-    def on_driver_fault(self, reason, now):
-        """Note a driver fault (or its end, with reason ''); abort the active goal."""
-        self._driver_fault = reason
-        if reason and self._active is not None:
-            return [self._end(ABORTED, f'driver fault: {reason}')], None
+    def on_driver_state(self, ready, reason, now):
+        """
+        Note whether the driver is ready for motion, and why not.
+
+        A goal executing when the driver stops being ready is aborted at once with the reason;
+        goals that come while it is not ready are rejected with it.
+        """
+        was_ready, self._driver_ready = self._driver_ready, bool(ready)
+        self._driver_reason = '' if ready else reason
+        if was_ready and not ready and self._active is not None:
+            return [self._end(ABORTED, f'driver not ready: {reason}')], None
         return [], None
 
     def tick(self, now):
@@ -183,8 +190,8 @@ class GoalExecutor:
         if abs(goal.y) > settings.out_of_plane_tolerance:
             return (f'goal is out of the bending plane: y = {goal.y} m, allowed '
                     f'+/-{settings.out_of_plane_tolerance} m')
-        if self._driver_fault:
-            return f'driver fault: {self._driver_fault}'
+        if not self._driver_ready:
+            return f'driver not ready: {self._driver_reason}'
         if self._joints is None or now - self._joints[4] > settings.joint_states_timeout:
             return 'no current joint states from the driver'
         return ''

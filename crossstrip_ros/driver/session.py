@@ -1,0 +1,70 @@
+"""
+The driver's record of how it last stopped: a small YAML file, written atomically.
+
+A homing method that zeroes the current position (35, 37) is only as good as where the slides
+stand. After a clean stop the driver knows it left them; after SIGKILL or a power loss of the
+computer it does not: the slides may have moved, and homing there would shift the joint frame
+silently. So the driver writes ``running`` when it starts and ``stopped`` (with the joints) when
+it shuts down cleanly; a start that finds ``running`` knows the previous one did not stop.
+"""
+
+import os
+import tempfile
+import time
+
+import yaml
+
+RUNNING, STOPPED = 'running', 'stopped'
+
+
+def default_path(node_name):
+    """Return $ROS_HOME/crossstrip_ros/<node name>.session.yaml (ROS_HOME: ~/.ros)."""
+    home = os.environ.get('ROS_HOME') or os.path.join(os.path.expanduser('~'), '.ros')
+    safe = node_name.strip('/').replace('/', '.') or 'crossstrip_driver'
+    return os.path.join(home, 'crossstrip_ros', f'{safe}.session.yaml')
+
+
+class SessionRecord:
+    """Read and write the record at ``path`` (directories are made as needed)."""
+
+    def __init__(self, path):
+        self.path = path
+
+    def previous(self):
+        """Return the last record as a dict, or None if there is none (or it is unreadable)."""
+        try:
+            with open(self.path) as handle:
+                record = yaml.safe_load(handle)
+        except (OSError, yaml.YAMLError):
+            return None
+        return record if isinstance(record, dict) else None
+
+    def unclean_stop(self):
+        """Return why the previous driver's stop was not clean, or '' if it was (or none ran)."""
+        record = self.previous()
+        if not record or record.get('state') != RUNNING:
+            return ''
+        started = record.get('started', 'an unknown time')
+        return (f'the previous driver (pid {record.get("pid", "?")}, started {started}) did '
+                f'not stop cleanly (killed, or the computer lost power)')
+
+    def _write(self, record):
+        directory = os.path.dirname(self.path) or '.'
+        os.makedirs(directory, exist_ok=True)
+        handle, temporary = tempfile.mkstemp(dir=directory, prefix='.session-')
+        with os.fdopen(handle, 'w') as out:
+            yaml.safe_dump(record, out, default_flow_style=False)
+            out.flush()
+            os.fsync(out.fileno())
+        os.replace(temporary, self.path)
+
+    def mark_running(self):
+        """Note that a driver runs now (this process)."""
+        self._write({'state': RUNNING, 'pid': os.getpid(),
+                     'started': time.strftime('%Y-%m-%d %H:%M:%S %z')})
+
+    def mark_stopped(self, joints):
+        """Note a clean stop with the joints (name -> m) where the slides were left."""
+        self._write({'state': STOPPED, 'pid': os.getpid(),
+                     'stopped': time.strftime('%Y-%m-%d %H:%M:%S %z'),
+                     'joints': {name: float(value) for name, value in joints.items()}})

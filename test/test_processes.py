@@ -1,0 +1,276 @@
+"""
+The stack as a lab runs it, every part a process of its own.
+
+slide_sim, the driver and the trajectory node as separate processes on a loopback
+python-can-remote hub, and a user's client in this process.
+
+What a client must be able to rely on: the driver's state reaches it (goals end at once, with
+the driver's reason, when the driver is not ready or leaves ready; a dead driver aborts a goal
+within a second), services answer when what they started is over, a jammed slide ends a goal
+within 5 s, homing never re-zeroes silently after an unclean stop, every goal gets an id of its
+own, rejected commands show on diagnostics -- and a driver paused by a busy machine for longer
+than its stale timeout neither trips nor loses a goal, while a real fault is still detected.
+"""
+
+import signal
+import time
+
+from crossstrip_ros.kinematics import CrossStripModel
+from crossstrip_ros.testing import Client, FAST_MOTION, spin_until, values
+from crossstrip_ros.testing.processes import command, driver_on_hub, ros_args, start_node, \
+    start_slide_sim, stop
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from std_srvs.srv import SetBool, Trigger
+
+MODEL = CrossStripModel()
+TRAJECTORY = {'goal_timeout': 30.0}
+
+
+class Lab:
+    """slide_sim, driver and trajectory processes on a hub, and a client node here."""
+
+    def __init__(self, hub):
+        self.hub = hub
+        self.sim = start_slide_sim(hub.url, commands=True, stderr=None)
+        self.driver = self.trajectory = None
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.client = Client(self.context, 'lab_client')
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.client.node)
+        self.trajectory = start_node('trajectory', *ros_args(TRAJECTORY), stderr=None)
+        self.start_driver()
+
+    def start_driver(self, **parameters):
+        self.driver = driver_on_hub(self.hub.url, *ros_args(dict(FAST_MOTION, **parameters)),
+                                    stderr=None)
+
+    def until(self, predicate, timeout=20.0):
+        return spin_until(self.executor, predicate, timeout)
+
+    def state(self):
+        states = self.client.driver_states
+        return (states[-1].message, values(states[-1])) if states else (None, {})
+
+    def wait_state(self, state, timeout=30.0):
+        assert self.until(lambda: self.state()[0] == state, timeout), self.state()
+
+    def ready(self):
+        self.wait_state('ready')
+        # The trajectory node hears driver_state on its own; ask it with a goal it rejects
+        # for no other reason than being out of the bending plane.
+        assert self.until(lambda: self.client.goals.get_subscription_count() > 0)
+        deadline = time.monotonic() + 10.0
+        while time.monotonic() < deadline:
+            probe = self.client.send_goal(0.0, 0.07, y=0.01)
+            assert self.until(lambda: self.client.terminal(probe) is not None)
+            if 'out of the bending plane' in values(self.client.terminal(probe))['reason']:
+                return self
+        raise AssertionError('the trajectory node never saw the driver ready')
+
+    def rejects_with(self, reason, timeout=20.0):
+        """Send goals until one is rejected with ``reason`` (the trajectory's view caught up)."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            end = self.terminal(self.goal(0.001, 0.03))
+            if end.message == 'rejected' and values(end)['reason'].startswith(reason):
+                return True
+            self.until(lambda: False, 0.2)       # between probes: give discovery its time
+        return False
+
+    def call(self, service_type, name, request, timeout=60.0):
+        """Call until answered (a killed driver's service may linger in discovery)."""
+        client = self.client.service(service_type, name)
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if not client.service_is_ready():
+                self.until(client.service_is_ready, 1.0)
+                continue
+            future = client.call_async(request)
+            if self.until(future.done, min(30.0, deadline - time.monotonic())):
+                return future.result()
+        raise AssertionError(f'{name} never answered')
+
+    def goal(self, q1, q2, **kwargs):
+        return self.client.send_goal(*MODEL.tip(q1, q2), **kwargs)
+
+    def terminal(self, goal_id, timeout=30.0):
+        assert self.until(lambda: self.client.terminal(goal_id) is not None, timeout), \
+            self.client.states(goal_id)
+        return self.client.terminal(goal_id)
+
+    def bus(self):
+        """Return the values of the driver's bus status in the latest diagnostics."""
+        for array in reversed(self.client.diagnostics):
+            for status in array.status:
+                if status.name == 'crossstrip_driver: bus':
+                    return values(status)
+        return {}
+
+    def close(self):
+        for process in (self.driver, self.trajectory, self.sim):
+            if process is not None:
+                stop(process)
+        self.executor.shutdown()
+        self.client.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+@pytest.fixture
+def lab(hub):
+    made = Lab(hub)
+    yield made
+    made.close()
+
+
+def test_the_driver_state_ends_goals_at_once(lab):
+    lab.ready()
+    assert lab.state()[1]['q1_homed'] == 'true' and lab.state()[1]['q2_homed'] == 'true'
+    # Halted: a goal is rejected at once, with the driver's reason.
+    answer = lab.call(Trigger, 'crossstrip_driver/halt', Trigger.Request())
+    assert answer.success and answer.message == 'halt: both drives quick stop active'
+    lab.wait_state('halted')
+    # Once the trajectory node has the state too (its own subscription), at once:
+    assert lab.rejects_with('driver not ready: halted; call enable or recover')
+    sent = time.monotonic()
+    rejected = lab.terminal(lab.goal(0.002, 0.03))
+    assert time.monotonic() - sent < 1.0
+    assert rejected.message == 'rejected'
+    assert values(rejected)['reason'] == 'driver not ready: halted; call enable or recover'
+    # enable answers once the drives are ready for motion: a command right after is taken.
+    answer = lab.call(SetBool, 'crossstrip_driver/enable', SetBool.Request(data=True))
+    assert answer.success and answer.message == 'enable: ready for motion'
+    rejections = lab.bus().get('rejected_commands', '0')
+    lab.client.send_joints(['q1'], [0.001])
+    assert lab.until(lambda: lab.client.joint_states and abs(
+        lab.client.joint_states[-1].position[0] - 0.001) < 1e-9)
+    assert lab.bus().get('rejected_commands', '0') == rejections
+    # A goal executing when the driver leaves ready is aborted at once, with the reason.
+    lab.ready()
+    goal = lab.goal(0.003, 0.045)
+    assert lab.until(lambda: 'executing' in lab.client.states(goal))
+    lab.call(Trigger, 'crossstrip_driver/halt', Trigger.Request())
+    aborted = lab.terminal(goal, 2.0)
+    assert aborted.message == 'aborted'
+    assert values(aborted)['reason'] == 'driver not ready: halted; call enable or recover'
+
+
+def test_recover_answers_when_ready_and_home_logs_the_positions(lab):
+    lab.ready()
+    command(lab.sim, 'fault 2 0x4310')
+    lab.wait_state('fault')
+    assert 'q2: drive reported EMCY 0x4310' in lab.state()[1]['reason']
+    rejected = lab.terminal(lab.goal(0.001, 0.03))
+    assert values(rejected)['reason'].startswith('driver not ready: fault: q2: drive reported')
+    answer = lab.call(Trigger, 'crossstrip_driver/recover', Trigger.Request())
+    assert answer.success and answer.message == 'recover: ready for motion'
+    lab.client.send_joints(['q2'], [0.04])     # at once: accepted, not "enabling"
+    assert lab.until(lambda: abs(lab.client.joint_states[-1].position[1] - 0.04) < 1e-9)
+    answer = lab.call(Trigger, 'crossstrip_driver/home', Trigger.Request())
+    assert answer.success and answer.message == 'home: ready for motion'
+
+    def last_homing():
+        return [values(s).get('last_homing', '') for a in list(lab.client.diagnostics)[-1:]
+                for s in a.status if s.name == 'crossstrip_driver: q2']
+
+    assert lab.until(lambda: last_homing() == [
+        'q2: homed with method 35: the position read 40.000 mm before and 35.000 mm after'])
+
+
+def test_a_jammed_slide_ends_the_goal_within_5_s(lab):
+    lab.ready()
+    command(lab.sim, 'jam 2')
+    sent = time.monotonic()
+    aborted = lab.terminal(lab.goal(0.002, 0.045), 10.0)
+    assert time.monotonic() - sent < 5.0
+    reason = values(aborted)['reason']
+    assert aborted.message == 'aborted' and 'no progress on q2: it has not moved for' in reason
+
+    def stalled():
+        return [values(s)['stalled'] for a in list(lab.client.diagnostics)[-1:]
+                for s in a.status if s.name == 'crossstrip_driver: q2']
+
+    assert lab.until(lambda: stalled() and stalled()[0].startswith('it has not moved for'))
+    command(lab.sim, 'unjam 2')
+    assert lab.call(Trigger, 'crossstrip_driver/recover', Trigger.Request()).success
+    lab.ready()
+    assert lab.terminal(lab.goal(0.002, 0.045)).message == 'succeeded'
+
+
+def test_a_dead_driver_aborts_the_goal_within_1_s_and_its_successor_does_not_home(lab):
+    lab.ready()
+    goal = lab.goal(-0.003, 0.025)
+    assert lab.until(lambda: 'executing' in lab.client.states(goal))
+    assert lab.until(lambda: abs(lab.client.joint_states[-1].velocity[0]) > 0.0)
+    killed = time.monotonic()
+    stop(lab.driver, signal.SIGKILL)
+    aborted = lab.terminal(goal, 5.0)
+    assert time.monotonic() - killed < 1.0
+    assert aborted.message == 'aborted'
+    assert values(aborted)['reason'].startswith(('driver not ready: driver gone',
+                                                 'joint states lost'))
+    # The slides stop by themselves (the drives miss our heartbeat) part-way through the move.
+    # A new driver must not re-zero them where they stand: not homed, motion refused.
+    lab.start_driver()
+    lab.wait_state('fault')          # the drives faulted on the missing heartbeat
+    answer = lab.call(Trigger, 'crossstrip_driver/recover', Trigger.Request())
+    assert not answer.success and 'not homed (q1: the previous driver (pid' in answer.message
+    assert 'did not stop cleanly' in answer.message
+    state, said = lab.state()
+    assert state == 'halted' and said['q1_homed'] == 'false' and said['q2_homed'] == 'false'
+    # Still where they stopped, not re-zeroed to the home values (0, 35 mm).
+    position = lab.client.joint_states[-1].position
+    assert position[0] < -0.0015 and position[1] < 0.030
+    # The trajectory node discovers the new driver on its own: once it has, it says why.
+    assert lab.rejects_with('driver not ready: not homed (q1: the previous driver')
+    answer = lab.call(Trigger, 'crossstrip_driver/home', Trigger.Request())
+    assert answer.success
+    lab.ready()
+    assert lab.terminal(lab.goal(0.001, 0.03)).message == 'succeeded'
+
+
+def test_goals_without_a_stamp_get_ids_of_their_own_and_rejections_show(lab):
+    lab.ready()
+    first = lab.goal(0.001, 0.03, stamp=0)
+    second = lab.goal(0.002, 0.03, stamp=0)
+    assert lab.until(lambda: len({s.hardware_id for s in lab.client.statuses
+                                  if s.message in ('preempted', 'succeeded')}) >= 2)
+    ids = {s.hardware_id for s in lab.client.statuses if s.message == 'accepted'}
+    assert len(ids) >= 2 and '0.000000000' not in ids
+    del first, second
+    before = int(lab.bus().get('rejected_commands', '0'))
+    lab.client.send_joints(['q1'], [0.0041])
+    assert lab.until(lambda: int(lab.bus().get('rejected_commands', '0')) == before + 1)
+    assert lab.bus()['last_rejection'] == ('joint_command rejected: q1: position 0.0041 m is '
+                                           'outside its limits [-0.004, 0.004] m')
+
+
+def test_a_paused_driver_keeps_its_goals_and_still_sees_a_real_fault(lab):
+    """
+    Pause the driver (SIGSTOP/SIGCONT) for 150 ms, twice per goal.
+
+    Longer than its stale timeout (0.1 s), shorter than the drives' consumer time (0.4 s).
+    """
+    lab.ready()
+    for number, (q1, q2) in enumerate([(0.003, 0.045), (-0.002, 0.025), (0.001, 0.035)]):
+        goal = lab.goal(q1, q2)
+        assert lab.until(lambda: 'executing' in lab.client.states(goal))
+        for pause in range(2):
+            assert lab.until(lambda: lab.client.joint_states and abs(
+                lab.client.joint_states[-1].velocity[0]) + abs(
+                lab.client.joint_states[-1].velocity[1]) > 0.0, 10.0) or pause
+            lab.driver.send_signal(signal.SIGSTOP)
+            time.sleep(0.15)          # the pause itself: what the test is about
+            lab.driver.send_signal(signal.SIGCONT)
+        done = lab.terminal(goal)
+        assert done.message == 'succeeded', values(done)
+    assert lab.state()[0] == 'ready'
+    assert float(lab.bus()['longest_cycle_gap']) >= 0.15
+    # A real fault right after is still detected within its timeout plus a margin.
+    command(lab.sim, 'freeze 1')
+    sent = time.monotonic()
+    lab.wait_state('fault', 5.0)
+    assert time.monotonic() - sent < 0.1 + 0.4     # stale timeout + hub and process margins
+    assert 'q1: feedback stale' in lab.state()[1]['reason']
