@@ -112,6 +112,7 @@ class SlideMaster:
             raise
         self._phase = _Phase.BOOTING
         self.fault = ''
+        self.tripped_at = None
         self.fatal = ''                # a configuration that does not fit the drives
         self._homes = any(axis.homing_method != NO_HOMING for axis in config.axes)
         self._home_pending = home_on_start and self._homes
@@ -207,6 +208,7 @@ class SlideMaster:
         """Boot and configure every drive (the rest follows in step())."""
         self._phase = _Phase.BOOTING
         self.fault = ''
+        self.tripped_at = None
         self.fatal = ''                # a configuration that does not fit the drives
         for axis in self.axes:
             axis.power_target = None
@@ -458,6 +460,7 @@ class SlideMaster:
                       f'{self.config.can_channel} failed ({reason})')
         self._phase = _Phase.FAULT
         self.fault = reason
+        self.tripped_at = time.time()      # on the bus's clock (python-can stamps frames so)
         for axis in self.axes:
             axis.quick_stop()
         return [('error', f'{reason}; both axes quick-stopped, motion refused until recover')]

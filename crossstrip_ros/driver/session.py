@@ -17,10 +17,15 @@ import yaml
 RUNNING, STOPPED = 'running', 'stopped'
 
 
-def default_path(node_name):
-    """Return $ROS_HOME/crossstrip_ros/<node name>.session.yaml (ROS_HOME: ~/.ros)."""
+def default_path(node_name, interface, channel):
+    """
+    Return $ROS_HOME/crossstrip_ros/<node>@<interface>-<channel>.session.yaml (~/.ros).
+
+    One record per node and bus: the record is about the drives on that bus.
+    """
     home = os.environ.get('ROS_HOME') or os.path.join(os.path.expanduser('~'), '.ros')
-    safe = node_name.strip('/').replace('/', '.') or 'crossstrip_driver'
+    name = f'{node_name.strip("/") or "crossstrip_driver"}@{interface}-{channel}'
+    safe = ''.join(c if c.isalnum() or c in '-_.@' else '_' for c in name)
     return os.path.join(home, 'crossstrip_ros', f'{safe}.session.yaml')
 
 

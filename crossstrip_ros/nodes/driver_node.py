@@ -25,6 +25,7 @@ from crossstrip_ros.nodes.parameters import declare_all, ParameterSpec
 from crossstrip_ros.resources import shared_file
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+import rclpy.logging
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
@@ -87,7 +88,7 @@ PARAMETERS = (
     ParameterSpec('service_timeout', 60.0, 'enable, home and recover answer within this (s)',
                   0.1, 3600.0),
     ParameterSpec('session_file', '', 'record of how the driver last stopped; '
-                  "'' = $ROS_HOME/crossstrip_ros/<node>.session.yaml"),
+                  "'' = $ROS_HOME/crossstrip_ros/<node>@<interface>-<channel>.session.yaml"),
     ParameterSpec('state_rate', 100.0, 'joint_states rate and control cycle (Hz)', 1.0, 2000.0),
     ParameterSpec('diagnostics_rate', 1.0, 'diagnostics rate (Hz); also sent on every change',
                   0.01, 100.0),
@@ -147,8 +148,8 @@ class DriverNode(Node):
         super().__init__('crossstrip_driver', **node_kwargs)
         self.values = declare_all(self, PARAMETERS)
         config = master_config(self.values)
-        self.session = SessionRecord(self.values['session_file']
-                                     or default_path(self.get_fully_qualified_name()))
+        self.session = SessionRecord(self.values['session_file'] or default_path(
+            self.get_fully_qualified_name(), config.can_interface, config.can_channel))
         unclean = self.session.unclean_stop()
         try:
             self.master = SlideMaster(config, bus=bus,
@@ -432,8 +433,10 @@ class DriverNode(Node):
                       zip(master.joints, master.feedback()) if feedback.position is not None}
             master.shutdown()
         self.session.mark_stopped(joints)
-        self.get_logger().info(f'stopped: drives quick-stopped, disabled and pre-operational '
-                               f'at {", ".join(f"{k} {v:.6f}" for k, v in joints.items())} m')
+        where = ', '.join(f'{k} {v:.6f} m' for k, v in joints.items()) or 'no drive heard'
+        # A logger of its own: after a signal the node's rosout publisher is already gone.
+        rclpy.logging.get_logger(f'{self.get_name()}.shutdown').info(
+            f'stopped: drives quick-stopped, disabled and pre-operational ({where})')
 
 
 def main(argv=None):

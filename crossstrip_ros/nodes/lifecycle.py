@@ -27,6 +27,47 @@ def print_help(name, summary, specs, topics):
     print('\n'.join(lines))
 
 
+class _RosLogHandler:
+    """Forwards the package's Python log records to a ROS logger (timestamps, levels, rosout)."""
+
+    def __init__(self, logger):
+        import logging
+
+        self.logger = logger
+        self.handler = logging.Handler()
+        self.handler.emit = self.emit
+
+    def emit(self, record):
+        import logging
+
+        text = record.getMessage()
+        if record.name.startswith('canopen'):
+            # canopen logs what our own reports already say (an SDO timeout's abort, ...).
+            self.logger.debug(f'{record.name}: {text}')
+        elif record.levelno >= logging.ERROR:        # one call per severity (rclpy's rule)
+            self.logger.error(text)
+        elif record.levelno >= logging.WARNING:
+            self.logger.warning(text)
+        elif record.levelno >= logging.INFO:
+            self.logger.info(text)
+        else:
+            self.logger.debug(text)
+
+
+def route_python_logging(name):
+    """Send the log records of crossstrip_ros and canopen to the ROS logger ``name``."""
+    import logging
+
+    import rclpy.logging
+
+    bridge = _RosLogHandler(rclpy.logging.get_logger(name))
+    for library in ('crossstrip_ros', 'canopen'):
+        logger = logging.getLogger(library)
+        logger.addHandler(bridge.handler)
+        logger.setLevel(logging.DEBUG if library == 'canopen' else logging.INFO)
+        logger.propagate = False
+
+
 def freeze_garbage():
     """
     Move everything built so far out of the garbage collector's reach (``gc.freeze``).
@@ -129,6 +170,7 @@ def run(node_factory, argv=None, name='node', summary='', specs=(), topics=()):
         print_help(name, summary, specs, topics)
         return 0
     rclpy.init(args=argv)
+    route_python_logging(name)
     node = spinner = None
     status = 0
     try:

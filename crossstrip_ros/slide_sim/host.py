@@ -49,6 +49,7 @@ class DriveHost:
         self.period = period
         self.clock = clock
         self.late = 0.0                # the longest time the host was behind, s
+        self.listeners = []            # called with the drives' time after every tick
         self._lock = threading.RLock()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name='slide-sim', daemon=True)
@@ -91,13 +92,16 @@ class DriveHost:
     def _tick_until(self, when):
         """Tick the drives in steps of the period up to ``when``, sending what they send."""
         while self._time + self.period <= when:
-            self._time += self.period
-            for drive in self.drives:
-                self._send(drive.tick(self._time), self._time)
+            self._tick(self._time + self.period)
         if when > self._time:
-            self._time = when
-            for drive in self.drives:
-                self._send(drive.tick(when), when)
+            self._tick(when)
+
+    def _tick(self, when):
+        self._time = when
+        for drive in self.drives:
+            self._send(drive.tick(when), when)
+        for listener in self.listeners:
+            listener(when)
 
     def _handle(self, message):
         if message.is_error_frame or message.is_remote_frame or message.is_extended_id:

@@ -83,11 +83,43 @@ class Row:
 
     kind: str
     detect: float          # s from injection to the driver's fault
+    onset: float           # s from the fault's onset on the bus (its first sign) to the trip
+    timeout: float         # s the supervision waits for this kind (0: it trips on a frame)
     halted: float          # s from injection to both slides at rest, not enabled
     aborted: str           # the goal's abort reason
     rejected: str          # the next goal's rejection reason
     recovered: float       # s from the recover call to the next goal's success
     fault: str             # the driver's fault text
+
+
+def _last(rig, can_ids, before):
+    """Return the bus timestamp of the last frame of ``can_ids`` stamped before ``before``."""
+    return max(stamp for can_id in can_ids for stamp, _ in rig.recorder.stamped(can_id)
+               if stamp < before)
+
+
+def _first(rig, can_id, after, data=None):
+    """Return the bus timestamp of the first frame of ``can_id`` (with ``data``) after a time."""
+    # The drives stamp a frame with the tick it went out on, which may be the one just before
+    # the injection (a host catching up): a tick of slack.
+    return min(stamp for stamp, payload in rig.recorder.stamped(can_id)
+               if stamp >= after - 0.01 and (data is None or payload.startswith(data)))
+
+
+# kind: (where on the bus the fault shows first, the supervision timeout that applies)
+ONSETS = {
+    'EMCY fault q1': (lambda rig, t0, t1: _first(rig, 0x81, t0, b'\x10\x23'), lambda c: 0.0),
+    'EMCY fault q2': (lambda rig, t0, t1: _first(rig, 0x82, t0, b'\x10\x43'), lambda c: 0.0),
+    'heartbeat loss': (lambda rig, t0, t1: _last(rig, [0x701], t1),
+                       lambda c: c.heartbeat_timeout),
+    'stale feedback': (lambda rig, t0, t1: _last(rig, [0x182], t1), lambda c: c.stale_timeout),
+    'following error': (lambda rig, t0, t1: _first(rig, 0x81, t0, b'\x11\x86'),
+                        lambda c: 0.0),
+    'boot failure': (lambda rig, t0, t1: _last(rig, [0x182, 0x702], t1),
+                     lambda c: min(c.stale_timeout, c.heartbeat_timeout)),
+    'SDO timeout': (lambda rig, t0, t1: _first(rig, 0x701, t0, b'\x00'), lambda c: 0.0),
+    'CAN interface gone': (lambda rig, t0, t1: t0, lambda c: c.heartbeat_timeout),
+}
 
 
 def _goal(rig, q1, q2):
@@ -110,8 +142,11 @@ def run_row(rig, kind):
     start = rig.simulation.now()
     inject(rig)
     assert rig.until(lambda: master.state is DriverState.FAULT, 3.0), master.reason
-    detect = rig.simulation.now() - start
+    detect = master.tripped_at - start
     assert master.fault.startswith(text), master.fault
+    where, timeout = ONSETS[kind]
+    onset = master.tripped_at - where(rig, start, master.tripped_at)
+    timeout = timeout(master.config)
 
     def halted():
         return all(drive.state is not State.OPERATION_ENABLED and drive.velocity_actual == 0.0
@@ -152,5 +187,5 @@ def run_row(rig, kind):
     assert rig.until(lambda: rig.testbed.trajectory.goals.driver_ready, 2.0)
     done = wait_terminal(rig, _goal(rig, -0.002, 0.03), 15.0)
     assert done.message == 'succeeded', values(done)
-    return Row(kind, detect, halted_after, reason, rejection,
+    return Row(kind, detect, onset, timeout, halted_after, reason, rejection,
                rig.simulation.now() - recovered_at, fault)

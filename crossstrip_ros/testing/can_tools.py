@@ -8,16 +8,28 @@ import can
 
 
 class Recorder(can.Listener):
-    """Every frame seen on a channel, with its arrival time (time.monotonic())."""
+    """
+    Every frame seen on a channel, with its arrival time (time.monotonic()).
+
+    ``stamps`` keeps, for each frame, the timestamp its interface gave it (the bus's clock).
+    """
 
     def __init__(self):
         self.frames = []
+        self.stamps = []
         self._arrived = threading.Condition()
 
     def on_message_received(self, msg):
         with self._arrived:
             self.frames.append((time.monotonic(), msg.arbitration_id, bytes(msg.data)))
+            self.stamps.append(msg.timestamp)
             self._arrived.notify_all()
+
+    def stamped(self, can_id):
+        """Return [(bus timestamp, data)] of one CAN id, in order."""
+        with self._arrived:
+            return [(stamp, frame[2]) for frame, stamp in zip(self.frames, self.stamps)
+                    if frame[1] == can_id]
 
     def snapshot(self, can_id=None, since=0.0):
         """Return [(time, can_id, data)] since ``since``, optionally only of one CAN id."""
