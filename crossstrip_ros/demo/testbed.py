@@ -1,38 +1,43 @@
 """
 ``ros2 run crossstrip_ros testbed``: the whole system in one process on a virtual CAN bus.
 
-Two simulated slide drives and the driver, kinematics and trajectory nodes, ready for tip goals
-from other processes (``ros2 topic pub tip_goal ...``).
+Two simulated slide drives with the physical robot behind them (or the ideal one), the
+simulated tracker that measures its tip, and the driver, kinematics and trajectory nodes, ready
+for tip goals from other processes (``ros2 topic pub tip_goal ...``).
 """
 
 import sys
 import uuid
 
-from crossstrip_ros.nodes import driver_node, kinematics_node, trajectory_node
+from crossstrip_ros.nodes import driver_node, kinematics_node, tracker_node, trajectory_node
 from crossstrip_ros.nodes.driver_node import DriverNode
 from crossstrip_ros.nodes.kinematics_node import KinematicsNode
 from crossstrip_ros.nodes.lifecycle import run
+from crossstrip_ros.nodes.tracker_node import TrackerNode
 from crossstrip_ros.nodes.trajectory_node import TrajectoryNode
 from crossstrip_ros.slide_sim import VirtualDrives
 from rclpy.parameter import Parameter
 
 NAME = 'testbed'
 SUMMARY = ('Runs the whole system in one process: two simulated CiA 402 slide drives on an '
-           'in-process virtual CAN bus, and the nodes crossstrip_driver, crossstrip_kinematics '
-           'and crossstrip_trajectory (parameters as for each node).')
+           'in-process virtual CAN bus with the physical robot behind them (plant: physical, '
+           'or ideal), the simulated tracker crossstrip_tracker publishing tip_measured, and '
+           'the nodes crossstrip_driver, crossstrip_kinematics and crossstrip_trajectory '
+           '(parameters as for each node).')
 
 
 class Testbed:
     """Simulated drives and the three nodes; ``nodes`` for an executor, ``close()`` at the end."""
 
-    def __init__(self, channel=None, node_ids=(1, 2), simulation=None, **node_kwargs):
+    def __init__(self, channel=None, node_ids=(1, 2), simulation=None, with_tracker=True,
+                 **node_kwargs):
         self._own_simulation = simulation is None
         if simulation is None:
             simulation = VirtualDrives(channel or f'testbed-{uuid.uuid4().hex[:8]}', node_ids)
         self.simulation = simulation
         self.channel = simulation.channel
         self.drives, self.host = simulation.drives, simulation.host
-        self.driver = self.kinematics = self.trajectory = None
+        self.driver = self.kinematics = self.trajectory = self.tracker = None
         # The driver opens the virtual bus itself, as it would open can0, so that a recover
         # can open it again after the interface failed.
         driver_kwargs = dict(node_kwargs, parameter_overrides=list(
@@ -41,6 +46,10 @@ class Testbed:
             Parameter('can_channel', value=self.channel)])
         try:
             self.driver = DriverNode(**driver_kwargs)
+            if with_tracker:
+                self.tracker = TrackerNode(self.drives, self.driver.values['counts_per_meter'],
+                                           self.driver.values['offsets'], **node_kwargs)
+                self.host.listeners.append(self.tracker.link)
             self.kinematics = KinematicsNode(**node_kwargs)
             self.trajectory = TrajectoryNode(**node_kwargs)
         except Exception:
@@ -50,10 +59,13 @@ class Testbed:
     @property
     def nodes(self):
         """Return the nodes to spin."""
-        return [n for n in (self.driver, self.kinematics, self.trajectory) if n is not None]
+        return [n for n in (self.driver, self.kinematics, self.trajectory, self.tracker)
+                if n is not None]
 
     def close(self):
         """Stop the driver (drives disabled), the simulated drives (if its own) and the bus."""
+        if self.tracker is not None and self.tracker.link in self.host.listeners:
+            self.host.listeners.remove(self.tracker.link)
         if self.driver is not None:
             self.driver.close()
         if self._own_simulation:
@@ -62,9 +74,11 @@ class Testbed:
 
 def main(argv=None):
     """Entry point of ``ros2 run crossstrip_ros testbed``."""
-    specs = driver_node.PARAMETERS + kinematics_node.PARAMETERS + trajectory_node.PARAMETERS
+    specs = driver_node.PARAMETERS + kinematics_node.PARAMETERS + trajectory_node.PARAMETERS \
+        + tracker_node.PARAMETERS
     unique = list({spec.name: spec for spec in specs}.values())
-    topics = driver_node.TOPICS + kinematics_node.TOPICS + trajectory_node.TOPICS
+    topics = driver_node.TOPICS + kinematics_node.TOPICS + trajectory_node.TOPICS \
+        + tracker_node.TOPICS
     return run(Testbed, argv, NAME, SUMMARY, unique, topics)
 
 

@@ -92,10 +92,11 @@ class Rig:
 
     def __init__(self, channel, stack='master', parameters=None, master=None, axes=None,
                  positions=(0, 0), eds=DEFAULT_EDS, home_on_start=True, before_start=None,
-                 fast_supervision=True, absolute_encoder=False):
+                 fast_supervision=True, absolute_encoder=False, with_tracker=True):
         self.channel = channel
         self.stack = stack
         self.events = []
+        self.with_tracker = with_tracker
         self.master = self.node = self.testbed = self.client = self.executor = None
         self.context = self.simulation = self.recorder = None
         if stack != 'kinematics':
@@ -151,6 +152,7 @@ class Rig:
         else:
             from crossstrip_ros.demo.testbed import Testbed
             self.testbed = Testbed(simulation=self.simulation, context=self.context,
+                                   with_tracker=self.with_tracker,
                                    parameter_overrides=overrides)
             self.node = self.testbed.driver
             nodes = self.testbed.nodes
