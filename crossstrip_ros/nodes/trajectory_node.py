@@ -20,6 +20,7 @@ from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
+from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
@@ -30,7 +31,9 @@ SUMMARY = ('Runs node crossstrip_trajectory: takes planar tip goals, solves the 
            'at the set point, and reports the life of every goal on goal_status.')
 TOPICS = (
     'subscribes tip_goal (geometry_msgs/PointStamped): frame crossstrip_base or empty, y = 0',
-    'subscribes joint_states (sensor_msgs/JointState); driver_state (diagnostic_msgs/',
+    'subscribes joint_states (sensor_msgs/JointState); tip_measured (geometry_msgs/',
+    '           PointStamped, in base_frame): measured tip for goal values and closed loop',
+    'subscribes driver_state (diagnostic_msgs/',
     '           DiagnosticStatus, latched, liveliness): goals only while the driver is ready',
     'publishes  joint_command (sensor_msgs/JointState): set-points for the driver',
     'publishes  goal_status (diagnostic_msgs/DiagnosticStatus): accepted, executing, succeeded, '
@@ -56,6 +59,18 @@ PARAMETERS = ROBOT_PARAMETERS + (
     ParameterSpec('unreachable_policy', 'reject', "unreachable goals: 'reject' or 'nearest' "
                   '(move to the nearest reachable point)'),
     ParameterSpec('out_of_plane_tolerance', 0.001, 'largest |y| of a goal (m)', 0.0, 1.0),
+    ParameterSpec('closed_loop', False, 'after the move and the dither, correct the joints from '
+                  'tip_measured until the measured in-plane error is within the tolerance'),
+    ParameterSpec('closed_loop_tolerance', 0.0002, 'closed loop: the averaged measured in-plane '
+                  'error to reach (m)', 1e-6, 0.1),
+    ParameterSpec('closed_loop_iterations', 8, 'closed loop: corrections before aborting', 1,
+                  100),
+    ParameterSpec('closed_loop_samples', 15, 'tip_measured frames averaged per measurement '
+                  '(open and closed loop)', 1, 1000),
+    ParameterSpec('closed_loop_timeout', 1.0, 'no fresh tip_measured for this long: closed loop '
+                  'aborts, open loop reports no measurement (s)', 0.01, 60.0),
+    ParameterSpec('closed_loop_outlier', 0.002, 'a frame this far from the median of the '
+                  'frames is an outlier, dropped (m)', 1e-5, 1.0),
 )
 _LEVELS = {0: DiagnosticStatus.OK, 1: DiagnosticStatus.WARN, 2: DiagnosticStatus.ERROR}
 
@@ -91,7 +106,12 @@ class TrajectoryNode(Node):
             dither_cycles=v['dither_cycles'], position_tolerance=v['position_tolerance'],
             velocity_tolerance=v['velocity_tolerance'], settle_time=v['settle_time'],
             goal_timeout=v['goal_timeout'], joint_states_timeout=v['joint_states_timeout'],
-            unreachable_policy=v['unreachable_policy'])
+            unreachable_policy=v['unreachable_policy'], closed_loop=v['closed_loop'],
+            closed_loop_tolerance=v['closed_loop_tolerance'],
+            closed_loop_iterations=v['closed_loop_iterations'],
+            closed_loop_samples=v['closed_loop_samples'],
+            closed_loop_timeout=v['closed_loop_timeout'],
+            closed_loop_outlier=v['closed_loop_outlier'])
         self.goals = GoalExecutor(model, settings)
         self.goal_status = self.create_publisher(DiagnosticStatus, 'goal_status',
                                                  qos.GOAL_STATUS)
@@ -99,11 +119,22 @@ class TrajectoryNode(Node):
         self.create_subscription(PointStamped, 'tip_goal', self._on_goal, qos.COMMANDS)
         self.create_subscription(JointState, 'joint_states', self._on_joint_state,
                                  qos.SENSOR_STREAM)
+        self.create_subscription(PointStamped, 'tip_measured', self._on_tip_measured,
+                                 qos.SENSOR_STREAM)
         self.create_subscription(
             DiagnosticStatus, 'driver_state', self._on_driver_state, qos.DRIVER_STATE,
             event_callbacks=SubscriptionEventCallbacks(liveliness=self._on_driver_liveliness))
         self.create_service(Trigger, '~/cancel', self._on_cancel)
         self.create_timer(0.02, self._on_tick)
+        dither = (f"dither q1 +/-{v['dither_amplitude']} m x {v['dither_cycles']}"
+                  if v['dither_enabled'] and v['dither_cycles'] > 0 else 'no dither')
+        loop = (f"closed loop on tip_measured to {v['closed_loop_tolerance']} m (at most "
+                f"{v['closed_loop_iterations']} corrections)" if v['closed_loop']
+                else 'open loop')
+        self.get_logger().info(
+            f"tip goals in {v['base_frame']}: IK within q1 {list(v['q1_limits'])} m, q2 "
+            f"{list(v['q2_limits'])} m, {dither}, {loop}, unreachable: "
+            f"{v['unreachable_policy']}; waiting for the driver (driver_state)")
 
     def _apply(self, result):
         statuses, set_point = result
@@ -143,6 +174,22 @@ class TrajectoryNode(Node):
         if all(is_finite_number(value) for value in (q1, q2, v1, v2)):
             self._apply(self.goals.on_joint_state(q1, q2, v1, v2, time.monotonic()))
 
+    def _on_tip_measured(self, msg):
+        point = (msg.point.x, msg.point.y, msg.point.z)
+        if msg.header.frame_id != self.values['base_frame']:
+            self.get_logger().warning(
+                f"tip_measured in frame '{msg.header.frame_id}' ignored (expected "
+                f"'{self.values['base_frame']}')", throttle_duration_sec=5.0)
+            return
+        if not all(is_finite_number(v) for v in point):
+            self.get_logger().warning(f'tip_measured {point} is not finite: ignored',
+                                      throttle_duration_sec=5.0)
+            return
+        now = time.monotonic()
+        # The frame's age by the ROS clock, on the monotonic clock the executor runs on.
+        age = (self.get_clock().now() - Time.from_msg(msg.header.stamp)).nanoseconds * 1e-9
+        self._apply(self.goals.on_tip_measured(*point, now - max(age, 0.0), now))
+
     def _on_driver_state(self, msg):
         reason = next((kv.value for kv in msg.values if kv.key == 'reason'), '') or msg.message
         self._apply(self.goals.on_driver_state(msg.message == DriverState.READY, reason,
@@ -165,7 +212,14 @@ class TrajectoryNode(Node):
         self._apply(self.goals.tick(time.monotonic()))
 
     def close(self):
-        """Nothing to release."""
+        """Say that the node stops, and what became of a goal still running."""
+        active = self.goals.active
+        if active is not None:
+            try:
+                self._apply(self.goals.abort('the trajectory node stopped'))
+            except Exception:       # noqa: B902 - the context may be shut down by a signal
+                pass
+        self.get_logger().info('stopped' + (f' (goal {active} aborted)' if active else ''))
 
 
 def main(argv=None):

@@ -1,15 +1,21 @@
 """
-The life of every tip goal, as a state machine driven by goals, joint states and time.
+The life of every tip goal: a state machine of goals, joint states, tracker frames and time.
 
 A goal is validated, solved by inverse kinematics from the measured joints, and executed as a
 list of set-points: the IK solution, then the dither excursions (+A, -A per cycle), then the
-solution again. Each set-point is sent once the previous one was reached and settled. Every goal
-ends in exactly one terminal state: succeeded, rejected, aborted, preempted or canceled.
+solution again. Each set-point is sent once the previous one was reached and settled. With a
+tracker (``tip_measured`` seen lately) the tip is then measured -- the mean of the next
+``closed_loop_samples`` frames -- and reported; in closed loop the joints are corrected from it
+(:mod:`crossstrip_ros.trajectory.closed_loop`) until the measured in-plane error is within the
+tolerance. Every goal ends in exactly one terminal state: succeeded, rejected, aborted,
+preempted or canceled.
 """
 
 from dataclasses import dataclass
 import math
 
+from crossstrip_ros.trajectory.closed_loop import approach_from_below, CORRECTION_STEP, \
+    in_plane_error, jacobian_step, limit_step, retarget, TipAverager
 from crossstrip_ros.trajectory.dither import plan_dither
 from crossstrip_ros.trajectory.goals import GoalState, GoalStatus, TipGoal
 from crossstrip_ros.validation import is_finite_number
@@ -36,6 +42,12 @@ class Settings:
     goal_timeout: float = 60.0
     joint_states_timeout: float = 0.5
     unreachable_policy: str = 'reject'
+    closed_loop: bool = False
+    closed_loop_tolerance: float = 0.0002
+    closed_loop_iterations: int = 8
+    closed_loop_samples: int = 15
+    closed_loop_timeout: float = 1.0
+    closed_loop_outlier: float = 0.002
 
     def __post_init__(self):
         if self.unreachable_policy not in ('reject', 'nearest'):
@@ -53,6 +65,14 @@ class _Active:
     index: int = 0
     settled_since: float = None
     note: str = ''
+    measuring: bool = False        # all set-points reached; averaging tip_measured
+    measure_started: float = 0.0
+    virtual: tuple = None          # the goal the IK solved last (closed loop)
+    iterations: int = 0            # corrections made
+    best: tuple = None             # (measured error, iteration, q1, q2, tip) of the best pose
+    at_limit: str = ''             # why the last correction was cut at the joint limits
+    giving_up: str = ''            # going back to the best pose, to abort there with this
+    measured: tuple = None         # the last averaged tip (x, y, z)
 
 
 class GoalExecutor:
@@ -70,6 +90,8 @@ class GoalExecutor:
         self._joints = None          # (q1, q2, v1, v2, time) of the last joint state
         self._driver_ready = False
         self._driver_reason = 'no driver_state received yet (is the driver running?)'
+        self._tracker_seen = None    # when the last tip_measured frame came
+        self._averager = TipAverager(settings.closed_loop_samples, settings.closed_loop_outlier)
 
     @property
     def driver_ready(self):
@@ -111,7 +133,8 @@ class GoalExecutor:
             plan = plan_dither(result.q1, result.q2, self.settings.dither_amplitude,
                                self.settings.dither_cycles, self.settings.q1_limits)
             set_points += [(float(a), float(b)) for a, b in plan]
-        self._active = _Active(goal, result.q1, result.q2, set_points, now, note=note)
+        self._active = _Active(goal, result.q1, result.q2, set_points, now, note=note,
+                               virtual=(goal.x, goal.z))
         statuses.append(self._status(goal, ACCEPTED, note))
         statuses.append(self._status(goal, EXECUTING, note, dither_cycle=0))
         return statuses, set_points[0]
@@ -122,11 +145,17 @@ class GoalExecutor:
             return [], None
         return [self._end(CANCELED, 'canceled by request')], None
 
+    def abort(self, reason):
+        """Abort the active goal (e.g. at shutdown); return (statuses, None)."""
+        if self._active is None:
+            return [], None
+        return [self._end(ABORTED, reason)], None
+
     def on_joint_state(self, q1, q2, v1, v2, now):
         """Take a measured joint state; advance the active goal when its set-point is reached."""
         self._joints = (q1, q2, v1, v2, now)
         active = self._active
-        if active is None:
+        if active is None or active.measuring:
             return [], None
         target = active.set_points[active.index]
         tolerance = self.settings.position_tolerance
@@ -143,13 +172,31 @@ class GoalExecutor:
         active.index += 1
         active.settled_since = None
         if active.index == len(active.set_points):
-            return [self._end(SUCCEEDED, active.note)], None
+            return self._arrived(now)
         statuses = []
         cycle = self._dither_cycle(active.index)
         if cycle != self._dither_cycle(active.index - 1):
             statuses.append(self._status(active.goal, EXECUTING, active.note,
                                          dither_cycle=cycle))
         return statuses, active.set_points[active.index]
+
+    def on_tip_measured(self, x, y, z, taken, now):
+        """
+        Take a tracker frame: the tip (m, base frame) acquired at ``taken`` (this clock).
+
+        While the active goal is being measured, it counts toward the average; when the
+        average is complete, the goal succeeds (open loop, or within the tolerance) or is
+        corrected (closed loop).
+        """
+        self._tracker_seen = now
+        active = self._active
+        if active is None or not active.measuring:
+            return [], None
+        self._averager.add(taken, (x, y, z))
+        mean = self._averager.mean()
+        if mean is None:
+            return [], None
+        return self._measured(tuple(float(v) for v in mean), now)
 
     def on_driver_state(self, ready, reason, now):
         """
@@ -172,12 +219,98 @@ class GoalExecutor:
         if now - active.started > self.settings.goal_timeout:
             return [self._end(ABORTED, f'timeout: not done within '
                                        f'{self.settings.goal_timeout} s')], None
+        if active.measuring:
+            last_frame = max(self._tracker_seen or 0.0, active.measure_started)
+            if now - last_frame > self.settings.closed_loop_timeout:
+                stale = (f'no fresh tip_measured for {now - last_frame:.2f} s (timeout '
+                         f'{self.settings.closed_loop_timeout} s): is the tracker running?')
+                if self.settings.closed_loop:
+                    return [self._end(ABORTED, stale)], None
+                # Open loop does not need the tracker: success, without a measurement.
+                return [self._end(SUCCEEDED, active.note)], None
+            return [], None
         last = self._joints[4] if self._joints else active.started
         if now - max(last, active.started) > self.settings.joint_states_timeout:
             return [self._end(ABORTED, f'joint states lost: none for '
                                        f'{now - max(last, active.started):.3f} s (timeout '
                                        f'{self.settings.joint_states_timeout} s)')], None
         return [], None
+
+    # -- measuring and correcting -------------------------------------------------------------
+
+    def _tracker_fresh(self, now):
+        seen = self._tracker_seen
+        return seen is not None and now - seen <= self.settings.closed_loop_timeout
+
+    def _arrived(self, now):
+        """All set-points reached: measure the tip if there is a tracker, else succeed."""
+        active = self._active
+        if active.giving_up:
+            return [self._end(ABORTED, active.giving_up)], None
+        if not (self.settings.closed_loop or self._tracker_fresh(now)):
+            return [self._end(SUCCEEDED, active.note)], None
+        active.measuring, active.measure_started = True, now
+        self._averager.start(now)
+        return [], None
+
+    def _measured(self, tip, now):
+        active, settings = self._active, self.settings
+        active.measuring, active.measured = False, tip
+        goal = (active.goal.x, active.goal.z)
+        error = in_plane_error(goal, tip)
+        improved = active.best is None or error < active.best[0]
+        if improved:
+            active.best = (error, active.iterations, active.q1, active.q2, tip)
+        if not settings.closed_loop or error <= settings.closed_loop_tolerance:
+            return [self._end(SUCCEEDED, active.note)], None
+        if active.iterations >= settings.closed_loop_iterations:
+            return self._give_up(f'no convergence within {active.iterations} corrections')
+        if active.at_limit and not improved:
+            return self._give_up(active.at_limit)
+        # Where the model says the tip is, plus what the tracker says is missing.
+        active.virtual = retarget(tuple(self.model.tip(active.q1, active.q2)), goal, tip)
+        limits = (settings.q1_limits, settings.q2_limits)
+        try:
+            result = self.model.inverse(*active.virtual, *limits, current=(active.q1, active.q2))
+            if result.reachable:
+                q1, q2, clipped = result.q1, result.q2, False
+            else:
+                # Outside the model's workspace (whose edge is not the plant's): a Jacobian
+                # step from here instead, bounded by the joint limits.
+                q1, q2, clipped = jacobian_step(self.model, active.q1, active.q2, goal, tip,
+                                                limits)
+        except ValueError as failure:
+            return self._give_up(f'correction failed: {failure}')
+        q1, q2 = limit_step((active.q1, active.q2), (q1, q2), CORRECTION_STEP)
+        active.at_limit = (f'the correction leaves the joint limits (q1 '
+                           f'{list(settings.q1_limits)}, q2 {list(settings.q2_limits)} m)'
+                           if clipped else '')
+        if math.hypot(q1 - active.q1, q2 - active.q2) <= settings.position_tolerance:
+            return self._give_up(active.at_limit or 'no correction possible')
+        active.iterations += 1
+        return [self._status(active.goal, EXECUTING, active.note)], self._go_to(q1, q2)
+
+    def _go_to(self, q1, q2):
+        """Make (q1, q2), approached from below, the active goal's set-points; return the first."""
+        active, settings = self._active, self.settings
+        active.q1, active.q2 = q1, q2
+        active.set_points = approach_from_below(q1, q2, settings.dither_amplitude,
+                                                settings.q1_limits, settings.q2_limits)
+        active.index = 0
+        return active.set_points[0]
+
+    def _give_up(self, why):
+        """Abort the goal at its best pose: go back there first if the robot is elsewhere."""
+        active, settings = self._active, self.settings
+        error, iteration, q1, q2, tip = active.best
+        reason = (f'{why}; stopped at the best pose: measured error {error * 1e3:.3f} mm '
+                  f'(iteration {iteration}), tolerance {settings.closed_loop_tolerance * 1e3:.3f} '
+                  f'mm')
+        active.measured = tip
+        if math.hypot(q1 - active.q1, q2 - active.q2) <= settings.position_tolerance:
+            return [self._end(ABORTED, reason)], None
+        active.giving_up = reason
+        return [], self._go_to(q1, q2)
 
     # -- helpers ------------------------------------------------------------------------------
 
@@ -213,6 +346,12 @@ class GoalExecutor:
         else:
             values['q1'] = values['q2'] = math.nan
         values['tip_error'] = self._tip_error(goal)
+        if active is not None and active.goal is goal:
+            if active.measured is not None and state.terminal:
+                values['measured_error'] = in_plane_error((goal.x, goal.z), active.measured)
+                values['out_of_plane'] = active.measured[1]
+            if self.settings.closed_loop:
+                values['iterations'] = active.iterations
         if dither_cycle is not None:
             values['dither_cycle'] = dither_cycle
         if state in (REJECTED, ABORTED, PREEMPTED, CANCELED) and not reason:
@@ -232,6 +371,10 @@ class GoalExecutor:
         return float(math.hypot(x - goal.x, z - goal.z))
 
     def _end(self, state, reason):
-        # With the goal no longer active, q1 and q2 are the measured joints.
-        active, self._active = self._active, None
-        return self._status(active.goal, state, reason)
+        # The terminal status carries the measurement; q1 and q2 are the measured joints.
+        active = self._active
+        status = self._status(active.goal, state, reason)
+        self._active = None
+        if self._joints is not None:
+            status.values['q1'], status.values['q2'] = self._joints[0], self._joints[1]
+        return status
