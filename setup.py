@@ -26,11 +26,13 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
+            'calibrate = crossstrip_ros.clients.calibrate:main',
             'driver = crossstrip_ros.nodes.driver_node:main',
             'kinematics = crossstrip_ros.nodes.kinematics_node:main',
             'model_report = crossstrip_ros.measured.cli:report_main',
             'paper_experiment = crossstrip_ros.demo.paper_experiment:main',
             'plot_workspace = crossstrip_ros.measured.cli:workspace_main',
+            'send_goal = crossstrip_ros.clients.send_goal:main',
             'slide_sim = crossstrip_ros.slide_sim.main:main',
             'testbed = crossstrip_ros.demo.testbed:main',
             'trajectory = crossstrip_ros.nodes.trajectory_node:main',

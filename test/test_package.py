@@ -16,7 +16,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 # The executables the contract names (shared/CONTRACT.md), and our own additions.
 CONTRACT_EXECUTABLES = {'driver', 'kinematics', 'trajectory', 'slide_sim', 'testbed',
-                        'model_report', 'plot_workspace'}
+                        'model_report', 'plot_workspace', 'calibrate', 'send_goal'}
 EXTRA_EXECUTABLES = {'paper_experiment'}
 
 

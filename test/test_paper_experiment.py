@@ -1,8 +1,13 @@
-"""The main job: the paper's 35-configuration grid from the model."""
+"""The main job: the paper's experiment, from the model and on the testbed's robot."""
 
 from crossstrip_ros.demo.paper_experiment import experiment_grid, main
 from crossstrip_ros.kinematics import CrossStripModel
+from crossstrip_ros.measured.data import load_csv
+from crossstrip_ros.measured.report import evaluate, summarize
+import numpy as np
 import pytest
+
+MODEL = CrossStripModel()
 
 
 def test_grid_has_the_35_paper_configurations():
@@ -40,16 +45,38 @@ def test_help_exits_0(capsys):
     assert 'paper_experiment' in capsys.readouterr().out
 
 
-def test_through_the_whole_stack(capsys, tmp_path):
-    figure = tmp_path / 'fig7.png'
-    assert main(['--q2', '35', '--q1', '-2', '2', '--figure', str(figure)]) == 0
-    out = capsys.readouterr().out
-    assert '[ 2/2] q2 = 35.0 mm, q1 = +2.0 mm: succeeded' in out
-    rows = [line.split() for line in out.splitlines() if line.endswith('succeeded')
-            and not line.startswith('[')]
-    assert len(rows) == 2
-    # goal x, reached x (mm) agree to the um; q1 as commanded; five dither cycles observed.
-    for row in rows:
-        assert abs(float(row[0]) - float(row[2])) < 1e-3 and row[7] == '5'
-    assert [row[5] for row in rows] == ['-2.000', '2.000']
-    assert figure.stat().st_size > 10000 and f'figure: {figure}' in out
+def test_through_the_whole_stack_on_the_ideal_plant(capsys, tmp_path):
+    out, figures = tmp_path / 'poses.csv', tmp_path / 'figures'
+    assert main(['--plant', 'ideal', '--q2', '25', '--q1', '-4', '2', '--seed', '3', '--out',
+                 str(out), '--figures', str(figures)]) == 0
+    printed = capsys.readouterr().out
+    assert '[ 2/2] q2 = 25.0 mm, q1 = +2.0 mm: tip' in printed
+    data = load_csv(out)
+    # The configurations themselves were commanded (not an IK solution of their tips), and
+    # on the ideal plant the tracked tip is the model's at them: tracker noise 0.25 mm RMS
+    # averaged over 30 frames (0.05 mm), encoder counts 1 um.
+    assert [(round(q1 * 1e3, 6), round(q2 * 1e3, 6)) for q1, q2, _ in data.poses()] == \
+        [(-4.0, 25.0), (2.0, 25.0)]
+    for error in evaluate(MODEL, data):
+        assert error.tip_error < 0.15e-3 and error.out_of_plane < 1e-3
+    # 9 points per pose as in the paper: the base, seven marks, the tip.
+    assert len(data) == 18 and sorted(set(np.round(data.s * 1e3, 6))) == \
+        [0, 10, 20, 30, 40, 50, 60, 70, 78]
+    assert all((figures / f'report_{name}.png').stat().st_size > 10000
+               for name in ('fig7_shapes', 'fig8_tip_error', 'fig9_out_of_plane'))
+
+
+def test_the_physical_robot_reproduces_the_papers_errors(capsys, tmp_path):
+    """Remirez & Webster (2015): mean tip error 3.6 mm, worst 7.2 mm, both largest at q2 = 20."""
+    out = tmp_path / 'poses.csv'
+    assert main(['--seed', '2015', '--samples', '20', '--out', str(out), '--figures', '']) == 0
+    assert '[35/35] q2 = 50.0 mm, q1 = +4.0 mm' in capsys.readouterr().out
+    errors = evaluate(MODEL, load_csv(out))
+    summary = summarize(errors, MODEL.length)
+    assert 3.1e-3 <= summary['mean_tip_error'] <= 4.1e-3
+    assert 5.7e-3 <= summary['worst_tip_error'] <= 8.7e-3
+    per_q2 = summary['per_q2']
+    assert max(per_q2, key=lambda row: row[1])[0] == pytest.approx(0.020)
+    assert max(per_q2, key=lambda row: row[3])[0] == pytest.approx(0.020)
+    worst = max(errors, key=lambda e: e.tip_error)
+    assert worst.q2 == pytest.approx(0.020)

@@ -49,33 +49,42 @@ def report_main(argv=None):
     figure_sets = [(model, errors, summary, 'report')]
     if args.calibrate:
         try:
-            result = calibrate(data, model.length, model.sheath_inner_diameter)
+            fitted_set = calibrate_and_report(data, model, args.yaml)
         except ImportError as error:
             print(f'model_report: error: {error}', file=sys.stderr)
             return 2
-        print(format_calibration(result))
-        fitted = result.model()
-        fitted_errors = evaluate(fitted, data)
-        fitted_summary = summarize(fitted_errors, model.length)
-        print(format_report(fitted_errors, fitted_summary, model.length,
-                            'Model error (calibrated)'))
-        print(f'parameters: {write_yaml(args.yaml, result)}')
-        figure_sets.append((fitted, fitted_errors, fitted_summary, 'calibrated'))
-    if args.figures:
-        try:
-            from crossstrip_ros.measured.figures import plot_report
-        except ImportError:
-            print('figures skipped: matplotlib is not installed')
-            return 0
-        for fig_model, fig_errors, fig_summary, prefix in figure_sets:
-            try:
-                paths = plot_report(fig_model, data, fig_errors, fig_summary, args.figures,
-                                    prefix)
-            except ImportError:
-                print('figures skipped: matplotlib is not installed')
-                return 0
-            print('figures: ' + ', '.join(paths))
+        figure_sets.append(fitted_set)
+    write_figures(data, figure_sets, args.figures)
     return 0
+
+
+def calibrate_and_report(data, model, yaml_path):
+    """
+    Fit the model to the data, print the fit and the calibrated error, write the YAML.
+
+    Returns the calibrated figure set (model, errors, summary, 'calibrated').
+    """
+    result = calibrate(data, model.length, model.sheath_inner_diameter)
+    print(format_calibration(result))
+    fitted = result.model()
+    errors = evaluate(fitted, data)
+    summary = summarize(errors, model.length)
+    print(format_report(errors, summary, model.length, 'Model error (calibrated)'))
+    print(f'parameters: {write_yaml(yaml_path, result)}')
+    return fitted, errors, summary, 'calibrated'
+
+
+def write_figures(data, figure_sets, directory):
+    """Write Figs. 7-9 for each (model, errors, summary, prefix) to ``directory`` ('' none)."""
+    if not directory:
+        return
+    try:
+        from crossstrip_ros.measured.figures import plot_report
+        for model, errors, summary, prefix in figure_sets:
+            paths = plot_report(model, data, errors, summary, directory, prefix)
+            print('figures: ' + ', '.join(paths))
+    except ImportError:
+        print('figures skipped: matplotlib is not installed')
 
 
 def workspace_parser():

@@ -87,13 +87,48 @@ def load_csv(path):
     return Measurements(*columns, source=str(path))
 
 
+class CsvWriter:
+    """
+    Write measurement rows as they come (each flushed): a run that stops keeps its rows.
+
+    A with-statement closes the file; :func:`load_csv` reads what it wrote.
+    """
+
+    def __init__(self, path, comment=''):
+        self.path = path
+        self._handle = open(path, 'w', newline='')
+        for line in comment.splitlines():
+            self._handle.write(f'# {line}\n')
+        self._writer = csv.writer(self._handle)
+        self._writer.writerow(COLUMNS)
+        self._handle.flush()
+        self.rows = 0
+
+    def write(self, rows):
+        """Append rows of (q1, q2, s, x, y, z) and flush them to the file."""
+        for row in rows:
+            self._writer.writerow([f'{float(value):.9g}' for value in row])
+            self.rows += 1
+        self._handle.flush()
+
+    def close(self):
+        """Close the file."""
+        self._handle.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
 def save_csv(path, data, comment=''):
     """Write measurements in the CSV format :func:`load_csv` reads."""
-    with open(path, 'w', newline='') as handle:
-        if comment:
-            for line in comment.splitlines():
-                handle.write(f'# {line}\n')
-        writer = csv.writer(handle)
-        writer.writerow(COLUMNS)
-        for row in zip(data.q1, data.q2, data.s, data.x, data.y, data.z):
-            writer.writerow([f'{value:.9g}' for value in row])
+    with CsvWriter(path, comment) as writer:
+        writer.write(zip(data.q1, data.q2, data.s, data.x, data.y, data.z))
+
+
+def from_rows(rows, source=''):
+    """Return Measurements from rows of (q1, q2, s, x, y, z)."""
+    columns = np.array(rows, dtype=float).reshape(-1, len(COLUMNS)).T
+    return Measurements(*columns, source=source)

@@ -15,6 +15,7 @@ class PoseError:
     model_tip: tuple           # (x, z), in the measurement frame
     tip_error: float           # 3-D distance, out-of-plane included
     out_of_plane: float        # largest |y| of the pose's points
+    in_plane_error: float      # the tip's distance in the bending plane (x, z)
 
 
 def model_points(model, q1, q2, s):
@@ -35,13 +36,15 @@ def evaluate(model, data):
         distance = float(np.sqrt((measured[0] - x) ** 2 + measured[1] ** 2
                                  + (measured[2] - z) ** 2))
         errors.append(PoseError(q1, q2, measured, (float(x), float(z)), distance,
-                                float(np.max(np.abs(data.y[rows])))))
+                                float(np.max(np.abs(data.y[rows]))),
+                                float(np.hypot(measured[0] - x, measured[2] - z))))
     return errors
 
 
 def summarize(errors, length):
     """Return the report's numbers: mean/worst tip error and the per-q2 curves (m and % of L)."""
     tip = np.array([e.tip_error for e in errors])
+    in_plane = np.array([e.in_plane_error for e in errors])
     q2_values = sorted({e.q2 for e in errors})
     per_q2 = [(q2, float(np.mean([e.tip_error for e in errors if e.q2 == q2])),
                float(np.max([e.out_of_plane for e in errors if e.q2 == q2])))
@@ -52,6 +55,8 @@ def summarize(errors, length):
         'worst_tip_error': float(tip.max()),
         'mean_tip_error_percent': float(100.0 * tip.mean() / length),
         'worst_tip_error_percent': float(100.0 * tip.max() / length),
+        'mean_in_plane_error': float(in_plane.mean()),
+        'worst_in_plane_error': float(in_plane.max()),
         'per_q2': [(q2, mean, 100.0 * mean / length, out, 100.0 * out / length)
                    for q2, mean, out in per_q2],
     }
@@ -69,6 +74,8 @@ def format_report(errors, summary, length, title='Model error'):
                  f'({summary["mean_tip_error_percent"]:.2f} % of L), worst '
                  f'{summary["worst_tip_error"] * 1e3:.3f} mm '
                  f'({summary["worst_tip_error_percent"]:.2f} % of L)')
+    lines.append(f'in-plane tip error (x, z): mean {summary["mean_in_plane_error"] * 1e3:.3f} '
+                 f'mm, worst {summary["worst_in_plane_error"] * 1e3:.3f} mm')
     lines.append('per q2 (Fig. 8: mean tip error; Fig. 9: largest out-of-plane distance):')
     for q2, mean, mean_percent, out, out_percent in summary['per_q2']:
         lines.append(f'  q2 = {q2 * 1e3:6.2f} mm: mean tip error {mean * 1e3:7.3f} mm '

@@ -1,0 +1,112 @@
+"""
+``ros2 run crossstrip_ros calibrate``: calibrate the model on the running robot.
+
+Drives a grid of joint configurations through the running driver (``joint_command``), reaches
+each with the hysteresis dither a tip goal uses, averages ``tip_measured`` over ``--samples``
+frames, writes every pose to the measurement CSV as it is measured (s = L: a tip-only
+tracker), then fits the model as ``model_report --calibrate`` does and writes the parameter
+YAML that the kinematics and trajectory nodes load. A run that stops (a move that fails, a
+tracker that stops or sends only unusable frames) says why, keeps the CSV and exits 1.
+"""
+
+import argparse
+import sys
+
+from crossstrip_ros.clients.grid import parse_grid
+from crossstrip_ros.clients.ros import client_node, split_ros_args
+
+NODE_NAME = 'crossstrip_calibrate'
+
+
+def build_parser():
+    parser = argparse.ArgumentParser(
+        prog='calibrate',
+        description='Calibrate the model on the running robot (the testbed or the real one): '
+                    'drive a grid of joint configurations on joint_command (driver '
+                    'crossstrip_driver ready, per driver_state), reach each with the '
+                    'hysteresis dither, average tip_measured (geometry_msgs/PointStamped in '
+                    'crossstrip_base), write the measurement CSV pose by pose, fit '
+                    'sheath_inner_diameter, length_change, q1_offset, q2_offset and '
+                    'base_rotation, and write them as a ros__parameters YAML for the '
+                    'kinematics and trajectory nodes. Exit 0 when done, 1 when the run '
+                    'stopped (the CSV keeps what was measured), 2 for bad arguments. ROS '
+                    'arguments follow --ros-args (e.g. -r __ns:=/robot).',
+        epilog='Topics: publishes joint_command (sensor_msgs/JointState); subscribes '
+               'joint_states, tip_measured, driver_state.')
+    parser.add_argument('--grid', default='paper',
+                        help="'paper' (the paper's 35 configurations, default) or N1xN2 (N1 "
+                             'values of q1 times N2 of q2 across the joint limits)')
+    parser.add_argument('--samples', type=int, default=30,
+                        help='tip_measured frames averaged per pose (default 30)')
+    parser.add_argument('--out', default='calibration.csv',
+                        help='measurement CSV (default calibration.csv)')
+    parser.add_argument('--yaml', default='calibration.yaml',
+                        help='parameter YAML (default calibration.yaml)')
+    parser.add_argument('--figures', default='',
+                        help="directory for Figs. 7-9 before and after ('' none, the default)")
+    parser.add_argument('--q1-limits', type=float, nargs=2, default=(-0.004, 0.004),
+                        metavar=('LOW', 'HIGH'), help='q1 range of an N1xN2 grid and of the '
+                        'dither (m; default -0.004 0.004)')
+    parser.add_argument('--q2-limits', type=float, nargs=2, default=(0.020, 0.050),
+                        metavar=('LOW', 'HIGH'), help='q2 range of an N1xN2 grid (m; default '
+                        '0.020 0.050)')
+    parser.add_argument('--length', type=float, default=0.078,
+                        help='nominal centreline length L (m; default 0.078)')
+    parser.add_argument('--sheath-inner-diameter', type=float, default=0.004,
+                        help='nominal inner diameter d, the start of the fit (m; default 0.004)')
+    parser.add_argument('--timeout', type=float, default=30.0,
+                        help='s to wait for the driver, a move, or the frames (default 30)')
+    return parser
+
+
+def main(argv=None):
+    """Run calibrate; return the exit status."""
+    ours, ros_args = split_ros_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(ours)
+    from crossstrip_ros.kinematics import CrossStripModel
+
+    try:
+        poses = parse_grid(args.grid, tuple(args.q1_limits), tuple(args.q2_limits))
+        model = CrossStripModel(args.length, args.sheath_inner_diameter)
+        if args.samples < 1:
+            raise ValueError(f'--samples must be >= 1, got {args.samples}')
+        if not args.timeout > 0.0:
+            raise ValueError(f'--timeout must be > 0, got {args.timeout}')
+    except ValueError as error:
+        parser.exit(2, f'calibrate: error: {error}\n')
+    from crossstrip_ros.clients.grid import measure_poses
+    from crossstrip_ros.clients.joints import JointClient
+    from crossstrip_ros.measured.recording import measure_and_report
+
+    def progress(number, pose):
+        x, z = (float(v) for v in model.tip(pose.q1, pose.q2))
+        print(f'[{number:2d}/{len(poses)}] q1 = {pose.q1 * 1e3:+7.3f} mm, q2 = '
+              f'{pose.q2 * 1e3:6.3f} mm: tip ({pose.tip[0] * 1e3:8.3f}, '
+              f'{pose.tip[1] * 1e3:7.3f}, {pose.tip[2] * 1e3:7.3f}) mm, nominal '
+              f'model ({x * 1e3:8.3f}, 0, {z * 1e3:7.3f}) ({pose.seconds:.1f} s)', flush=True)
+
+    try:
+        with client_node(NODE_NAME, ros_args) as node:
+            client = JointClient(node)
+            print(f'calibrate: {len(poses)} configurations ({args.grid}), {args.samples} '
+                  f'tip_measured frames each; waiting for the driver ...', flush=True)
+            try:
+                client.wait_ready(args.timeout)
+            except RuntimeError as error:
+                print(f'calibrate: {error}', file=sys.stderr)
+                return 1
+            run = measure_poses(client, poses, args.samples, (0.001, 5),
+                                q1_limits=tuple(args.q1_limits), timeout=args.timeout)
+            return measure_and_report(run, args.out, model, args.figures, 'calibrate',
+                                      progress, f'calibrate: grid {args.grid}, '
+                                      f'{args.samples} tip_measured frames per pose',
+                                      yaml_path=args.yaml)
+    except KeyboardInterrupt:
+        print(f'calibrate: interrupted; the poses measured so far are in {args.out}',
+              file=sys.stderr)
+        return 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())
