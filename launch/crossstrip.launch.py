@@ -1,15 +1,24 @@
 """
-Start crossstrip_ros: the hardware set-up (driver + kinematics + trajectory) or the testbed.
+Start crossstrip_ros: the hardware set-up, the simulated drives as processes, or the testbed.
 
   ros2 launch crossstrip_ros crossstrip.launch.py                       # real slides
   ros2 launch crossstrip_ros crossstrip.launch.py params_file:=/path/lab.yaml
-  ros2 launch crossstrip_ros crossstrip.launch.py testbed:=true         # simulated drives
+  ros2 launch crossstrip_ros crossstrip.launch.py sim:=true             # slide_sim + 3 nodes
+  ros2 launch crossstrip_ros crossstrip.launch.py testbed:=true         # all in one process
+
+``sim:=true`` starts a python-can-remote hub on 127.0.0.1:``hub_port``, ``slide_sim`` on it
+and the driver, kinematics and trajectory nodes as separate processes, the driver on the hub
+(``can_interface: remote``). Logs carry no ANSI colour codes unless ``colorized_output:=1``
+(they are often redirected to files).
 """
 
+import sys
+
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument
-from launch.conditions import IfCondition, UnlessCondition
-from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
+from launch.actions import DeclareLaunchArgument, ExecuteProcess, SetEnvironmentVariable, \
+    TimerAction
+from launch.conditions import IfCondition
+from launch.substitutions import LaunchConfiguration, PathJoinSubstitution, PythonExpression
 from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
 
@@ -19,15 +28,37 @@ PACKAGE = 'crossstrip_ros'
 def generate_launch_description():
     params_file = LaunchConfiguration('params_file')
     testbed = LaunchConfiguration('testbed')
-    hardware = [
-        Node(package=PACKAGE, executable=executable, name=name, parameters=[params_file],
-             output='screen', emulate_tty=True, condition=UnlessCondition(testbed))
-        for executable, name in (('driver', 'crossstrip_driver'),
-                                 ('kinematics', 'crossstrip_kinematics'),
-                                 ('trajectory', 'crossstrip_trajectory'))
+    sim = LaunchConfiguration('sim')
+    hub_port = LaunchConfiguration('hub_port')
+    hub_url = ['ws://127.0.0.1:', hub_port, '/']
+
+    def when(expression):
+        return IfCondition(PythonExpression(expression))
+
+    hardware = when(["'", testbed, "' != 'true' and '", sim, "' != 'true'"])
+    simulated = when(["'", sim, "' == 'true' and '", testbed, "' != 'true'"])
+    not_testbed = when(["'", testbed, "' != 'true'"])
+    nodes = [
+        Node(package=PACKAGE, executable='driver', name='crossstrip_driver',
+             parameters=[params_file], output='screen', condition=hardware),
+        Node(package=PACKAGE, executable='kinematics', name='crossstrip_kinematics',
+             parameters=[params_file], output='screen', condition=not_testbed),
+        Node(package=PACKAGE, executable='trajectory', name='crossstrip_trajectory',
+             parameters=[params_file], output='screen', condition=not_testbed),
+        Node(package=PACKAGE, executable='testbed', parameters=[params_file],
+             output='screen', condition=IfCondition(testbed)),
     ]
-    simulated = Node(package=PACKAGE, executable='testbed', parameters=[params_file],
-                     output='screen', emulate_tty=True, condition=IfCondition(testbed))
+    hub = ExecuteProcess(
+        cmd=[sys.executable, '-m', 'can_remote', '-i', 'virtual', '-c', 'crossstrip', '-H',
+             '127.0.0.1', '-p', hub_port], output='screen', condition=simulated)
+    # The hub listens within a second; the drives and the driver connect to it after.
+    on_hub = TimerAction(period=1.5, actions=[
+        Node(package=PACKAGE, executable='slide_sim', output='screen', condition=simulated,
+             arguments=['--interface', 'remote', '--channel', hub_url]),
+        Node(package=PACKAGE, executable='driver', name='crossstrip_driver', output='screen',
+             parameters=[params_file, {'can_interface': 'remote', 'can_channel': hub_url}],
+             condition=simulated),
+    ])
     return LaunchDescription([
         DeclareLaunchArgument(
             'params_file', description='parameter YAML for every node (ros__parameters)',
@@ -36,6 +67,16 @@ def generate_launch_description():
         DeclareLaunchArgument(
             'testbed', default_value='false',
             description='true: simulated drives and all nodes in one process (testbed)'),
-        *hardware,
-        simulated,
+        DeclareLaunchArgument(
+            'sim', default_value='false',
+            description='true: slide_sim and the three nodes as processes on a loopback hub'),
+        DeclareLaunchArgument('hub_port', default_value='29536',
+                              description='port of the loopback CAN hub (sim:=true)'),
+        DeclareLaunchArgument('colorized_output', default_value='0',
+                              description="1: ANSI colours in the nodes' logs"),
+        SetEnvironmentVariable('RCUTILS_COLORIZED_OUTPUT',
+                               LaunchConfiguration('colorized_output')),
+        *nodes,
+        hub,
+        on_hub,
     ])

@@ -2,7 +2,7 @@
 The launch file, checked statically (launch and launch_ros do not install from PyPI).
 
 It must parse, name only executables the package installs, hand every node the params file,
-and switch between the hardware set-up and the testbed.
+and switch between the hardware set-up, the simulated drives as processes and the testbed.
 """
 
 import ast
@@ -37,23 +37,35 @@ def test_launch_file_parses_and_defines_the_entry_point():
 def test_every_node_is_an_installed_executable_with_the_params_file():
     tree = ast.parse(LAUNCH.read_text())
     arguments = [call.args[0].value for call in calls(tree, 'DeclareLaunchArgument')]
-    assert arguments == ['params_file', 'testbed']
-    # Executables: string literals given to Node(executable=...) directly or via the loop.
-    literals = {c.value for c in ast.walk(tree) if isinstance(c, ast.Constant)
-                and isinstance(c.value, str)}
+    assert arguments == ['params_file', 'testbed', 'sim', 'hub_port', 'colorized_output']
     nodes = calls(tree, 'Node')
-    assert len(nodes) == 2
-    named = {'driver', 'kinematics', 'trajectory', 'testbed'}
-    assert named <= literals and named <= installed_executables()
+    executables = [keyword(node, 'executable').value for node in nodes]
+    assert sorted(executables) == ['driver', 'driver', 'kinematics', 'slide_sim', 'testbed',
+                                   'trajectory']
+    assert set(executables) <= installed_executables()
     for node in nodes:
+        assert keyword(node, 'condition') is not None
+        if keyword(node, 'executable').value == 'slide_sim':
+            continue
         parameters = keyword(node, 'parameters')
         assert isinstance(parameters, ast.List)
-        assert [getattr(p, 'id', None) for p in parameters.elts] == ['params_file']
-        assert keyword(node, 'condition') is not None
+        assert getattr(parameters.elts[0], 'id', None) == 'params_file'
     assigned = {t.id: n.value for n in ast.walk(tree) if isinstance(n, ast.Assign)
                 for t in n.targets if isinstance(t, ast.Name)}
     config = assigned['params_file']
     assert config.func.id == 'LaunchConfiguration' and config.args[0].value == 'params_file'
+
+
+def test_no_ansi_colours_by_default_and_sim_runs_on_a_loopback_hub():
+    text = LAUNCH.read_text()
+    assert 'emulate_tty' not in text
+    assert "SetEnvironmentVariable('RCUTILS_COLORIZED_OUTPUT'" in text
+    assert "'colorized_output', default_value='0'" in text
+    # The hub, the drives and the driver on it: loopback only.
+    assert "'-m', 'can_remote', '-i', 'virtual'" in text and "'-H',\n             '127.0.0.1'" \
+        in text
+    assert "{'can_interface': 'remote', 'can_channel': hub_url}" in text
+    assert "hub_url = ['ws://127.0.0.1:', hub_port, '/']" in text
 
 
 def test_default_params_file_is_the_shipped_one():

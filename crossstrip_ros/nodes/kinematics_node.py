@@ -71,6 +71,14 @@ class KinematicsNode(Node):
         self._build_messages()
         self.create_subscription(JointState, 'joint_states', self._on_joint_state,
                                  qos.SENSOR_STREAM)
+        m = self.model
+        self.get_logger().info(
+            f"publishing backbone ({self.values['backbone_points']} poses), tip_pose and "
+            f"backbone_markers in {self.values['base_frame']} from joint_states "
+            f"({', '.join(self.joint_names)}), at most {self.values['max_rate']:g} Hz; model "
+            f'L {m.length} m, d {m.sheath_inner_diameter} m, length_change {m.length_change}, '
+            f'q1_offset {m.q1_offset} m, q2_offset {m.q2_offset} m, base_rotation '
+            f'{m.base_rotation} rad')
 
     def _on_joint_state(self, msg):
         try:
@@ -156,7 +164,8 @@ class KinematicsNode(Node):
         return self._markers
 
     def close(self):
-        """Nothing to release."""
+        """Say that the node stops (nothing to release)."""
+        self.get_logger().info('stopped')
 
 
 def main(argv=None):
