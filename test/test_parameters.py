@@ -48,12 +48,3 @@ def test_bad_parameter_is_one_clear_error(context, node_name, name, value, kind)
         node.destroy_node()
     text = str(error.value)
     assert name in text and '\n' not in text.strip()
-
-
-def test_read_only_parameters_refuse_ros2_param_set(context):
-    node = kinematics_node.KinematicsNode(context=context)
-    try:
-        result = node.set_parameters([Parameter('backbone_points', value=10)])[0]
-        assert not result.successful and 'read-only' in result.reason.lower()
-    finally:
-        node.destroy_node()

@@ -59,15 +59,17 @@ class Lab:
 
     def ready(self):
         self.wait_state('ready')
-        # The trajectory node hears driver_state on its own; ask it with a goal it rejects
-        # for no other reason than being out of the bending plane.
+        # The trajectory node hears driver_state and joint_states on its own; ask it with an
+        # unreachable goal: 'unreachable' is checked only after the driver is ready and its
+        # joint states are current, so that rejection says the node's view has caught up.
         assert self.until(lambda: self.client.goals.get_subscription_count() > 0)
-        deadline = time.monotonic() + 10.0
+        deadline = time.monotonic() + 20.0
         while time.monotonic() < deadline:
-            probe = self.client.send_goal(0.0, 0.07, y=0.01)
+            probe = self.client.send_goal(0.0, 0.2)
             assert self.until(lambda: self.client.terminal(probe) is not None)
-            if 'out of the bending plane' in values(self.client.terminal(probe))['reason']:
+            if values(self.client.terminal(probe))['reason'].startswith('unreachable'):
                 return self
+            self.until(lambda: False, 0.2)       # between probes: give discovery its time
         raise AssertionError('the trajectory node never saw the driver ready')
 
     def rejects_with(self, reason, timeout=20.0):

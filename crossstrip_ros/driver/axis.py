@@ -246,6 +246,22 @@ class Axis:
                            self._warn, self._reset_sent)
         self._submit('boot', setup.run)
 
+    def set_profile(self, config):
+        """
+        Take ``config``'s motion profile (velocity, accelerations) and write it to the drive.
+
+        Return the Future of the SDO writes, or None when the drive is not configured yet
+        (its next boot writes the new profile).
+        """
+        self.config = config
+        with self._lock:
+            self.progress.set_profile(config.velocity, config.acceleration, config.deceleration)
+        if not self.operational:
+            return None
+        setup = DriveSetup(self.node, config, self.master, self._bootup, self._started,
+                           self._warn)
+        return self._worker.submit(setup.write_profile)
+
     def _set_mode(self, mode):
         setup = DriveSetup(self.node, self.config, self.master, self._bootup, self._started,
                            self._warn)

@@ -73,6 +73,22 @@ class BusWatch(can.Listener):
             time.sleep(0.05)
 
 
+def profile_errors(writes, timeout):
+    """
+    Wait for the profile writes of :meth:`SlideMaster.set_profile`; return why any failed.
+
+    '' when all succeeded; else the drive may hold part of the new profile (its next boot
+    writes all of it).
+    """
+    errors = []
+    for joint, write in writes:
+        try:
+            write.result(timeout)
+        except Exception as error:      # noqa: B902 - SDO, CAN and timeout errors alike
+            errors.append(f'{joint}: {error or type(error).__name__}')
+    return '; '.join(errors)
+
+
 class SlideMaster:
     """
     Boot, configure, enable, home, move and supervise the slide drives.
@@ -330,6 +346,17 @@ class SlideMaster:
         self._phase = _Phase.BOOTING if any(axis.busy for axis in self.axes) \
             else _Phase.ENABLING
         return True, 'recovering'
+
+    def set_profile(self, axes):
+        """
+        Take the motion profiles of ``axes`` (AxisConfigs, in axis order) and write them.
+
+        Return the writes under way as (joint, Future) pairs, see :func:`profile_errors`;
+        a drive not configured yet gets the new profile at its boot.
+        """
+        writes = [(axis.config.joint, axis.set_profile(config))
+                  for axis, config in zip(self.axes, axes)]
+        return [(joint, write) for joint, write in writes if write is not None]
 
     @property
     def joints(self):

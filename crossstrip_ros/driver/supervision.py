@@ -103,9 +103,14 @@ class ProgressWatch:
 
     def __init__(self, velocity, acceleration, deceleration, epsilon, slack):
         self.epsilon = epsilon
-        self.move_within = (2.0 * epsilon / acceleration) ** 0.5 + slack
-        self.approach_within = self.move_within + velocity / deceleration
+        self.slack = slack
+        self.set_profile(velocity, acceleration, deceleration)
         self.clear()
+
+    def set_profile(self, velocity, acceleration, deceleration):
+        """Take a new motion profile; the set-point watched so far stays."""
+        self.move_within = (2.0 * self.epsilon / acceleration) ** 0.5 + self.slack
+        self.approach_within = self.move_within + velocity / deceleration
 
     def clear(self):
         """No set-point to watch (reached, halted, homing)."""

@@ -17,13 +17,15 @@ from crossstrip_ros.cia402.statemachine import State
 from crossstrip_ros.driver import AxisConfig, MasterConfig, SlideMaster
 from crossstrip_ros.driver.commands import parse_joint_command, parse_trajectory, \
     TrajectoryPlayer
+from crossstrip_ros.driver.master import profile_errors
 from crossstrip_ros.driver.session import default_path, SessionRecord
 from crossstrip_ros.driver.state import DriverState
 from crossstrip_ros.nodes import qos
 from crossstrip_ros.nodes.lifecycle import run, StartupError
-from crossstrip_ros.nodes.parameters import declare_all, ParameterSpec
+from crossstrip_ros.nodes.parameters import declare_all, ParameterSpec, settable
 from crossstrip_ros.resources import shared_file
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 import rclpy.logging
 from rclpy.node import Node
@@ -59,11 +61,11 @@ PARAMETERS = (
     ParameterSpec('offsets', [0.0, 0.035], 'joint value (m) at zero counts of each axis'),
     ParameterSpec('q1_limits', [-0.004, 0.004], 'limits of the first joint (m)'),
     ParameterSpec('q2_limits', [0.020, 0.050], 'limits of the second joint (m)'),
-    ParameterSpec('profile_velocity', [0.01, 0.01], 'profile velocity of each axis (m/s)'),
-    ParameterSpec('profile_acceleration', [0.1, 0.1], 'profile acceleration of each axis '
-                  '(m/s^2)'),
-    ParameterSpec('profile_deceleration', [0.1, 0.1], 'profile deceleration of each axis '
-                  '(m/s^2)'),
+    settable('profile_velocity', [0.01, 0.01], 'profile velocity of each axis (m/s)'),
+    settable('profile_acceleration', [0.1, 0.1], 'profile acceleration of each axis '
+             '(m/s^2)'),
+    settable('profile_deceleration', [0.1, 0.1], 'profile deceleration of each axis '
+             '(m/s^2)'),
     ParameterSpec('home_on_start', True, 'home both axes once they are enabled at start'),
     ParameterSpec('homing_method', 35, 'CiA 402 homing method (0x6098) of both axes; 0: none '
                   '(absolute encoders)', -128, 127),
@@ -89,10 +91,11 @@ PARAMETERS = (
                   0.1, 3600.0),
     ParameterSpec('session_file', '', 'record of how the driver last stopped; '
                   "'' = $ROS_HOME/crossstrip_ros/<node>@<interface>-<channel>.session.yaml"),
-    ParameterSpec('state_rate', 100.0, 'joint_states rate and control cycle (Hz)', 1.0, 2000.0),
-    ParameterSpec('diagnostics_rate', 1.0, 'diagnostics rate (Hz); also sent on every change',
-                  0.01, 100.0),
+    settable('state_rate', 100.0, 'joint_states rate and control cycle (Hz)', 1.0, 2000.0),
+    settable('diagnostics_rate', 1.0, 'diagnostics rate (Hz); also sent on every change',
+             0.01, 100.0),
 )
+_PROFILE = ('profile_velocity', 'profile_acceleration', 'profile_deceleration')
 _LEVELS = {DriverState.READY: DiagnosticStatus.OK, DriverState.STARTING: DiagnosticStatus.WARN,
            DriverState.HOMING: DiagnosticStatus.WARN, DriverState.HALTED: DiagnosticStatus.WARN,
            DriverState.FAULT: DiagnosticStatus.ERROR, DriverState.STOPPED: DiagnosticStatus.STALE}
@@ -183,9 +186,12 @@ class DriverNode(Node):
         self.create_service(Trigger, '~/recover',
                             self._service(self.master.recover, 'recover'),
                             callback_group=services)
-        self.create_timer(1.0 / self.values['state_rate'], self._on_cycle, callback_group=cycle)
-        self.create_timer(1.0 / self.values['diagnostics_rate'], self._on_diagnostics_timer,
-                          callback_group=cycle)
+        self._cycle_timer = self.create_timer(1.0 / self.values['state_rate'], self._on_cycle,
+                                              callback_group=cycle)
+        self._diagnostics_timer = self.create_timer(1.0 / self.values['diagnostics_rate'],
+                                                    self._on_diagnostics_timer,
+                                                    callback_group=cycle)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
         self.master.start()
         self.get_logger().info(
             f'booting drives {list(self.values["node_ids"])} on {config.can_interface}:'
@@ -193,6 +199,27 @@ class DriverNode(Node):
             f'q2 {list(self.values["q2_limits"])} m; homing method '
             f'{self.values["homing_method"]}'
             + (f'; {unclean}: not homing by itself' if unclean else ''))
+
+    def _on_set_parameters(self, parameters):
+        """Check run-time changes by the start-up rules; write a new profile to the drives."""
+        values = dict(self.values, **{p.name: p.value for p in parameters})
+        try:
+            config = master_config(values)
+        except ValueError as error:
+            return SetParametersResult(successful=False, reason=str(error))
+        if any(p.name in _PROFILE for p in parameters):
+            with self._lock:
+                writes = self.master.set_profile(config.axes)
+            error = profile_errors(writes, timeout=2.0 * config.sdo_timeout * len(_PROFILE))
+            if error:
+                return SetParametersResult(successful=False, reason=f'writing the profile to '
+                                                                    f'the drives failed: {error}')
+        self._cycle_timer.timer_period_ns = round(1e9 / values['state_rate'])
+        self._diagnostics_timer.timer_period_ns = round(1e9 / values['diagnostics_rate'])
+        self.values = values
+        self.get_logger().info('parameters set: ' + ', '.join(
+            f'{p.name} = {p.value!r}' for p in parameters))
+        return SetParametersResult(successful=True)
 
     # -- commands -------------------------------------------------------------------------
 

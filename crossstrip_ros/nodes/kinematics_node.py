@@ -11,10 +11,11 @@ from crossstrip_ros.kinematics.shapes import poses, quaternion_about_y
 from crossstrip_ros.nodes import qos
 from crossstrip_ros.nodes.lifecycle import run
 from crossstrip_ros.nodes.parameters import declare_all, model_from, ParameterSpec, \
-    ROBOT_PARAMETERS
+    ROBOT_PARAMETERS, settable
 from crossstrip_ros.validation import is_finite_number
 from geometry_msgs.msg import Point, PoseStamped
 from nav_msgs.msg import Path
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import Marker, MarkerArray
@@ -39,10 +40,10 @@ PARAMETERS = ROBOT_PARAMETERS + (
     ParameterSpec('disc_thickness', 0.00128, 'thickness of the discs (m)', 1e-6, 1.0),
     ParameterSpec('base_frame', 'crossstrip_base', 'frame of every output'),
     ParameterSpec('joint_names', ['q1', 'q2'], 'names of q1 and q2 in joint_states'),
-    ParameterSpec('backbone_points', 50, 'poses in the backbone path (s = 0 ... L inclusive)', 2,
-                  100000),
-    ParameterSpec('max_rate', 100.0, 'at most this many outputs per second (Hz)', 0.01,
-                  100000.0),
+    settable('backbone_points', 50, 'poses in the backbone path (s = 0 ... L inclusive)', 2,
+             100000),
+    settable('max_rate', 100.0, 'at most this many outputs per second (Hz)', 0.01,
+             100000.0),
 )
 
 
@@ -71,6 +72,7 @@ class KinematicsNode(Node):
         self._build_messages()
         self.create_subscription(JointState, 'joint_states', self._on_joint_state,
                                  qos.SENSOR_STREAM)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
         m = self.model
         self.get_logger().info(
             f"publishing backbone ({self.values['backbone_points']} poses), tip_pose and "
@@ -79,6 +81,16 @@ class KinematicsNode(Node):
             f'L {m.length} m, d {m.sheath_inner_diameter} m, length_change {m.length_change}, '
             f'q1_offset {m.q1_offset} m, q2_offset {m.q2_offset} m, base_rotation '
             f'{m.base_rotation} rad')
+
+    def _on_set_parameters(self, parameters):
+        """Apply a new rate or number of backbone poses (ranges checked by their descriptors)."""
+        for parameter in parameters:
+            self.values[parameter.name] = parameter.value
+        self._min_period = 1.0 / self.values['max_rate']
+        self._build_messages()
+        self.get_logger().info('parameters set: ' + ', '.join(
+            f'{p.name} = {p.value!r}' for p in parameters))
+        return SetParametersResult(successful=True)
 
     def _on_joint_state(self, msg):
         try:

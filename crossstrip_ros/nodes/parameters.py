@@ -31,7 +31,13 @@ class ParameterSpec:
     def usage(self):
         """Return one line for --help."""
         bounds = f' [{self.low} ... {self.high}]' if self.low is not None else ''
-        return f'  {self.name} (default {self.default!r}){bounds}: {self.description}'
+        settable = '' if self.read_only else ' (settable while running)'
+        return f'  {self.name} (default {self.default!r}){bounds}{settable}: {self.description}'
+
+
+def settable(name, default, description, low=None, high=None):
+    """Return the spec of a parameter that may be set while the node runs."""
+    return ParameterSpec(name, default, description, low, high, read_only=False)
 
 
 def declare_all(node, specs):

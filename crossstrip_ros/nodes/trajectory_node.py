@@ -12,12 +12,13 @@ from crossstrip_ros.driver.state import DriverState
 from crossstrip_ros.nodes import qos
 from crossstrip_ros.nodes.lifecycle import run
 from crossstrip_ros.nodes.parameters import declare_all, model_from, ParameterSpec, \
-    ROBOT_PARAMETERS
+    ROBOT_PARAMETERS, settable
 from crossstrip_ros.trajectory import goal_id_from_stamp, GoalExecutor, Settings, TipGoal
 from crossstrip_ros.trajectory.goals import ERROR
 from crossstrip_ros.validation import is_finite_number
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.time import Time
@@ -45,34 +46,50 @@ PARAMETERS = ROBOT_PARAMETERS + (
     ParameterSpec('joint_names', ['q1', 'q2'], 'names of q1 and q2'),
     ParameterSpec('q1_limits', [-0.004, 0.004], 'q1 limits for the inverse kinematics (m)'),
     ParameterSpec('q2_limits', [0.020, 0.050], 'q2 limits for the inverse kinematics (m)'),
-    ParameterSpec('dither_enabled', True, 'run the hysteresis dither after each move'),
-    ParameterSpec('dither_amplitude', 0.001, 'dither amplitude on q1 (m)', 0.0, 0.1),
-    ParameterSpec('dither_cycles', 5, 'dither cycles', 0, 1000),
-    ParameterSpec('position_tolerance', 2e-6, 'arrived when every joint is this close (m)',
-                  1e-9, 0.01),
-    ParameterSpec('velocity_tolerance', 1e-4, 'and moves slower than this (m/s)', 0.0, 1.0),
-    ParameterSpec('settle_time', 0.0, 'for this long (s)', 0.0, 10.0),
-    ParameterSpec('goal_timeout', 60.0, 'abort a goal not done within this time (s)', 0.01,
-                  3600.0),
-    ParameterSpec('joint_states_timeout', 0.5, 'abort when joint states stop this long (s)',
-                  0.01, 60.0),
-    ParameterSpec('unreachable_policy', 'reject', "unreachable goals: 'reject' or 'nearest' "
-                  '(move to the nearest reachable point)'),
-    ParameterSpec('out_of_plane_tolerance', 0.001, 'largest |y| of a goal (m)', 0.0, 1.0),
-    ParameterSpec('closed_loop', False, 'after the move and the dither, correct the joints from '
-                  'tip_measured until the measured in-plane error is within the tolerance'),
-    ParameterSpec('closed_loop_tolerance', 0.0002, 'closed loop: the averaged measured in-plane '
-                  'error to reach (m)', 1e-6, 0.1),
-    ParameterSpec('closed_loop_iterations', 8, 'closed loop: corrections before aborting', 1,
-                  100),
-    ParameterSpec('closed_loop_samples', 15, 'tip_measured frames averaged per measurement '
-                  '(open and closed loop)', 1, 1000),
-    ParameterSpec('closed_loop_timeout', 1.0, 'no fresh tip_measured for this long: closed loop '
-                  'aborts, open loop reports no measurement (s)', 0.01, 60.0),
-    ParameterSpec('closed_loop_outlier', 0.002, 'a frame this far from the median of the '
-                  'frames is an outlier, dropped (m)', 1e-5, 1.0),
+    settable('dither_enabled', True, 'run the hysteresis dither after each move'),
+    settable('dither_amplitude', 0.001, 'dither amplitude on q1 (m)', 0.0, 0.1),
+    settable('dither_cycles', 5, 'dither cycles', 0, 1000),
+    settable('position_tolerance', 2e-6, 'arrived when every joint is this close (m)',
+             1e-9, 0.01),
+    settable('velocity_tolerance', 1e-4, 'and moves slower than this (m/s)', 0.0, 1.0),
+    settable('settle_time', 0.0, 'for this long (s)', 0.0, 10.0),
+    settable('goal_timeout', 60.0, 'abort a goal not done within this time (s)', 0.01,
+             3600.0),
+    settable('joint_states_timeout', 0.5, 'abort when joint states stop this long (s)',
+             0.01, 60.0),
+    settable('unreachable_policy', 'reject', "unreachable goals: 'reject' or 'nearest' "
+             '(move to the nearest reachable point)'),
+    settable('out_of_plane_tolerance', 0.001, 'largest |y| of a goal (m)', 0.0, 1.0),
+    settable('closed_loop', False, 'after the move and the dither, correct the joints from '
+             'tip_measured until the measured in-plane error is within the tolerance'),
+    settable('closed_loop_tolerance', 0.0002, 'closed loop: the averaged measured in-plane '
+             'error to reach (m)', 1e-6, 0.1),
+    settable('closed_loop_iterations', 8, 'closed loop: corrections before aborting', 1,
+             100),
+    settable('closed_loop_samples', 15, 'tip_measured frames averaged per measurement '
+             '(open and closed loop)', 1, 1000),
+    settable('closed_loop_timeout', 1.0, 'no fresh tip_measured for this long: closed loop '
+             'aborts, open loop reports no measurement (s)', 0.01, 60.0),
+    settable('closed_loop_outlier', 0.002, 'a frame this far from the median of the '
+             'frames is an outlier, dropped (m)', 1e-5, 1.0),
 )
 _LEVELS = {0: DiagnosticStatus.OK, 1: DiagnosticStatus.WARN, 2: DiagnosticStatus.ERROR}
+
+
+RUN_TIME = tuple(spec.name for spec in PARAMETERS if not spec.read_only)
+_SETTINGS = ('q1_limits', 'q2_limits', 'base_frame', 'out_of_plane_tolerance', 'dither_enabled',
+             'dither_amplitude', 'dither_cycles', 'position_tolerance', 'velocity_tolerance',
+             'settle_time', 'goal_timeout', 'joint_states_timeout', 'unreachable_policy',
+             'closed_loop', 'closed_loop_tolerance', 'closed_loop_iterations',
+             'closed_loop_samples', 'closed_loop_timeout', 'closed_loop_outlier')
+
+
+def settings_from(values):
+    """Return the executor's Settings of the parameter values (ValueError if inconsistent)."""
+    settings = {name: values[name] for name in _SETTINGS}
+    settings['q1_limits'], settings['q2_limits'] = (tuple(values['q1_limits']),
+                                                    tuple(values['q2_limits']))
+    return Settings(**settings)
 
 
 def _text(value):
@@ -99,19 +116,7 @@ class TrajectoryNode(Node):
             raise ValueError(f'parameter q2_limits must lie within [q2_offset, q2_offset + '
                              f'length], got {list(v["q2_limits"])}')
         model = model_from(v)
-        settings = Settings(
-            q1_limits=tuple(v['q1_limits']), q2_limits=tuple(v['q2_limits']),
-            base_frame=v['base_frame'], out_of_plane_tolerance=v['out_of_plane_tolerance'],
-            dither_enabled=v['dither_enabled'], dither_amplitude=v['dither_amplitude'],
-            dither_cycles=v['dither_cycles'], position_tolerance=v['position_tolerance'],
-            velocity_tolerance=v['velocity_tolerance'], settle_time=v['settle_time'],
-            goal_timeout=v['goal_timeout'], joint_states_timeout=v['joint_states_timeout'],
-            unreachable_policy=v['unreachable_policy'], closed_loop=v['closed_loop'],
-            closed_loop_tolerance=v['closed_loop_tolerance'],
-            closed_loop_iterations=v['closed_loop_iterations'],
-            closed_loop_samples=v['closed_loop_samples'],
-            closed_loop_timeout=v['closed_loop_timeout'],
-            closed_loop_outlier=v['closed_loop_outlier'])
+        settings = settings_from(v)
         self.goals = GoalExecutor(model, settings)
         self.goal_status = self.create_publisher(DiagnosticStatus, 'goal_status',
                                                  qos.GOAL_STATUS)
@@ -126,6 +131,7 @@ class TrajectoryNode(Node):
             event_callbacks=SubscriptionEventCallbacks(liveliness=self._on_driver_liveliness))
         self.create_service(Trigger, '~/cancel', self._on_cancel)
         self.create_timer(0.02, self._on_tick)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
         dither = (f"dither q1 +/-{v['dither_amplitude']} m x {v['dither_cycles']}"
                   if v['dither_enabled'] and v['dither_cycles'] > 0 else 'no dither')
         loop = (f"closed loop on tip_measured to {v['closed_loop_tolerance']} m (at most "
@@ -135,6 +141,19 @@ class TrajectoryNode(Node):
             f"tip goals in {v['base_frame']}: IK within q1 {list(v['q1_limits'])} m, q2 "
             f"{list(v['q2_limits'])} m, {dither}, {loop}, unreachable: "
             f"{v['unreachable_policy']}; waiting for the driver (driver_state)")
+
+    def _on_set_parameters(self, parameters):
+        """Check run-time changes by the start-up rules; they apply from the next goal on."""
+        values = dict(self.values, **{p.name: p.value for p in parameters})
+        try:
+            settings = settings_from(values)
+        except ValueError as error:
+            return SetParametersResult(successful=False, reason=str(error))
+        self.values = values
+        self.goals.reconfigure(settings)
+        self.get_logger().info('parameters set: ' + ', '.join(
+            f'{p.name} = {p.value!r}' for p in parameters) + ' (from the next goal on)')
+        return SetParametersResult(successful=True)
 
     def _apply(self, result):
         statuses, set_point = result

@@ -93,6 +93,13 @@ class GoalExecutor:
         self._tracker_seen = None    # when the last tip_measured frame came
         self._averager = TipAverager(settings.closed_loop_samples, settings.closed_loop_outlier)
 
+    def reconfigure(self, settings):
+        """Take new settings; the active goal keeps its plan, the next goal uses them."""
+        self.settings = settings
+        since = self._averager.since       # a measurement under way starts again, same moment
+        self._averager = TipAverager(settings.closed_loop_samples, settings.closed_loop_outlier)
+        self._averager.since = since
+
     @property
     def driver_ready(self):
         """Return True while the driver says it is ready for motion."""

@@ -1,0 +1,200 @@
+"""
+Run-time parameters, as ``ros2 param set`` sets them: checked by the start-up rules.
+
+Per settable parameter a valid value takes effect and an invalid one is refused with the
+reason (leaving the old value); every other parameter is read-only.
+"""
+
+from crossstrip_ros.cia402 import objects as od
+from crossstrip_ros.kinematics import CrossStripModel
+from crossstrip_ros.nodes import driver_node, kinematics_node, trajectory_node
+from crossstrip_ros.testing import sdo_writes
+from crossstrip_ros.trajectory.executor import GoalExecutor, Settings
+from crossstrip_ros.trajectory.goals import TipGoal
+import pytest
+import rclpy
+from rclpy.parameter import Parameter
+
+MODEL = CrossStripModel()
+
+# Settable parameter -> (a valid value, an invalid value, words of the refusal).
+TRAJECTORY = {
+    'dither_enabled': (False, 'yes', 'type'),
+    'dither_amplitude': (0.002, 0.5, 'out of range'),
+    'dither_cycles': (2, 1001, 'out of range'),
+    'position_tolerance': (1e-5, 0.0, 'out of range'),
+    'velocity_tolerance': (1e-3, 2.0, 'out of range'),
+    'settle_time': (0.1, -1.0, 'out of range'),
+    'goal_timeout': (10.0, 0.0, 'out of range'),
+    'joint_states_timeout': (1.0, 100.0, 'out of range'),
+    'unreachable_policy': ('nearest', 'closest', "'reject' or 'nearest'"),
+    'out_of_plane_tolerance': (0.002, float('nan'), 'out of range'),
+    'closed_loop': (True, 1, 'type'),
+    'closed_loop_tolerance': (0.0005, 0.0, 'out of range'),
+    'closed_loop_iterations': (3, 0, 'out of range'),
+    'closed_loop_samples': (30, 0, 'out of range'),
+    'closed_loop_timeout': (2.0, 0.0, 'out of range'),
+    'closed_loop_outlier': (0.003, 0.0, 'out of range'),
+}
+KINEMATICS = {'backbone_points': (7, 1, 'out of range'),
+              'max_rate': (5.0, 0.0, 'out of range')}
+DRIVER = {'profile_velocity': ([0.02, 0.005], [-0.01, 0.01], 'q1: velocity must be'),
+          'profile_acceleration': ([0.2, 0.3], [0.1], 'one value per joint'),
+          'profile_deceleration': ([0.4, 0.5], [0.1, float('inf')], 'q2: deceleration'),
+          'state_rate': (50.0, 0.5, 'out of range'),
+          'diagnostics_rate': (4.0, 1000.0, 'out of range')}
+NODES = {'driver': (driver_node.PARAMETERS, DRIVER),
+         'kinematics': (kinematics_node.PARAMETERS, KINEMATICS),
+         'trajectory': (trajectory_node.PARAMETERS, TRAJECTORY)}
+
+
+@pytest.fixture
+def context():
+    made = rclpy.Context()
+    rclpy.init(context=made)
+    yield made
+    rclpy.try_shutdown(context=made)
+
+
+@pytest.fixture
+def trajectory(context):
+    node = trajectory_node.TrajectoryNode(context=context)
+    yield node
+    node.destroy_node()
+
+
+def set_one(node, name, value):
+    return node.set_parameters([Parameter(name, value=value)])[0]
+
+
+@pytest.mark.parametrize('node_name', sorted(NODES))
+def test_exactly_the_documented_parameters_are_settable(node_name):
+    specs, settable = NODES[node_name]
+    assert {spec.name for spec in specs if not spec.read_only} == set(settable)
+
+
+def test_every_other_parameter_is_read_only(context, trajectory):
+    kinematics = kinematics_node.KinematicsNode(context=context)
+    try:
+        for node, specs in ((trajectory, trajectory_node.PARAMETERS),
+                            (kinematics, kinematics_node.PARAMETERS)):
+            for spec in specs:
+                if spec.read_only:
+                    result = set_one(node, spec.name, spec.default)
+                    assert not result.successful, spec.name
+                    assert result.reason == f'Trying to set a read-only parameter: {spec.name}.'
+    finally:
+        kinematics.destroy_node()
+
+
+@pytest.mark.parametrize('name', sorted(TRAJECTORY))
+def test_trajectory_parameter_set_while_running(trajectory, name):
+    valid, invalid, refusal = TRAJECTORY[name]
+    before = getattr(trajectory.goals.settings, name)
+    result = set_one(trajectory, name, invalid)
+    assert not result.successful and refusal in result.reason
+    assert getattr(trajectory.goals.settings, name) == before
+    assert set_one(trajectory, name, valid).successful
+    assert getattr(trajectory.goals.settings, name) == valid
+    assert trajectory.get_parameter(name).value == valid
+
+
+def test_new_settings_apply_from_the_next_goal():
+    executor = GoalExecutor(MODEL, Settings())
+    executor.on_driver_state(True, '', 0.0)
+    executor.on_joint_state(0.0, 0.03, 0.0, 0.0, 0.0)
+    x, z = MODEL.tip(0.001, 0.03)
+    executor.submit(TipGoal('1.0', x, 0.0, z, ''), 0.0)
+    executor.reconfigure(Settings(dither_cycles=2, dither_amplitude=0.0005))
+    assert len(executor._active.set_points) == 1 + 2 * 5 + 1     # the running goal's plan
+    executor.submit(TipGoal('2.0', x, 0.0, z, ''), 0.1)
+    points = executor._active.set_points
+    assert len(points) == 1 + 2 * 2 + 1
+    assert [q1 for q1, _ in points[1:3]] == pytest.approx([0.0015, 0.0005])
+
+
+@pytest.fixture
+def kinematics(rig):
+    run = rig('kinematics')
+    client = run.client
+    publisher = client.publish_joint_state(['q1', 'q2'], [0.0, 0.03], sec=1)
+    assert run.until(lambda: publisher.get_subscription_count() > 0)
+    client.publish_joint_state(['q1', 'q2'], [0.0, 0.03], sec=2)
+    assert run.until(lambda: client.paths)
+    return run
+
+
+def test_backbone_points_set_while_running(kinematics):
+    node, client = kinematics.node, kinematics.client
+    result = set_one(node, 'backbone_points', 1)
+    assert not result.successful and 'out of range' in result.reason
+    assert set_one(node, 'backbone_points', 7).successful
+    client.publish_joint_state(['q1', 'q2'], [0.002, 0.04], sec=3)
+    assert kinematics.until(lambda: client.paths[-1].header.stamp.sec == 3)
+    assert len(client.paths[-1].poses) == 7
+    assert len(client.markers[-1].markers[0].points) == 7
+    assert (client.paths[-1].poses[-1].pose.position.x,
+            client.paths[-1].poses[-1].pose.position.z) == pytest.approx(MODEL.tip(0.002, 0.04))
+
+
+def test_max_rate_set_while_running(kinematics):
+    node, client = kinematics.node, kinematics.client
+    result = set_one(node, 'max_rate', 0.0)
+    assert not result.successful and 'out of range' in result.reason
+    assert set_one(node, 'max_rate', 5.0).successful        # at most one per 0.2 s of stamps
+    for nanosec in (0, 100_000_000, 210_000_000):
+        client.publish_joint_state(['q1', 'q2'], [0.0, 0.03], sec=10, nanosec=nanosec)
+    client.publish_joint_state(['q1', 'q2'], [0.0, 0.03], sec=11)
+    assert kinematics.until(lambda: client.paths[-1].header.stamp.sec == 11)
+    stamps = [(p.header.stamp.sec, p.header.stamp.nanosec) for p in client.paths]
+    assert stamps[-3:] == [(10, 0), (10, 210_000_000), (11, 0)]
+
+
+@pytest.fixture
+def driver(rig):
+    return rig('driver').ready()
+
+
+def test_driver_read_only_parameters(driver):
+    for spec in driver_node.PARAMETERS:
+        if spec.read_only:
+            result = set_one(driver.node, spec.name, spec.default)
+            assert result.reason == f'Trying to set a read-only parameter: {spec.name}.'
+
+
+@pytest.mark.parametrize('name, index', [('profile_velocity', od.PROFILE_VELOCITY),
+                                         ('profile_acceleration', od.PROFILE_ACCELERATION),
+                                         ('profile_deceleration', od.PROFILE_DECELERATION)])
+def test_driver_profile_set_while_running_is_written_to_the_drives(driver, name, index):
+    valid, invalid, refusal = DRIVER[name]
+    written = [len(sdo_writes(driver.recorder, node_id)) for node_id in (1, 2)]
+    result = set_one(driver.node, name, invalid)
+    assert not result.successful and refusal in result.reason
+    assert [len(sdo_writes(driver.recorder, node_id)) for node_id in (1, 2)] == written
+    assert set_one(driver.node, name, valid).successful
+    for node_id, drive, value, before in zip((1, 2), driver.drives, valid, written):
+        counts = round(value * 1e6)               # counts per metre: 1e6
+        assert (index, 0, counts) in sdo_writes(driver.recorder, node_id)[before:]
+        assert drive.value(index) == counts
+    # And the drives move by it: a q2 move at the new profile still ends where commanded.
+    driver.client.send_joints(['q1', 'q2'], [0.0, 0.04])
+    assert driver.until(lambda: driver.client.joint_states and list(
+        driver.client.joint_states[-1].position) == pytest.approx([0.0, 0.04], abs=1e-9),
+        timeout=20.0)
+
+
+@pytest.mark.parametrize('name, timer', [('state_rate', '_cycle_timer'),
+                                         ('diagnostics_rate', '_diagnostics_timer')])
+def test_driver_rates_set_while_running(driver, name, timer):
+    valid, invalid, refusal = DRIVER[name]
+    result = set_one(driver.node, name, invalid)
+    assert not result.successful and refusal in result.reason
+    assert set_one(driver.node, name, valid).successful
+    assert getattr(driver.node, timer).timer_period_ns == round(1e9 / valid)
+    if name == 'state_rate':
+        states = driver.client.joint_states
+        start = len(states)
+        driver.for_bus_time(1.0)
+        stamps = [s.header.stamp.sec + s.header.stamp.nanosec * 1e-9
+                  for s in list(states)[start:]]
+        assert 35.0 < (len(stamps) - 1) / (stamps[-1] - stamps[0]) < 60.0
