@@ -1,6 +1,5 @@
 """The driver node in-process with real rclpy, against simulated drives on a virtual channel."""
 
-import struct
 import subprocess
 import sys
 
@@ -9,6 +8,7 @@ from crossstrip_ros.driver.state import DriverState
 from crossstrip_ros.testing import call, set_points, values
 from crossstrip_ros.testing.processes import environment
 from diagnostic_msgs.msg import DiagnosticStatus
+import numpy as np
 import pytest
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -81,19 +81,76 @@ def test_bad_joint_commands_never_reach_the_bus(node_rig, names, positions, reas
     assert rig.master.state is DriverState.READY
 
 
-def test_joint_trajectory_sends_each_point_in_time(node_rig):
+def trajectory(names, *points, stamp=None):
+    """Return a JointTrajectory of (seconds, positions) points."""
+    message = JointTrajectory(joint_names=names)
+    if stamp is not None:
+        message.header.stamp = stamp
+    for seconds, positions in points:
+        point = JointTrajectoryPoint(positions=positions)
+        point.time_from_start.sec = int(seconds)
+        point.time_from_start.nanosec = round((seconds - int(seconds)) * 1e9)
+        message.points.append(point)
+    return message
+
+
+def position_at(states, t, index):
+    """Return joint ``index``'s position at ROS time t, interpolated between joint_states."""
+    times = [s.header.stamp.sec + s.header.stamp.nanosec * 1e-9 for s in states]
+    positions = [s.position[index] for s in states]
+    return float(np.interp(t, times, positions))
+
+
+def test_joint_trajectory_reaches_each_point_at_its_time(node_rig):
     rig = node_rig().ready()
-    points = [JointTrajectoryPoint(positions=[0.001, 0.03]),
-              JointTrajectoryPoint(positions=[0.002, 0.03])]
-    points[0].time_from_start.nanosec = 100_000_000
-    points[1].time_from_start.sec = 1
-    sent = rig.recorder.snapshot()[-1][0]
-    rig.client.joint_trajectory.publish(JointTrajectory(joint_names=['q1', 'q2'], points=points))
-    assert rig.until(lambda: set_points(rig.recorder, 1) == [1000, 2000], timeout=3.0)
-    frames = rig.recorder.snapshot(0x201)
-    first = next(t for t, _, d in frames if d == struct.pack('<Hi', 0x3F, 1000))
-    second = next(t for t, _, d in frames if d == struct.pack('<Hi', 0x3F, 2000))
-    assert 0.05 < first - sent < 0.4 and 0.9 < second - sent < 1.3
+    states = rig.client.joint_states
+    points = [(0.5, [0.001, 0.032]), (1.0, [0.002, 0.034]), (1.6, [-0.001, 0.034])]
+    now = rig.client.node.get_clock().now()
+    start = now.nanoseconds * 1e-9
+    rig.client.joint_trajectory.publish(trajectory(['q1', 'q2'], *points, stamp=now.to_msg()))
+    assert rig.until(lambda: states and states[-1].header.stamp.sec + states[-1].header.stamp
+                     .nanosec * 1e-9 > start + 2.5, timeout=10.0)
+    record = list(states)
+    errors = [(position_at(record, start + seconds, i) - value)
+              for seconds, positions in points for i, value in enumerate(positions)]
+    # Led by the control delay and the braking distance, the drives are within 0.07 mm of
+    # each point at its time on an idle machine (the corners, where a profile-position drive
+    # cannot turn at once); 0.3 mm leaves room for a busy one. Sent at their times, as before,
+    # each point would only start its move then: 1-3 mm off here, the length of its segment.
+    print("position errors at the points' times (mm):", [round(e * 1e3, 3) for e in errors])
+    assert max(map(abs, errors)) < 3e-4, errors
+    assert list(record[-1].position) == pytest.approx([-0.001, 0.034], abs=1e-9)
+    # Streamed, a set-point per cycle, none beyond the points (the limits hold between them).
+    q1 = set_points(rig.recorder, 1)
+    assert len(q1) > 50 and q1[-1] == -1000 and 1950 <= max(q1) <= 2000 and min(q1) == -1000
+
+
+def test_empty_joint_trajectory_stops_the_one_playing(node_rig):
+    rig = node_rig().ready()
+    states = rig.client.joint_states
+    rig.client.joint_trajectory.publish(trajectory(['q1'], (2.0, [0.004])))
+    assert rig.until(lambda: states and states[-1].position[0] > 0.001, timeout=5.0)
+    rig.client.joint_trajectory.publish(JointTrajectory())
+    assert rig.until(lambda: states[-1].velocity[0] == 0.0 and states[-2].velocity[0] == 0.0,
+                     timeout=5.0)
+    held = states[-1].position[0]
+    rig.for_bus_time(2.5)                                    # past the trajectory's end
+    assert states[-1].position[0] == pytest.approx(held, abs=2e-6)
+    assert 0.001 < held < 0.0035                             # stopped short of 0.004 m
+    assert rig.master.state is DriverState.READY
+
+
+def test_trajectory_faster_than_the_profile_is_rejected(node_rig):
+    rig = node_rig().ready()
+    assert rig.until(lambda: bus_status(rig))
+    before = rejections(rig)
+    # The test rig's profile velocity is 0.02 m/s; the second segment needs 0.03 m/s.
+    rig.client.joint_trajectory.publish(trajectory(['q1'], (0.1, [0.001]), (0.2, [0.004])))
+    assert rig.until(lambda: rejections(rig) == before + 1)
+    assert bus_status(rig)['last_rejection'] == (
+        'joint_trajectory rejected: point 1: q1 would have to move at 0.03 m/s, faster than '
+        'its profile_velocity 0.02 m/s')
+    assert set_points(rig.recorder, 1) == []
 
 
 def test_trajectory_with_a_bad_point_is_rejected_whole(node_rig):

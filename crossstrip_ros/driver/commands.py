@@ -76,23 +76,72 @@ def parse_trajectory(joint_names, points, joints):
     return plan
 
 
+def segment_speed_violation(plan, start, velocities):
+    """
+    Return why a trajectory is faster than the profile allows, or ''.
+
+    ``plan`` as from :func:`parse_trajectory`, ``start`` the joints (dict joint -> m) where it
+    begins, ``velocities`` each joint's profile velocity (m/s). A first point at time 0 is a
+    plain set-point (reached as fast as the profile goes) and not checked.
+    """
+    previous_time, previous = 0.0, start
+    for number, (seconds, target) in enumerate(plan):
+        duration = seconds - previous_time
+        if duration > 0.0:
+            for joint, value in target.items():
+                speed = abs(value - previous[joint]) / duration
+                if speed > velocities[joint]:
+                    return (f'point {number}: {joint} would have to move at {speed:.6g} m/s, '
+                            f'faster than its profile_velocity {velocities[joint]} m/s')
+        previous_time, previous = seconds, dict(previous, **target)
+    return ''
+
+
 class TrajectoryPlayer:
-    """Hands out the set-points of a parsed trajectory as their times come."""
+    """
+    The set-points of a parsed trajectory, so that each point is reached at its time.
 
-    def __init__(self, plan, start):
-        self._plan = list(plan)
-        self._start = start
-        self._next = 0
+    As joint_trajectory_controller means a trajectory: the joints go from where they are at
+    the start (``start``, dict joint -> m) to each point by its ``time_from_start``, linearly
+    in between. :meth:`due` gives, every control cycle, the position ``lead`` seconds ahead
+    (the delay from a set-point to the drive moving on it), plus, per joint, the distance a
+    profile-position drive trails a set-point moving at u: u |u| / (2 deceleration) (it
+    approaches every set-point on its braking curve), never past the segment's end.
+    """
 
-    @property
-    def done(self):
-        """Return True once every point was handed out."""
-        return self._next >= len(self._plan)
+    def __init__(self, plan, start_time, start, lead=0.0, decelerations=None):
+        self._times = [0.0] + [seconds for seconds, _ in plan]
+        self._points = [dict(start)]
+        for _, target in plan:
+            self._points.append(dict(self._points[-1], **target))
+        joints = set().union(*(target for _, target in plan))
+        self._points = [{joint: point[joint] for joint in joints} for point in self._points]
+        self._start = start_time
+        self._lead = lead
+        self._trail = {joint: 0.5 / decelerations[joint] for joint in joints} \
+            if decelerations else dict.fromkeys(joints, 0.0)
+        self.done = False
 
     def due(self, now):
-        """Return the latest point whose time has come and not been handed out, or None."""
-        latest = None
-        while self._next < len(self._plan) and self._start + self._plan[self._next][0] <= now:
-            latest = self._plan[self._next][1]
-            self._next += 1
-        return latest
+        """Return the set-points (dict joint -> m) for ``now``; None once the last was given."""
+        if self.done:
+            return None
+        t = now - self._start + self._lead
+        times, points = self._times, self._points
+        if t >= times[-1]:
+            self.done = True
+            return dict(points[-1])
+        if t < 0.0:
+            return dict(points[0])
+        k = next(k for k in range(1, len(times)) if t < times[k])
+        duration = times[k] - times[k - 1]
+        fraction = (t - times[k - 1]) / duration
+        set_points = {}
+        for joint, end in points[k].items():
+            begin = points[k - 1][joint]
+            speed = (end - begin) / duration
+            ahead = begin + fraction * (end - begin) + speed * abs(speed) * self._trail[joint]
+            # Never past the segment's end: the set-points stay between the points (and so
+            # within the joint limits that every point was checked against).
+            set_points[joint] = min(max(ahead, min(begin, end)), max(begin, end))
+        return set_points

@@ -16,7 +16,7 @@ from crossstrip_ros.canbus import BusError
 from crossstrip_ros.cia402.statemachine import State
 from crossstrip_ros.driver import AxisConfig, MasterConfig, SlideMaster
 from crossstrip_ros.driver.commands import parse_joint_command, parse_trajectory, \
-    TrajectoryPlayer
+    segment_speed_violation, TrajectoryPlayer
 from crossstrip_ros.driver.master import profile_errors
 from crossstrip_ros.driver.session import default_path, SessionRecord
 from crossstrip_ros.driver.state import DriverState
@@ -243,6 +243,9 @@ class DriverNode(Node):
                 self._reject('joint_command', reason)
 
     def _on_trajectory(self, msg):
+        if not msg.points:
+            self._stop_trajectory()
+            return
         points = [(point.positions, _seconds(point.time_from_start)) for point in msg.points]
         with self._lock:
             try:
@@ -257,11 +260,42 @@ class DriverNode(Node):
             if self.master.state is not DriverState.READY:
                 self._reject('joint_trajectory', f'motion refused: {self.master.reason}')
                 return
-            start = time.monotonic()
+            start = dict(zip(self.master.joints,
+                             (axis.position for axis in self.master.feedback())))
+            velocities = dict(zip(self.master.joints, self.values['profile_velocity']))
+            reason = segment_speed_violation(plan, start, velocities)
+            if reason:
+                self._reject('joint_trajectory', reason)
+                return
+            start_time = time.monotonic()
             stamp = _seconds(msg.header.stamp)
             if stamp > 0.0:
-                start += stamp - self.get_clock().now().nanoseconds * 1e-9
-            self._trajectory = TrajectoryPlayer(plan, start)
+                start_time += stamp - self.get_clock().now().nanoseconds * 1e-9
+            decelerations = dict(zip(self.master.joints, self.values['profile_deceleration']))
+            self._trajectory = TrajectoryPlayer(plan, start_time, start,
+                                                lead=self._trajectory_lead(),
+                                                decelerations=decelerations)
+
+    def _trajectory_lead(self):
+        # A set-point goes out in the next control cycle, the drive moves on it from its next
+        # profile step, and the position it reports is a TPDO period old: lead the trajectory
+        # by a cycle and two feedback periods (measured: the lag was 20 ms at 100 Hz, 5 ms).
+        return 1.0 / self.values['state_rate'] + 2.0 * self.values['feedback_period']
+
+    def _stop_trajectory(self):
+        """Stop the trajectory playing and hold where the slides are (an empty trajectory)."""
+        with self._lock:
+            playing, self._trajectory = self._trajectory, None
+            if playing is None or self.master.state is not DriverState.READY:
+                return
+            here = dict(zip(self.master.joints,
+                            (axis.position for axis in self.master.feedback())))
+            accepted, reason = self.master.move(here)
+        if accepted:
+            self.get_logger().info('joint_trajectory stopped (empty trajectory): holding at '
+                                   + ', '.join(f'{j} {v:.6f} m' for j, v in here.items()))
+        else:
+            self._reject('joint_trajectory', f'stop failed: {reason}')
 
     # -- services: each answers when what it started is over --------------------------------
 
