@@ -23,6 +23,7 @@ from crossstrip_ros.demo.experiment import run_goals, testbed_client  # noqa: E4
 from crossstrip_ros.kinematics import CrossStripModel  # noqa: E402
 from crossstrip_ros.plant import PlantParameters  # noqa: E402
 from crossstrip_ros.testing.plant_loop import PlantLoop, reachable_goals  # noqa: E402
+from crossstrip_ros.testing.verdicts import quiet_logs, verdict  # noqa: E402
 from crossstrip_ros.trajectory import closed_loop, executor  # noqa: E402
 import numpy as np  # noqa: E402
 
@@ -76,6 +77,7 @@ def main():
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--goals', type=int, default=100, help='random goals (default 100)')
     args = parser.parse_args()
+    quiet_logs()
     print('| correction approached | plant | succeeded | corrections (mean) | true error mean '
           '| worst |')
     print('|---|---|---|---|---|---|')
@@ -99,14 +101,14 @@ def main():
             true = np.array([o.true_error for o in outcomes])
             seconds = np.mean([o.seconds for o in outcomes])
             done = sum(o.state == 'succeeded' for o in outcomes)
-            verdict = ''
+            shown = ''
             if loop:
-                verdict = ' ' + ('PASS' if true.mean() <= 0.3e-3 and true.max() <= 0.5e-3
-                                 and seconds <= 2.0 * open_time else 'MISS')
+                shown = ' ' + verdict(true.mean() <= 0.3e-3 and true.max() <= 0.5e-3
+                                      and seconds <= 2.0 * open_time)
             print(f'| {name} | {"closed" if loop else "open"} | {done}/{len(outcomes)} | '
                   f'{true.mean() * 1e3:.3f} mm | {true.max() * 1e3:.3f} mm | '
                   f'{np.mean([o.iterations for o in outcomes]):.1f} | {seconds:.2f} s | '
-                  f'{seconds / open_time:.2f}{verdict} |')
+                  f'{seconds / open_time:.2f}{shown} |')
 
 
 if __name__ == '__main__':

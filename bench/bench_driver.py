@@ -24,6 +24,7 @@ from crossstrip_ros.driver.state import DriverState  # noqa: E402
 from crossstrip_ros.nodes import qos  # noqa: E402
 from crossstrip_ros.testing import Rig, spin_until  # noqa: E402
 from crossstrip_ros.testing.processes import driver_on_hub, Hub, start_slide_sim, stop  # noqa
+from crossstrip_ros.testing.verdicts import quiet_logs, report  # noqa: E402
 import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
@@ -155,10 +156,11 @@ def _cpu_seconds(pid):
 
 
 def main():
+    quiet_logs()
     latencies, round_trips = bench_latency_and_sdo()
     median, p99 = percentiles(latencies)
-    print(f'joint_command -> RPDO latency: median {median * 1e3:.3f} ms, p99 {p99 * 1e3:.3f} ms '
-          f'({len(latencies)} set-points)')
+    report(f'joint_command -> RPDO latency: median {median * 1e3:.3f} ms, p99 {p99 * 1e3:.3f} '
+           f'ms ({len(latencies)} set-points)', 'median <= 1 ms', median <= 1e-3)
     median, p99 = percentiles(round_trips)
     print(f'SDO round trip (upload 0x1000 via the SDO worker): median {median * 1e3:.3f} ms, '
           f'p99 {p99 * 1e3:.3f} ms')
@@ -168,7 +170,8 @@ def main():
               f'{100.0 * max(missed, 0.0):5.2f} % missed')
         if missed < 0.01:
             sustained = max(sustained, rate)
-    print(f'highest state_rate sustained with < 1 % missed: {sustained:.0f} Hz')
+    report(f'highest state_rate sustained with < 1 % missed: {sustained:.0f} Hz', '>= 500 Hz',
+           sustained >= 500.0)
     print(f'driver CPU per axis at 100 Hz (drives in another process): {bench_cpu():.1f} % '
           f'of one core')
 

@@ -1,5 +1,5 @@
 """
-Benchmarks of the kinematic model: prints figures, asserts nothing.
+Benchmarks of the kinematic model: prints figures with their targets, asserts nothing.
 
 - forward kinematics: tip evaluations per second on a vectorised batch of 1e6;
 - inverse kinematics: median and p99 time per goal, success rate and worst tip error over
@@ -14,6 +14,7 @@ import math
 import time
 
 from crossstrip_ros.kinematics import CrossStripModel, REACHED_TOLERANCE
+from crossstrip_ros.testing.verdicts import report
 import numpy as np
 from scipy.optimize import least_squares
 
@@ -79,23 +80,26 @@ def main():
     model = CrossStripModel()
 
     rate = bench_forward(model, rng)
-    print(f'forward kinematics: {rate:.3g} tip evaluations/s (batch of 1e6, best of 5)')
+    report(f'forward kinematics: {rate:.3g} tip evaluations/s (batch of 1e6, best of 5)',
+           '>= 5e6 /s', rate >= 5e6)
 
     q1 = rng.uniform(*Q1_LIMITS, args.goals)
     q2 = rng.uniform(*Q2_LIMITS, args.goals)
     goals = model.tip(q1, q2)
     ours_t, ours_e, ours_ok = solve_ours(model, goals)
-    print(f'inverse kinematics, ours, {args.goals} reachable goals: '
-          f'median {np.median(ours_t) * 1e6:.1f} us, p99 {np.percentile(ours_t, 99) * 1e6:.1f} us'
-          f' per goal; success {100.0 * ours_ok / args.goals:.2f} %; '
-          f'worst tip error {ours_e.max():.2e} m')
+    report(f'inverse kinematics, ours, {args.goals} reachable goals: '
+           f'median {np.median(ours_t) * 1e6:.1f} us, p99 {np.percentile(ours_t, 99) * 1e6:.1f} '
+           f'us per goal; success {100.0 * ours_ok / args.goals:.2f} %; '
+           f'worst tip error {ours_e.max():.2e} m', 'median <= 100 us, success 100 %',
+           np.median(ours_t) <= 100e-6 and ours_ok == args.goals)
     base_t, base_e, base_ok = solve_baseline(model, goals)
     print(f'inverse kinematics, baseline (least_squares, 4 seeds), same goals: '
           f'median {np.median(base_t) * 1e6:.1f} us, p99 {np.percentile(base_t, 99) * 1e6:.1f} us'
           f' per goal; success {100.0 * base_ok / args.goals:.2f} %; '
           f'worst tip error {base_e.max():.2e} m')
-    print(f'speed ratio baseline/ours: {np.median(base_t) / np.median(ours_t):.1f}x (median), '
-          f'{base_t.sum() / ours_t.sum():.1f}x (total time)')
+    ratio = np.median(base_t) / np.median(ours_t)
+    report(f'speed ratio baseline/ours: {ratio:.1f}x (median), '
+           f'{base_t.sum() / ours_t.sum():.1f}x (total time)', '>= 20x', ratio >= 20.0)
 
 
 if __name__ == '__main__':

@@ -35,6 +35,7 @@ from crossstrip_ros.testing import call, campaign, Client, FAST_MOTION, Recorder
     spin_until, values, wait_terminal  # noqa: E402
 from crossstrip_ros.testing.processes import driver_on_hub, Hub, ros_args, start_node, \
     start_slide_sim, stop  # noqa: E402
+from crossstrip_ros.testing.verdicts import quiet_logs, verdict  # noqa: E402
 import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
@@ -154,6 +155,7 @@ def main():
     parser.add_argument('--loads', type=int, nargs='+', default=[0, 1, 2, 4],
                         help='numbers of busy processes')
     args = parser.parse_args()
+    quiet_logs()
     # A SIGTERM (a killed job) unwinds like Ctrl-C so that the busy processes are killed too.
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(1))
     goals = random_goals(2015, args.goals)
@@ -181,9 +183,9 @@ def main():
     print('|---|---|---|---|---|---|---|---|')
     for name, load, count, trips, failed, gap, cycle in trip_rows:
         per_100 = 100.0 * len(trips) / count
-        verdict = ('PASS' if not trips else 'MISS') if load <= 2 else '(no target)'
+        shown = verdict(not trips) if load <= 2 else '(no target)'
         print(f'| {name} | {load} | {count} | {per_100:.0f} | {failed} | {gap * 1e3:.0f} ms '
-              f'| {cycle * 1e3:.0f} ms | 0 with 2 busy: {verdict} |')
+              f'| {cycle * 1e3:.0f} ms | 0 with 2 busy: {shown} |')
     print()
     loads = list(fault_rows)
     print('| fault (testbed, mid-goal) | timeout | ' + ' | '.join(
@@ -192,9 +194,9 @@ def main():
     for index, kind in enumerate(campaign.KINDS):
         rows = [fault_rows[load][index] for load in loads]
         timeout = rows[0].timeout
-        verdict = 'PASS' if all(r.onset <= r.timeout + 0.05 for r in rows) else 'MISS'
+        shown = verdict(all(r.onset <= r.timeout + 0.05 for r in rows))
         print(f'| {kind} | {timeout * 1e3:.0f} ms | ' + ' | '.join(
-            f'{r.onset * 1e3:.0f} ms' for r in rows) + f' | {verdict} |')
+            f'{r.onset * 1e3:.0f} ms' for r in rows) + f' | {shown} |')
 
 
 if __name__ == '__main__':

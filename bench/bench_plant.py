@@ -15,6 +15,7 @@ Run: PYTHONPATH=. python bench/bench_plant.py [--quick]
 """
 
 import argparse
+import contextlib
 import os
 import resource
 import tempfile
@@ -32,6 +33,7 @@ from crossstrip_ros.kinematics import CrossStripModel  # noqa: E402
 from crossstrip_ros.nodes.parameters import model_from  # noqa: E402
 from crossstrip_ros.plant import IdealRobot, PhysicalRobot  # noqa: E402
 from crossstrip_ros.testing import Rig  # noqa: E402
+from crossstrip_ros.testing.verdicts import quiet_logs, verdict  # noqa: E402
 import numpy as np  # noqa: E402
 import yaml  # noqa: E402
 
@@ -110,8 +112,11 @@ def calibrate_run(parameters, seed, goals):
             client = JointClient(rig.client.node)
             with spinning(rig.executor):
                 start = time.monotonic()
-                status = calibrate.main(['--out', os.path.join(directory, 'c.csv'), '--yaml',
-                                         os.path.join(directory, 'c.yaml')])
+                # Its per-pose lines and report would bury the tables: kept in the directory.
+                with open(os.path.join(directory, 'calibrate.log'), 'w') as log, \
+                        contextlib.redirect_stdout(log):
+                    status = calibrate.main(['--out', os.path.join(directory, 'c.csv'),
+                                             '--yaml', os.path.join(directory, 'c.yaml')])
                 seconds = time.monotonic() - start
                 with open(os.path.join(directory, 'c.yaml')) as handle:
                     fitted = model_from(yaml.safe_load(handle)['/**']['ros__parameters'])
@@ -134,6 +139,7 @@ def main():
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--quick', action='store_true', help='skip the dither study')
     args = parser.parse_args()
+    quiet_logs()
     rows = list(plant_cost())
     print('| plant | update per slide tick | tip |')
     print('|---|---|---|')
@@ -158,12 +164,12 @@ def main():
     for name, parameters in (('demo motion (0.02 m/s, 0.5 m/s^2)', DEMO_PARAMETERS),
                              ("driver's default motion (0.01 m/s, 0.1 m/s^2)", {})):
         status, seconds, errors = calibrate_run(parameters, 11, goals)
-        verdict = 'PASS' if status == 0 and seconds <= 180.0 else 'MISS'
-        print(f'| {name} | {seconds:.0f} s (target 180 s: {verdict}) | mean '
+        print(f'| {name} | {seconds:.0f} s (target 180 s: '
+              f'{verdict(status == 0 and seconds <= 180.0)}) | mean '
               f'{errors["nominal"].mean() * 1e3:.2f} mm | mean '
               f'{errors["calibrated"].mean() * 1e3:.2f} mm, worst '
               f'{errors["calibrated"].max() * 1e3:.2f} mm (target mean 1.0 mm: '
-              f'{"PASS" if errors["calibrated"].mean() <= 1e-3 else "MISS"}) |', flush=True)
+              f'{verdict(errors["calibrated"].mean() <= 1e-3)}) |', flush=True)
     if args.quick:
         return
     print()

@@ -25,6 +25,7 @@ from crossstrip_ros.driver.state import DriverState  # noqa: E402
 from crossstrip_ros.kinematics import CrossStripModel  # noqa: E402
 from crossstrip_ros.nodes.kinematics_node import KinematicsNode  # noqa: E402
 from crossstrip_ros.slide_sim.motion import trapezoid_time  # noqa: E402
+from crossstrip_ros.testing.verdicts import quiet_logs, report  # noqa: E402
 from crossstrip_ros.trajectory.dither import plan_dither  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticStatus  # noqa: E402
 from geometry_msgs.msg import PointStamped  # noqa: E402
@@ -191,17 +192,20 @@ def bench_backbone_rate(rates=(100, 500, 1000, 2000), seconds=2.0):
 
 
 def main():
+    quiet_logs()
     ratios, actual, ideal, latencies = bench_goals()
-    print(f'goal completion / ideal motion time: {actual / ideal:.3f} overall '
-          f'({actual:.1f} s for {ideal:.1f} s of moves; per goal '
-          f'{min(ratios):.3f} ... {max(ratios):.3f}), {len(ratios)} goals with the dither')
+    report(f'goal completion / ideal motion time: {actual / ideal:.3f} overall '
+           f'({actual:.1f} s for {ideal:.1f} s of moves; per goal '
+           f'{min(ratios):.3f} ... {max(ratios):.3f}), {len(ratios)} goals with the dither',
+           '<= 1.10', actual / ideal <= 1.10)
     median, p99 = np.median(latencies), np.percentile(latencies, 99)
     print(f'joint_states -> backbone latency in the testbed (one executor for all three nodes): '
           f'median {median * 1e3:.3f} ms, p99 {p99 * 1e3:.3f} ms')
     alone = bench_node_latency()
     median, p99 = np.median(alone), np.percentile(alone, 99)
-    print(f'joint_states -> backbone latency, kinematics node on its own executor: median '
-          f'{median * 1e3:.3f} ms, p99 {p99 * 1e3:.3f} ms ({len(alone)} at 100 Hz)')
+    report(f'joint_states -> backbone latency, kinematics node on its own executor: median '
+           f'{median * 1e3:.3f} ms, p99 {p99 * 1e3:.3f} ms ({len(alone)} at 100 Hz)',
+           'median <= 2 ms', median <= 2e-3)
     sustained = 0
     for rate, sent, received in bench_backbone_rate():
         print(f'joint_states at {rate:5d} Hz (sent {sent:7.1f}/s): {received:7.1f} backbones/s '
