@@ -5,7 +5,8 @@ from crossstrip_ros.plant import PlantParameters
 from crossstrip_ros.testing import values, wait_terminal
 from crossstrip_ros.testing.plant_loop import FRAME, PlantLoop, reachable_goals
 from crossstrip_ros.trajectory import Settings, TipGoal
-from crossstrip_ros.trajectory.closed_loop import approach_from_below, retarget, TipAverager
+from crossstrip_ros.trajectory.closed_loop import approach_from_below, limit_step, retarget, \
+    TipAverager
 from crossstrip_ros.trajectory.goals import GoalState
 import numpy as np
 import pytest
@@ -34,6 +35,13 @@ def test_retarget_and_approach_from_below():
     assert approach_from_below(-0.0035, 0.0205, 0.001, *limits) == [
         (-0.004, 0.020), (-0.0035, 0.0205)]
     assert approach_from_below(-0.004, 0.020, 0.001, *limits) == [(-0.004, 0.020)]
+
+
+def test_limit_step_bounds_each_joint_and_keeps_the_direction():
+    assert limit_step((0.0, 0.03), (0.003, 0.031)) == pytest.approx((0.001, 0.03 + 0.001 / 3))
+    assert limit_step((0.0, 0.03), (0.0005, 0.02)) == pytest.approx((0.00025, 0.025))
+    assert limit_step((0.001, 0.03), (0.001, 0.03)) == (0.001, 0.03)     # no step at all
+    assert limit_step((0.001, 0.03), (0.0015, 0.03)) == pytest.approx((0.0015, 0.03))
 
 
 @pytest.mark.parametrize('plant', [

@@ -193,4 +193,7 @@ def test_root_polishing_agrees_with_brentq(q1, q2):
             continue                        # a root on a grid point: nothing to polish
         ours = inverse._bracketed_root(f, grid[i], values[i], grid[i + 1], values[i + 1])
         theirs = brentq(f, grid[i], grid[i + 1], xtol=1e-15, rtol=4 * np.finfo(float).eps)
-        assert ours == pytest.approx(theirs, abs=1e-12)
+        # Where f is flat at its root (q1 = 0.0002, q2 = 48.4 mm: the two differ by 1.2e-12,
+        # ours 3e-14 from the exact k = 0.1) Brent stops on f's rounding first: there ours
+        # must be the better root.
+        assert ours == pytest.approx(theirs, abs=1e-12) or abs(f(ours)) <= abs(f(theirs))

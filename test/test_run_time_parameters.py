@@ -142,12 +142,20 @@ def test_max_rate_set_while_running(kinematics):
     result = set_one(node, 'max_rate', 0.0)
     assert not result.successful and 'out of range' in result.reason
     assert set_one(node, 'max_rate', 5.0).successful        # at most one per 0.2 s of stamps
-    for nanosec in (0, 100_000_000, 210_000_000):
-        client.publish_joint_state(['q1', 'q2'], [0.0, 0.03], sec=10, nanosec=nanosec)
-    client.publish_joint_state(['q1', 'q2'], [0.0, 0.03], sec=11)
-    assert kinematics.until(lambda: client.paths[-1].header.stamp.sec == 11)
-    stamps = [(p.header.stamp.sec, p.header.stamp.nanosec) for p in client.paths]
-    assert stamps[-3:] == [(10, 0), (10, 210_000_000), (11, 0)]
+
+    def last():
+        stamp = client.paths[-1].header.stamp
+        return stamp.sec, stamp.nanosec
+
+    # backbone is latched with depth 1: wait for each output before the next joint state.
+    client.publish_joint_state(['q1', 'q2'], [0.0, 0.03], sec=10)
+    assert kinematics.until(lambda: last() == (10, 0))
+    client.publish_joint_state(['q1', 'q2'], [0.001, 0.03], sec=10, nanosec=100_000_000)
+    # Absence takes a while to show: at 100 Hz it would be out in a few milliseconds.
+    assert not kinematics.until(lambda: last() != (10, 0), timeout=0.5)
+    client.publish_joint_state(['q1', 'q2'], [0.002, 0.03], sec=10, nanosec=210_000_000)
+    assert kinematics.until(lambda: last() == (10, 210_000_000))
+    assert client.paths[-1].poses[-1].pose.position.x == pytest.approx(MODEL.tip(0.002, 0.03)[0])
 
 
 @pytest.fixture

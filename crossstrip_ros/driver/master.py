@@ -32,6 +32,7 @@ class _Phase(enum.Enum):
     """The master's own steps; :data:`_PUBLIC` says which DriverState each one shows."""
 
     BOOTING = 'starting: booting and configuring the drives'
+    CONFIGURED = 'configured; the drives are disabled until enabled'
     ENABLING = 'starting: enabling the drives'
     HOMING = 'homing'
     READY = 'ready'
@@ -42,7 +43,8 @@ class _Phase(enum.Enum):
     STOPPED = 'stopped'
 
 
-_PUBLIC = {_Phase.BOOTING: DriverState.STARTING, _Phase.ENABLING: DriverState.STARTING,
+_PUBLIC = {_Phase.BOOTING: DriverState.STARTING, _Phase.CONFIGURED: DriverState.HALTED,
+           _Phase.ENABLING: DriverState.STARTING,
            _Phase.HOMING: DriverState.HOMING, _Phase.READY: DriverState.READY,
            _Phase.DISABLED: DriverState.HALTED, _Phase.HALTED: DriverState.HALTED,
            _Phase.NOT_HOMED: DriverState.HALTED,
@@ -103,11 +105,16 @@ class SlideMaster:
     unclean_stop : str
         Why the previous driver's stop was not clean ('' if it was): axes homed on their
         current position (methods 35, 37) are then not homed at start but wait for ``home``.
+    enable_after_boot : bool
+        Enable the drives once booted (False: stay configured and disabled until
+        :meth:`enable`, as a lifecycle node's configure leaves them).
 
     """
 
-    def __init__(self, config, bus=None, home_on_start=True, unclean_stop=''):
+    def __init__(self, config, bus=None, home_on_start=True, unclean_stop='',
+                 enable_after_boot=True):
         self.config = config
+        self.enable_after_boot = enable_after_boot
         # Check the object dictionaries before touching the bus: a bad EDS is a set-up error.
         dictionaries = [load_dictionary(axis.eds, axis.node_id, axis.joint)
                         for axis in config.axes]
@@ -287,8 +294,8 @@ class SlideMaster:
         """Run the configured homing on both axes."""
         if not self._homes:
             return False, 'no homing configured (homing_method 0: absolute positions)'
-        if self._phase not in (_Phase.READY, _Phase.HALTED, _Phase.DISABLED, _Phase.ENABLING,
-                               _Phase.NOT_HOMED):
+        if self._phase not in (_Phase.READY, _Phase.HALTED, _Phase.DISABLED, _Phase.CONFIGURED,
+                               _Phase.ENABLING, _Phase.NOT_HOMED):
             return False, f'cannot home: {self.reason}'
         self._home_pending = True
         for axis in self.axes:
@@ -421,9 +428,11 @@ class SlideMaster:
                 events += self._trip(str(error), isinstance(error, SendError))
         if self._phase is _Phase.BOOTING and all(axis.operational and not axis.busy
                                                  for axis in self.axes):
+            target = State.OPERATION_ENABLED if self.enable_after_boot else \
+                State.SWITCH_ON_DISABLED
             for axis in self.axes:
-                axis.power_target = State.OPERATION_ENABLED
-            self._phase = _Phase.ENABLING
+                axis.power_target = target
+            self._phase = _Phase.ENABLING if self.enable_after_boot else _Phase.CONFIGURED
         # After a recover the drives' states count only once the bus has spoken again, and a
         # rebooted drive's only once its state after the reset was compared with the one before.
         if self._phase is _Phase.ENABLING and self._watch_after is None and all(

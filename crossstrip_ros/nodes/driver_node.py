@@ -6,6 +6,11 @@ diagnostics and the driver's state out, commands and services passed on. The mas
 from a timer in a callback group of its own; the services run in another and wait (on the
 step, never by sleeping) until what they started is over, so ``recover`` answers when the
 drives are ready for motion. Every call into the master holds one lock.
+
+A lifecycle node: configure opens the bus, boots and configures the drives (they stay
+disabled); activate enables them and homes when due; deactivate quick-stops and disables;
+cleanup leaves the drives pre-operational and closes the bus. With ``autostart`` (the default)
+it configures and activates itself once spun, so ``ros2 run`` gives a driver ready for motion.
 """
 
 import sys
@@ -27,8 +32,8 @@ from crossstrip_ros.resources import shared_file
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 import rclpy.logging
-from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
@@ -47,6 +52,7 @@ TOPICS = (
     'subscribes joint_trajectory (trajectory_msgs/JointTrajectory): timed set-points',
     'service    ~/enable (std_srvs/SetBool), ~/home, ~/halt, ~/recover (std_srvs/Trigger):',
     '           each answers when done (ready for motion), or with the reason it failed',
+    'service    ~/change_state, ~/get_state, ... (lifecycle_msgs): a managed (lifecycle) node',
 )
 PARAMETERS = (
     ParameterSpec('can_interface', 'virtual', 'python-can interface (virtual, socketcan, pcan, '
@@ -91,6 +97,8 @@ PARAMETERS = (
                   0.1, 3600.0),
     ParameterSpec('session_file', '', 'record of how the driver last stopped; '
                   "'' = $ROS_HOME/crossstrip_ros/<node>@<interface>-<channel>.session.yaml"),
+    ParameterSpec('autostart', True, 'configure and activate at start (false: wait for the '
+                  'lifecycle transitions)'),
     settable('state_rate', 100.0, 'joint_states rate and control cycle (Hz)', 1.0, 2000.0),
     settable('diagnostics_rate', 1.0, 'diagnostics rate (Hz); also sent on every change',
              0.01, 100.0),
@@ -142,7 +150,7 @@ def _seconds(stamp):
     return stamp.sec + stamp.nanosec * 1e-9
 
 
-class DriverNode(Node):
+class DriverNode(LifecycleNode):
     """Node crossstrip_driver."""
 
     NEEDS_THREADS = True      # its services wait on its step (see lifecycle.Spinner)
@@ -150,17 +158,14 @@ class DriverNode(Node):
     def __init__(self, bus=None, **node_kwargs):
         super().__init__('crossstrip_driver', **node_kwargs)
         self.values = declare_all(self, PARAMETERS)
-        config = master_config(self.values)
-        self.session = SessionRecord(self.values['session_file'] or default_path(
-            self.get_fully_qualified_name(), config.can_interface, config.can_channel))
-        unclean = self.session.unclean_stop()
-        try:
-            self.master = SlideMaster(config, bus=bus,
-                                      home_on_start=self.values['home_on_start'],
-                                      unclean_stop=unclean)
-        except BusError as error:
-            raise StartupError(str(error)) from None
-        self.session.mark_running()
+        master_config(self.values)              # bad parameters stop the node here, not later
+        self._bus = bus
+        self.master = None                      # from configure to cleanup
+        self.session = None
+        self._active = False
+        self._not_configured = 'unconfigured (lifecycle): configure the node'
+        self._setup_error = ''                  # why the last configure could not open the bus
+        self._autostarting = False
         self._lock = threading.Lock()
         self._stepped = threading.Condition(self._lock)    # notified after every step
         self._trajectory = None
@@ -179,12 +184,13 @@ class DriverNode(Node):
         self.create_subscription(JointTrajectory, 'joint_trajectory', self._on_trajectory,
                                  qos.COMMANDS)
         self.create_service(SetBool, '~/enable', self._on_enable, callback_group=services)
-        self.create_service(Trigger, '~/home', self._service(self.master.home, 'home'),
+        self.create_service(Trigger, '~/home',
+                            self._service(lambda: self.master.home(), 'home'),
                             callback_group=services)
         self.create_service(Trigger, '~/halt', self._service(self._halt, 'halt'),
                             callback_group=services)
         self.create_service(Trigger, '~/recover',
-                            self._service(self.master.recover, 'recover'),
+                            self._service(lambda: self.master.recover(), 'recover'),
                             callback_group=services)
         self._cycle_timer = self.create_timer(1.0 / self.values['state_rate'], self._on_cycle,
                                               callback_group=cycle)
@@ -192,13 +198,163 @@ class DriverNode(Node):
                                                     self._on_diagnostics_timer,
                                                     callback_group=cycle)
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.master.start()
+        # The transitions wait on the control cycle: run them once the node is spun.
+        self._autostart = self.create_timer(
+            0.0, self._on_autostart, callback_group=MutuallyExclusiveCallbackGroup()) \
+            if self.values['autostart'] else None
+
+    @property
+    def _joints(self):
+        return list(self.values['joint_names'])
+
+    # -- lifecycle ----------------------------------------------------------------------------
+
+    def _on_autostart(self):
+        if self._autostart.is_canceled():
+            return
+        self._autostart.cancel()
+        self._autostarting = True
+        configured = self.trigger_configure()
+        self._autostarting = False
+        if configured is not TransitionCallbackReturn.SUCCESS:
+            if self._setup_error:
+                # As a bad parameter: the interface or the dictionaries do not fit; stop.
+                raise StartupError(self._setup_error)
+            return
+        self.trigger_activate()
+
+    def on_configure(self, state):
+        """Open the bus, boot and configure the drives; answer once they are (disabled)."""
+        config = master_config(self.values)
+        self._setup_error = ''
+        try:
+            self.session = SessionRecord(self.values['session_file'] or default_path(
+                self.get_fully_qualified_name(), config.can_interface, config.can_channel))
+            unclean = self.session.unclean_stop()
+            master = SlideMaster(config, bus=self._bus,
+                                 home_on_start=self.values['home_on_start'],
+                                 unclean_stop=unclean, enable_after_boot=False)
+        except (BusError, ValueError, OSError) as error:
+            self._setup_error = str(error)
+            # Starting by itself, the node stops with this error (one line, see run()).
+            return self._failed('configure', self._setup_error, log=not self._autostarting)
+        with self._stepped:
+            self.master = master
+            master.start()
+        self.session.mark_running()
         self.get_logger().info(
             f'booting drives {list(self.values["node_ids"])} on {config.can_interface}:'
             f'{config.can_channel}; joint limits q1 {list(self.values["q1_limits"])}, '
             f'q2 {list(self.values["q2_limits"])} m; homing method '
             f'{self.values["homing_method"]}'
             + (f'; {unclean}: not homing by itself' if unclean else ''))
+        with self._stepped:
+            ok, message = self._wait(self._configured, self.values['service_timeout'])
+        if not ok:
+            self._close_master()
+            return self._failed('configure', message)
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state):
+        """
+        Enable the drives (and home them when due); answer once ready for motion.
+
+        Drives in fault stay so, as at any other time, until ``recover``: the node is active
+        and says so on driver_state (a fault is never reset without being asked).
+        """
+        with self._stepped:
+            self._active = True
+            self.master.enable_after_boot = True     # a recover's reboot enables again
+            if self.master.state is DriverState.FAULT:
+                ok, message = True, f'activate: {self.master.reason}'
+            else:
+                accepted, message = self.master.enable(True)
+                ok, message = self._wait(lambda: self._activated(), self.values[
+                    'service_timeout']) if accepted else (False, message)
+            if not ok:
+                self._active = False
+                self.master.enable_after_boot = False
+                self.master.enable(False)
+        if not ok:
+            return self._failed('activate', message)
+        if message.startswith('activate: ready'):
+            self.get_logger().info(message)
+        else:
+            self.get_logger().warning(message)
+        return TransitionCallbackReturn.SUCCESS
+
+    def _activated(self):
+        if self.master.state is DriverState.FAULT:
+            return True, f'activate: {self.master.reason}'
+        return self._ready_for_motion('activate', not_homed_ok=True)
+
+    def on_deactivate(self, state):
+        """Quick-stop, then disable the drives."""
+        with self._stepped:
+            self._active = False
+            self._trajectory = None
+            self.master.enable_after_boot = False
+            timeout = self.values['service_timeout']
+            result = self._halt_and_wait(timeout)
+            if result[0] and self.master.state is not DriverState.FAULT:
+                self.master.enable(False)
+                result = self._wait(lambda: self._stopped('deactivate',
+                                                          State.SWITCH_ON_DISABLED), timeout)
+        if not result[0]:
+            return self._failed('deactivate', result[1])
+        self.get_logger().info('deactivated: drives quick-stopped and disabled')
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_cleanup(self, state):
+        """Leave the drives pre-operational and close the bus."""
+        self._active = False
+        self._close_master()
+        self._not_configured = 'unconfigured (lifecycle): configure the node'
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state):
+        """Stop as at Ctrl-C (quick stop, disable, pre-operational, bus closed)."""
+        self._active = False
+        self._close_master()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_error(self, state):
+        """Stop the drives and start over unconfigured (a transition raised)."""
+        self._active = False
+        self._close_master()
+        return TransitionCallbackReturn.SUCCESS
+
+    def _failed(self, transition, reason, log=True):
+        if log:
+            self.get_logger().error(f'{transition} failed: {reason}')
+        if self.master is None:
+            self._not_configured = f'unconfigured (lifecycle): configure failed: {reason}'
+        return TransitionCallbackReturn.FAILURE
+
+    def _configured(self):
+        # Booted and configured: every drive started. A drive that reports a fault after its
+        # boot is configured all the same (recover resets it); one that never booted is not.
+        state, axes = self.master.state, self.master.axes
+        if state is DriverState.STARTING or any(a.busy for a in axes):
+            return None
+        if state is DriverState.FAULT and not all(a.operational for a in axes):
+            return False, self.master.reason
+        return True, 'configured'
+
+    def _close_master(self):
+        """Stop the drives and close the bus (any state); record a clean stop."""
+        self.close()
+        with self._stepped:
+            self.master = None
+            self._trajectory = None
+
+    def _refusal(self):
+        """Return why motion is refused by the node's lifecycle state, or '' when active."""
+        if self.master is None:
+            return self._not_configured
+        if not self._active:
+            return 'inactive (lifecycle): activate the node to enable the drives'
+        return ''
 
     def _on_set_parameters(self, parameters):
         """Check run-time changes by the start-up rules; write a new profile to the drives."""
@@ -207,7 +363,7 @@ class DriverNode(Node):
             config = master_config(values)
         except ValueError as error:
             return SetParametersResult(successful=False, reason=str(error))
-        if any(p.name in _PROFILE for p in parameters):
+        if self.master is not None and any(p.name in _PROFILE for p in parameters):
             with self._lock:
                 writes = self.master.set_profile(config.axes)
             error = profile_errors(writes, timeout=2.0 * config.sdo_timeout * len(_PROFILE))
@@ -233,9 +389,12 @@ class DriverNode(Node):
     def _on_joint_command(self, msg):
         with self._lock:
             try:
-                positions = parse_joint_command(msg.name, msg.position, self.master.joints)
+                positions = parse_joint_command(msg.name, msg.position, self._joints)
             except ValueError as error:
                 self._reject('joint_command', error)
+                return
+            if self._refusal():
+                self._reject('joint_command', f'motion refused: {self._refusal()}')
                 return
             self._trajectory = None
             accepted, reason = self.master.move(positions)
@@ -249,7 +408,10 @@ class DriverNode(Node):
         points = [(point.positions, _seconds(point.time_from_start)) for point in msg.points]
         with self._lock:
             try:
-                plan = parse_trajectory(msg.joint_names, points, self.master.joints)
+                plan = parse_trajectory(msg.joint_names, points, self._joints)
+                if self._refusal():
+                    self._reject('joint_trajectory', f'motion refused: {self._refusal()}')
+                    return
                 for _, target in plan:
                     reason = self.master.check(target)
                     if reason:
@@ -286,7 +448,8 @@ class DriverNode(Node):
         """Stop the trajectory playing and hold where the slides are (an empty trajectory)."""
         with self._lock:
             playing, self._trajectory = self._trajectory, None
-            if playing is None or self.master.state is not DriverState.READY:
+            if playing is None or self.master is None or \
+                    self.master.state is not DriverState.READY:
                 return
             here = dict(zip(self.master.joints,
                             (axis.position for axis in self.master.feedback())))
@@ -312,10 +475,13 @@ class DriverNode(Node):
                                f'{self.master.reason}')
             self._stepped.wait(min(remaining, 0.5))
 
-    def _ready_for_motion(self, verb):
+    def _ready_for_motion(self, verb, not_homed_ok=False):
         state = self.master.state
         if state is DriverState.READY:
             return True, f'{verb}: ready for motion'
+        if not_homed_ok and state is DriverState.HALTED and \
+                self.master.reason.startswith('not homed'):
+            return True, f'{verb}: {self.master.reason}'
         if state not in (DriverState.STARTING, DriverState.HOMING):
             return False, f'{verb}: {self.master.reason}'
         return None
@@ -328,6 +494,11 @@ class DriverNode(Node):
     def _run_service(self, verb, command):
         timeout = self.values['service_timeout']
         with self._lock:
+            refusal = self._refusal()
+            if refusal:
+                if verb == 'halt' and self.master is not None:
+                    return True, f'{verb}: nothing to stop, the drives are disabled ({refusal})'
+                return False, f'{verb}: {refusal}'
             accepted, message = command()
             if not accepted:
                 return False, message
@@ -351,6 +522,17 @@ class DriverNode(Node):
         self._trajectory = None
         return self.master.halt()
 
+    def _halt_and_wait(self, timeout):
+        """Quick-stop both axes and wait (lock held) until they are; a fault has done it."""
+        if self.master.state is DriverState.FAULT:
+            return True, 'fault'
+        accepted, message = self._halt()
+        if not accepted:
+            return False, message
+        return self._wait(lambda: self._stopped('halt', State.QUICK_STOP_ACTIVE)
+                          if self.master.state is not DriverState.FAULT else (True, 'fault'),
+                          timeout)
+
     def _service(self, command, verb):
         def serve(request, response):
             response.success, response.message = self._run_service(verb, command)
@@ -369,9 +551,10 @@ class DriverNode(Node):
 
     def _on_cycle(self):
         with self._stepped:
-            events = self.master.step()
-            self._play_trajectory()
-            self._publish_joint_states()
+            events = self.master.step() if self.master is not None else []
+            if self.master is not None:
+                self._play_trajectory()
+                self._publish_joint_states()
             self._publish_state()
             now = time.monotonic()
             if now - self._asserted >= qos.DRIVER_STATE_ASSERT:
@@ -412,25 +595,35 @@ class DriverNode(Node):
         msg.velocity = [axis.velocity for axis in feedback]
         self.joint_states.publish(msg)
 
-    def _state_values(self):
-        master = self.master
-        values = {'reason': '' if master.state is DriverState.READY else master.reason}
-        for axis in master.axes:
-            values[f'{axis.config.joint}_homed'] = str(axis.homed).lower()
+    def _state(self):
+        """Return the DriverState and its reason, the node's lifecycle state counted in."""
+        refusal = self._refusal()
+        if self.master is None:
+            return DriverState.STOPPED, refusal
+        state = self.master.state
+        if refusal and state not in (DriverState.STARTING, DriverState.FAULT):
+            return DriverState.HALTED, refusal
+        return state, '' if state is DriverState.READY else self.master.reason
+
+    def _state_values(self, reason):
+        values = {'reason': reason}
+        homed = {a.config.joint: a.homed for a in self.master.axes} if self.master else {}
+        for joint in self._joints:
+            values[f'{joint}_homed'] = str(homed.get(joint, False)).lower()
         return values
 
     def _publish_state(self):
         """Publish driver_state (and diagnostics) when the state or what it says changes."""
-        master = self.master
-        state = (master.state, tuple(self._state_values().items()))
-        if state == self._published_state:
+        state, reason = self._state()
+        values = self._state_values(reason)
+        published = (state, tuple(values.items()))
+        if published == self._published_state:
             return
-        self._published_state = state
+        self._published_state = published
         self.driver_state.publish(DiagnosticStatus(
-            level=_LEVELS[master.state], name=self.get_fully_qualified_name(),
-            message=master.state.value,
-            hardware_id=f'{master.config.can_interface}:{master.config.can_channel}',
-            values=[KeyValue(key=k, value=v) for k, v in self._state_values().items()]))
+            level=_LEVELS[state], name=self.get_fully_qualified_name(), message=state.value,
+            hardware_id=f"{self.values['can_interface']}:{self.values['can_channel']}",
+            values=[KeyValue(key=k, value=v) for k, v in values.items()]))
         self._publish_diagnostics()
 
     def _on_diagnostics_timer(self):
@@ -441,6 +634,16 @@ class DriverNode(Node):
         msg = DiagnosticArray()
         msg.header.stamp = self.get_clock().now().to_msg()
         master = self.master
+        if master is None:
+            msg.status.append(DiagnosticStatus(
+                level=DiagnosticStatus.STALE, name='crossstrip_driver: bus',
+                message=self._refusal(),
+                hardware_id=f"{self.values['can_interface']}:{self.values['can_channel']}",
+                values=[KeyValue(key='bus_state', value='closed'),
+                        KeyValue(key='rejected_commands', value=str(self._rejections)),
+                        KeyValue(key='last_rejection', value=self._last_rejection)]))
+            self.diagnostics.publish(msg)
+            return
         level = _LEVELS[master.state]
         for axis, feedback in zip(master.axes, master.feedback()):
             statusword, position, _, feedback_age, heartbeat_age = feedback

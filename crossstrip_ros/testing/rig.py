@@ -156,11 +156,22 @@ class Rig:
                                    parameter_overrides=overrides)
             self.node = self.testbed.driver
             nodes = self.testbed.nodes
-        self.master = getattr(self.node, 'master', None)
         self.client = Client(self.context)
         # As `ros2 run` spins them: the driver on threads of its own, the rest on this one.
         self.executor = Spinner(nodes + [self.client.node], self.context)
         freeze_garbage()
+
+    @property
+    def master(self):
+        """Return the SlideMaster (the driver node's, from its configure on)."""
+        node = getattr(self, 'node', None)
+        if node is not None:
+            return getattr(node, 'master', None)
+        return getattr(self, '_master', None)
+
+    @master.setter
+    def master(self, master):
+        self._master = master
 
     # -- waiting --------------------------------------------------------------------------
 
@@ -183,8 +194,9 @@ class Rig:
 
     def ready(self, timeout=10.0):
         """Wait until the driver is ready for motion (and the trajectory knows); return self."""
-        assert self.until(lambda: self.master.state is DriverState.READY, timeout), \
-            self.master.reason
+        assert self.until(lambda: self.master is not None
+                          and self.master.state is DriverState.READY, timeout), \
+            self.master.reason if self.master is not None else 'the driver never configured'
         if self.testbed is not None:
             assert self.until(lambda: self.testbed.trajectory.goals.driver_ready, timeout)
         return self

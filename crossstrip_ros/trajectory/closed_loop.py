@@ -92,7 +92,7 @@ CORRECTION_STEP = (0.001, 0.005)
 def limit_step(start, target, largest=CORRECTION_STEP):
     """Return ``target`` moved back toward ``start`` so no joint moves more than ``largest``."""
     step = np.subtract(target, start)
-    scale = min(1.0, *(limit / abs(d) for d, limit in zip(step, largest) if d != 0.0))
+    scale = min([1.0] + [limit / abs(d) for d, limit in zip(step, largest) if d != 0.0])
     return tuple(float(v) for v in np.add(start, scale * step))
 
 

@@ -1,0 +1,131 @@
+"""
+The driver as a managed (lifecycle) node, driven through the lifecycle_msgs services.
+
+configure opens the bus and boots and configures the drives (left disabled), activate enables
+and homes them, deactivate quick-stops and disables, cleanup leaves them pre-operational with
+the bus closed; commands and services are refused, with the reason, unless active.
+"""
+
+import time
+
+from crossstrip_ros.cia402.statemachine import State
+from crossstrip_ros.testing import call, sdo_writes, set_points, values
+from lifecycle_msgs.msg import State as LifecycleState, Transition
+from lifecycle_msgs.srv import ChangeState, GetState
+import pytest
+from std_srvs.srv import Trigger
+
+NMT_OPERATIONAL, NMT_PRE_OPERATIONAL = 0x05, 0x7F
+
+
+@pytest.fixture
+def managed(rig):
+    """Return a driver started with autostart false, its drives simulated on the channel."""
+    return rig('driver', parameters={'autostart': False})
+
+
+def lifecycle_state(rig):
+    return call(rig, GetState, '/crossstrip_driver/get_state', GetState.Request()).current_state
+
+
+def transition(rig, transition_id, timeout=30.0):
+    request = ChangeState.Request(transition=Transition(id=transition_id))
+    return call(rig, ChangeState, '/crossstrip_driver/change_state', request, timeout).success
+
+
+def driver_state(rig, message):
+    """Wait for driver_state to say ``message``; return its values."""
+    states = rig.client.driver_states
+    assert rig.until(lambda: states and states[-1].message == message, 10.0), \
+        states[-1] if states else 'no driver_state'
+    return values(states[-1])
+
+
+def last_rejection(rig):
+    for array in reversed(rig.client.diagnostics):
+        for status in array.status:
+            if status.name == 'crossstrip_driver: bus':
+                return values(status).get('last_rejection', '')
+    return ''
+
+
+def test_unconfigured_until_configured(managed):
+    rig = managed
+    assert lifecycle_state(rig).id == LifecycleState.PRIMARY_STATE_UNCONFIGURED
+    assert driver_state(rig, 'stopped')['reason'] == \
+        'unconfigured (lifecycle): configure the node'
+    assert rig.master is None
+    # The drives came up by themselves (pre-operational); nobody configured or started them.
+    assert [d.nmt_state for d in rig.drives] == [NMT_PRE_OPERATIONAL] * 2
+    assert sdo_writes(rig.recorder, 1) == [] and sdo_writes(rig.recorder, 2) == []
+    rig.client.send_joints(['q1'], [0.001])
+    assert rig.until(lambda: last_rejection(rig) == 'joint_command rejected: motion refused: '
+                     'unconfigured (lifecycle): configure the node')
+    response = call(rig, Trigger, '/crossstrip_driver/recover', Trigger.Request())
+    assert not response.success and 'unconfigured' in response.message
+
+
+def test_configure_activate_deactivate_cleanup_and_again(managed):
+    rig = managed
+    assert transition(rig, Transition.TRANSITION_CONFIGURE)
+    assert lifecycle_state(rig).id == LifecycleState.PRIMARY_STATE_INACTIVE
+    # Booted and configured (SDO set-up on the bus), NMT operational, but not enabled.
+    assert sdo_writes(rig.recorder, 1) and sdo_writes(rig.recorder, 2)
+    assert [d.nmt_state for d in rig.drives] == [NMT_OPERATIONAL] * 2
+    assert rig.until(lambda: all(d.state is State.SWITCH_ON_DISABLED for d in rig.drives))
+    assert driver_state(rig, 'halted')['reason'] == \
+        'inactive (lifecycle): activate the node to enable the drives'
+    rig.client.send_joints(['q1'], [0.001])
+    assert rig.until(lambda: last_rejection(rig).endswith(
+        'motion refused: inactive (lifecycle): activate the node to enable the drives'))
+    response = call(rig, Trigger, '/crossstrip_driver/home', Trigger.Request())
+    assert not response.success and 'inactive (lifecycle)' in response.message
+    assert call(rig, Trigger, '/crossstrip_driver/halt', Trigger.Request()).success
+
+    assert transition(rig, Transition.TRANSITION_ACTIVATE)          # answers once ready
+    assert rig.master.state.value == 'ready'
+    assert driver_state(rig, 'ready') == {'reason': '', 'q1_homed': 'true', 'q2_homed': 'true'}
+    assert all(d.state is State.OPERATION_ENABLED for d in rig.drives)
+    rig.client.send_joints(['q1'], [0.001])
+    assert rig.until(lambda: set_points(rig.recorder, 1)[-1:] == [1000])
+
+    assert transition(rig, Transition.TRANSITION_DEACTIVATE)
+    assert lifecycle_state(rig).id == LifecycleState.PRIMARY_STATE_INACTIVE
+    assert all(d.state is State.SWITCH_ON_DISABLED for d in rig.drives)
+    assert driver_state(rig, 'halted')['reason'].startswith('inactive (lifecycle)')
+    assert transition(rig, Transition.TRANSITION_ACTIVATE)
+    assert driver_state(rig, 'ready')['reason'] == ''
+
+    assert transition(rig, Transition.TRANSITION_DEACTIVATE)
+    assert transition(rig, Transition.TRANSITION_CLEANUP)
+    assert lifecycle_state(rig).id == LifecycleState.PRIMARY_STATE_UNCONFIGURED
+    assert [d.nmt_state for d in rig.drives] == [NMT_PRE_OPERATIONAL] * 2
+    assert rig.master is None
+    assert driver_state(rig, 'stopped')['reason'].startswith('unconfigured (lifecycle)')
+
+    # And again from the start: the bus is opened anew, the drives booted again.
+    assert transition(rig, Transition.TRANSITION_CONFIGURE)
+    assert transition(rig, Transition.TRANSITION_ACTIVATE)
+    assert driver_state(rig, 'ready')['reason'] == ''
+    assert transition(rig, Transition.TRANSITION_ACTIVE_SHUTDOWN)
+    assert lifecycle_state(rig).id == LifecycleState.PRIMARY_STATE_FINALIZED
+    assert [d.nmt_state for d in rig.drives] == [NMT_PRE_OPERATIONAL] * 2
+
+
+def test_configure_fails_when_the_drives_do_not_boot(rig):
+    # No drive answers on node ids 5 and 6: the boot fails, configure fails with the reason,
+    # the node stays unconfigured and says why.
+    run = rig('driver', parameters={'autostart': False, 'node_ids': [5, 6],
+                                    'boot_retries': 0, 'boot_timeout': 0.3})
+    assert not transition(run, Transition.TRANSITION_CONFIGURE)
+    assert lifecycle_state(run).id == LifecycleState.PRIMARY_STATE_UNCONFIGURED
+    reason = driver_state(run, 'stopped')['reason']
+    assert reason.startswith('unconfigured (lifecycle): configure failed: ') and 'q1' in reason
+
+
+def test_autostart_configures_and_activates_by_itself(rig):
+    run = rig('driver').ready()                    # autostart is the default
+    # The activate transition ends once the cycle after "ready" has run: ask until it has.
+    deadline = time.monotonic() + 10.0
+    while lifecycle_state(run).id != LifecycleState.PRIMARY_STATE_ACTIVE:
+        assert time.monotonic() < deadline, lifecycle_state(run)
