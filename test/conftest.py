@@ -1,5 +1,6 @@
 """Test-session set-up: DDS on loopback and on a domain of its own; rigs that always close."""
 
+import faulthandler
 import os
 import random
 
@@ -8,6 +9,7 @@ import random
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ['ROS_DOMAIN_ID'] = str(random.SystemRandom().randint(1, 100))
 
+import sys  # noqa: E402
 import time  # noqa: E402
 import uuid  # noqa: E402
 
@@ -18,6 +20,19 @@ import pytest  # noqa: E402
 canopen.Network.NOTIFIER_CYCLE = 0.02
 
 
+# The slowest test takes about 3 minutes on a busy machine; one that hangs ends the run here,
+# with every thread's stack, instead of holding CI for its 90 minutes.
+TEST_WATCHDOG = 900.0
+
+
+@pytest.fixture(autouse=True)
+def watchdog():
+    """Dump every thread's stack and exit if a test runs longer than TEST_WATCHDOG."""
+    faulthandler.dump_traceback_later(TEST_WATCHDOG, exit=True, file=sys.stderr)
+    yield
+    faulthandler.cancel_dump_traceback_later()
+
+
 @pytest.fixture(autouse=True)
 def ros_home(tmp_path, monkeypatch):
     """Give each test a ROS_HOME of its own: the drivers' session records never meet."""
@@ -25,6 +40,17 @@ def ros_home(tmp_path, monkeypatch):
     home.mkdir()
     monkeypatch.setenv('ROS_HOME', str(home))
     return home
+
+
+@pytest.fixture
+def context():
+    """Return an rclpy context of the test's own (shut down after)."""
+    import rclpy
+
+    made = rclpy.Context()
+    rclpy.init(context=made)
+    yield made
+    rclpy.try_shutdown(context=made)
 
 
 @pytest.fixture

@@ -2,7 +2,6 @@
 
 from crossstrip_ros.nodes import driver_node, kinematics_node, trajectory_node
 import pytest
-import rclpy
 from rclpy.exceptions import ParameterException
 from rclpy.parameter import Parameter
 
@@ -28,14 +27,6 @@ for node_name, (_, specs) in NODES.items():
         if spec.high is not None:
             high = spec.high + (1 if isinstance(spec.default, int) else abs(spec.high) + 1.0)
             CASES.append((node_name, spec.name, type(spec.default)(high), 'range'))
-
-
-@pytest.fixture
-def context():
-    made = rclpy.Context()
-    rclpy.init(context=made)
-    yield made
-    rclpy.try_shutdown(context=made)
 
 
 @pytest.mark.parametrize('node_name, name, value, kind', CASES,

@@ -12,7 +12,6 @@ from crossstrip_ros.testing import sdo_writes
 from crossstrip_ros.trajectory.executor import GoalExecutor, Settings
 from crossstrip_ros.trajectory.goals import TipGoal
 import pytest
-import rclpy
 from rclpy.parameter import Parameter
 
 MODEL = CrossStripModel()
@@ -46,14 +45,6 @@ DRIVER = {'profile_velocity': ([0.02, 0.005], [-0.01, 0.01], 'q1: velocity must 
 NODES = {'driver': (driver_node.PARAMETERS, DRIVER),
          'kinematics': (kinematics_node.PARAMETERS, KINEMATICS),
          'trajectory': (trajectory_node.PARAMETERS, TRAJECTORY)}
-
-
-@pytest.fixture
-def context():
-    made = rclpy.Context()
-    rclpy.init(context=made)
-    yield made
-    rclpy.try_shutdown(context=made)
 
 
 @pytest.fixture
@@ -130,7 +121,8 @@ def test_backbone_points_set_while_running(kinematics):
     assert not result.successful and 'out of range' in result.reason
     assert set_one(node, 'backbone_points', 7).successful
     client.publish_joint_state(['q1', 'q2'], [0.002, 0.04], sec=3)
-    assert kinematics.until(lambda: client.paths[-1].header.stamp.sec == 3)
+    assert kinematics.until(lambda: client.paths[-1].header.stamp.sec == 3
+                            and client.markers[-1].markers[0].header.stamp.sec == 3)
     assert len(client.paths[-1].poses) == 7
     assert len(client.markers[-1].markers[0].points) == 7
     assert (client.paths[-1].poses[-1].pose.position.x,

@@ -27,10 +27,10 @@ from crossstrip_ros.driver.session import default_path, SessionRecord
 from crossstrip_ros.driver.state import DriverState
 from crossstrip_ros.nodes import qos
 from crossstrip_ros.nodes.lifecycle import run, StartupError
-from crossstrip_ros.nodes.parameters import declare_all, ParameterSpec, settable
+from crossstrip_ros.nodes.parameters import accepted, declare_all, ParameterSpec, proposed, \
+    refused, settable
 from crossstrip_ros.resources import shared_file
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 import rclpy.logging
@@ -358,24 +358,21 @@ class DriverNode(LifecycleNode):
 
     def _on_set_parameters(self, parameters):
         """Check run-time changes by the start-up rules; write a new profile to the drives."""
-        values = dict(self.values, **{p.name: p.value for p in parameters})
+        values = proposed(self.values, parameters)
         try:
             config = master_config(values)
         except ValueError as error:
-            return SetParametersResult(successful=False, reason=str(error))
+            return refused(error)
         if self.master is not None and any(p.name in _PROFILE for p in parameters):
             with self._lock:
                 writes = self.master.set_profile(config.axes)
             error = profile_errors(writes, timeout=2.0 * config.sdo_timeout * len(_PROFILE))
             if error:
-                return SetParametersResult(successful=False, reason=f'writing the profile to '
-                                                                    f'the drives failed: {error}')
+                return refused(f'writing the profile to the drives failed: {error}')
         self._cycle_timer.timer_period_ns = round(1e9 / values['state_rate'])
         self._diagnostics_timer.timer_period_ns = round(1e9 / values['diagnostics_rate'])
         self.values = values
-        self.get_logger().info('parameters set: ' + ', '.join(
-            f'{p.name} = {p.value!r}' for p in parameters))
-        return SetParametersResult(successful=True)
+        return accepted(self.get_logger(), parameters)
 
     # -- commands -------------------------------------------------------------------------
 

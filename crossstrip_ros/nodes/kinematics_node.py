@@ -10,12 +10,11 @@ import sys
 from crossstrip_ros.kinematics.shapes import poses, quaternion_about_y
 from crossstrip_ros.nodes import qos
 from crossstrip_ros.nodes.lifecycle import run
-from crossstrip_ros.nodes.parameters import declare_all, model_from, ParameterSpec, \
-    ROBOT_PARAMETERS, settable
+from crossstrip_ros.nodes.parameters import accepted, declare_all, model_from, \
+    ParameterSpec, proposed, ROBOT_PARAMETERS, settable
 from crossstrip_ros.validation import is_finite_number
 from geometry_msgs.msg import Point, PoseStamped
 from nav_msgs.msg import Path
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import Marker, MarkerArray
@@ -84,13 +83,10 @@ class KinematicsNode(Node):
 
     def _on_set_parameters(self, parameters):
         """Apply a new rate or number of backbone poses (ranges checked by their descriptors)."""
-        for parameter in parameters:
-            self.values[parameter.name] = parameter.value
+        self.values = proposed(self.values, parameters)
         self._min_period = 1.0 / self.values['max_rate']
         self._build_messages()
-        self.get_logger().info('parameters set: ' + ', '.join(
-            f'{p.name} = {p.value!r}' for p in parameters))
-        return SetParametersResult(successful=True)
+        return accepted(self.get_logger(), parameters)
 
     def _on_joint_state(self, msg):
         try:

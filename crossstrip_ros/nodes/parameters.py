@@ -40,6 +40,27 @@ def settable(name, default, description, low=None, high=None):
     return ParameterSpec(name, default, description, low, high, read_only=False)
 
 
+def proposed(values, parameters):
+    """Return the parameter values as they would be with ``parameters`` (rclpy Parameters) set."""
+    return dict(values, **{p.name: p.value for p in parameters})
+
+
+def refused(error):
+    """Return the answer to a refused ``ros2 param set``: the reason (a ValueError's text)."""
+    from rcl_interfaces.msg import SetParametersResult
+
+    return SetParametersResult(successful=False, reason=str(error))
+
+
+def accepted(logger, parameters, note=''):
+    """Log the parameters set (one line) and return the answer to ``ros2 param set``."""
+    from rcl_interfaces.msg import SetParametersResult
+
+    logger.info('parameters set: ' + ', '.join(f'{p.name} = {p.value!r}' for p in parameters)
+                + note)
+    return SetParametersResult(successful=True)
+
+
 def declare_all(node, specs):
     """Declare every parameter on the node; return a dict name -> value."""
     values = {}

@@ -11,14 +11,13 @@ import time
 from crossstrip_ros.driver.state import DriverState
 from crossstrip_ros.nodes import qos
 from crossstrip_ros.nodes.lifecycle import run
-from crossstrip_ros.nodes.parameters import declare_all, model_from, ParameterSpec, \
-    ROBOT_PARAMETERS, settable
+from crossstrip_ros.nodes.parameters import accepted, declare_all, model_from, \
+    ParameterSpec, proposed, refused, ROBOT_PARAMETERS, settable
 from crossstrip_ros.trajectory import goal_id_from_stamp, GoalExecutor, Settings, TipGoal
 from crossstrip_ros.trajectory.goals import ERROR
 from crossstrip_ros.validation import is_finite_number
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.time import Time
@@ -144,16 +143,14 @@ class TrajectoryNode(Node):
 
     def _on_set_parameters(self, parameters):
         """Check run-time changes by the start-up rules; they apply from the next goal on."""
-        values = dict(self.values, **{p.name: p.value for p in parameters})
+        values = proposed(self.values, parameters)
         try:
             settings = settings_from(values)
         except ValueError as error:
-            return SetParametersResult(successful=False, reason=str(error))
+            return refused(error)
         self.values = values
         self.goals.reconfigure(settings)
-        self.get_logger().info('parameters set: ' + ', '.join(
-            f'{p.name} = {p.value!r}' for p in parameters) + ' (from the next goal on)')
-        return SetParametersResult(successful=True)
+        return accepted(self.get_logger(), parameters, ' (from the next goal on)')
 
     def _apply(self, result):
         statuses, set_point = result
