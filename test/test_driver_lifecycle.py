@@ -129,3 +129,41 @@ def test_autostart_configures_and_activates_by_itself(rig):
     deadline = time.monotonic() + 10.0
     while lifecycle_state(run).id != LifecycleState.PRIMARY_STATE_ACTIVE:
         assert time.monotonic() < deadline, lifecycle_state(run)
+
+
+def test_a_destroyed_driver_leaves_the_graph(context):
+    # rclpy's LifecycleNode keeps its rcl node (and the DDS participant) alive through its
+    # state machine; after gc.freeze() nothing would free it, and the leaked participants
+    # broke discovery between later processes (localhost discovery probes low ids only).
+    import gc
+
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from crossstrip_ros.nodes.driver_node import DriverNode
+    from rclpy.parameter import Parameter
+
+    probe = rclpy.create_node('graph_probe', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(probe)
+
+    def seen(present):
+        deadline = time.monotonic() + 10.0
+        while time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+            if ('crossstrip_driver' in probe.get_node_names()) == present:
+                return True
+        return False
+
+    try:
+        driver_context = rclpy.Context()
+        rclpy.init(context=driver_context)
+        driver = DriverNode(context=driver_context,
+                            parameter_overrides=[Parameter('autostart', value=False)])
+        assert seen(True)
+        gc.freeze()
+        driver.destroy_node()
+        rclpy.try_shutdown(context=driver_context)
+        assert seen(False)
+    finally:
+        executor.shutdown()
+        probe.destroy_node()

@@ -324,6 +324,15 @@ class DriverNode(LifecycleNode):
         self._close_master()
         return TransitionCallbackReturn.SUCCESS
 
+    def destroy_node(self):
+        """Destroy the node and its lifecycle state machine."""
+        super().destroy_node()
+        # rclpy's LifecycleNode leaves its state machine alive, and with it the rcl node and
+        # the context's DDS participant, until the garbage collector frees it -- which after
+        # gc.freeze() it never does. Leaked participants take the low participant ids that
+        # localhost-only discovery probes, and later processes stop finding each other.
+        self._state_machine.destroy_when_not_in_use()
+
     def _failed(self, transition, reason, log=True):
         if log:
             self.get_logger().error(f'{transition} failed: {reason}')

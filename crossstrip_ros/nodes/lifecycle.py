@@ -72,6 +72,8 @@ def freeze_garbage():
     """
     Move everything built so far out of the garbage collector's reach (``gc.freeze``).
 
+    Also shorten the interpreter's thread switch interval to 1 ms (see below).
+
     A full collection walks every object the process holds -- rclpy's, canopen's, numpy's --
     and stops every thread while it does: measured in the testbed, 100-170 ms of nothing, our
     heartbeat thread included. What exists after start-up lives until the end anyway.
@@ -80,6 +82,11 @@ def freeze_garbage():
 
     gc.collect()
     gc.freeze()
+    # And hand the interpreter on every millisecond (Python's default: 5 ms): the CAN receive
+    # thread and the simulated drives' thread must not queue behind the executors' threads
+    # for long. A master that runs while its receive thread waits sees no frames: on a busy
+    # machine the testbed once took that for silent drives (0.207 s, timeout 0.2 s).
+    sys.setswitchinterval(0.001)
 
 
 class Spinner:
