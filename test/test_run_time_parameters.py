@@ -174,8 +174,10 @@ def test_driver_profile_set_while_running_is_written_to_the_drives(driver, name,
     assert set_one(driver.node, name, valid).successful
     for node_id, drive, value, before in zip((1, 2), driver.drives, valid, written):
         counts = round(value * 1e6)               # counts per metre: 1e6
-        assert (index, 0, counts) in sdo_writes(driver.recorder, node_id)[before:]
-        assert drive.value(index) == counts
+        assert drive.value(index) == counts       # the write was answered before the reply
+        # The recorder hears the frames on a thread of its own, maybe later on a busy machine.
+        assert driver.until(
+            lambda: (index, 0, counts) in sdo_writes(driver.recorder, node_id)[before:])
     # And the drives move by it: a q2 move at the new profile still ends where commanded.
     driver.client.send_joints(['q1', 'q2'], [0.0, 0.04])
     assert driver.until(lambda: driver.client.joint_states and list(
