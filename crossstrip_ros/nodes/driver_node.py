@@ -202,6 +202,11 @@ class DriverNode(LifecycleNode):
         self._autostart = self.create_timer(
             0.0, self._on_autostart, callback_group=MutuallyExclusiveCallbackGroup()) \
             if self.values['autostart'] else None
+        # Until autostart has configured and activated (or failed), services wait for it:
+        # a client that sees the driver come up must not be told it is inactive.
+        self._started = threading.Event()
+        if self._autostart is None:
+            self._started.set()
 
     @property
     def _joints(self):
@@ -213,15 +218,18 @@ class DriverNode(LifecycleNode):
         if self._autostart.is_canceled():
             return
         self._autostart.cancel()
-        self._autostarting = True
-        configured = self.trigger_configure()
-        self._autostarting = False
-        if configured is not TransitionCallbackReturn.SUCCESS:
-            if self._setup_error:
-                # As a bad parameter: the interface or the dictionaries do not fit; stop.
-                raise StartupError(self._setup_error)
-            return
-        self.trigger_activate()
+        try:
+            self._autostarting = True
+            configured = self.trigger_configure()
+            self._autostarting = False
+            if configured is not TransitionCallbackReturn.SUCCESS:
+                if self._setup_error:
+                    # As a bad parameter: the interface or the dictionaries do not fit; stop.
+                    raise StartupError(self._setup_error)
+                return
+            self.trigger_activate()
+        finally:
+            self._started.set()
 
     def on_configure(self, state):
         """Open the bus, boot and configure the drives; answer once they are (disabled)."""
@@ -499,6 +507,7 @@ class DriverNode(LifecycleNode):
 
     def _run_service(self, verb, command):
         timeout = self.values['service_timeout']
+        self._started.wait(timeout)
         with self._lock:
             refusal = self._refusal()
             if refusal:
@@ -608,6 +617,8 @@ class DriverNode(LifecycleNode):
             return DriverState.STOPPED, refusal
         state = self.master.state
         if refusal and state not in (DriverState.STARTING, DriverState.FAULT):
+            if not self._started.is_set():         # autostart is about to activate
+                return DriverState.STARTING, 'starting: activating (autostart)'
             return DriverState.HALTED, refusal
         return state, '' if state is DriverState.READY else self.master.reason
 
