@@ -42,11 +42,7 @@ def driver_state(rig, message):
 
 
 def last_rejection(rig):
-    for array in reversed(rig.client.diagnostics):
-        for status in array.status:
-            if status.name == 'crossstrip_driver: bus':
-                return values(status).get('last_rejection', '')
-    return ''
+    return rig.client.bus_status().get('last_rejection', '')
 
 
 def test_unconfigured_until_configured(managed):

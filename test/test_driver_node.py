@@ -22,12 +22,7 @@ def node_rig(rig):
 
 
 def bus_status(rig):
-    """Return the values of the driver's bus status in the latest diagnostics, or {}."""
-    for array in reversed(rig.client.diagnostics):
-        for status in array.status:
-            if status.name == 'crossstrip_driver: bus':
-                return values(status)
-    return {}
+    return rig.client.bus_status()
 
 
 def rejections(rig):

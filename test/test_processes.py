@@ -105,11 +105,7 @@ class Lab:
 
     def bus(self):
         """Return the values of the driver's bus status in the latest diagnostics."""
-        for array in reversed(self.client.diagnostics):
-            for status in array.status:
-                if status.name == 'crossstrip_driver: bus':
-                    return values(status)
-        return {}
+        return self.client.bus_status()
 
     def close(self):
         for process in (self.driver, self.trajectory, self.sim):

@@ -334,6 +334,14 @@ class Client:
         """Return True if the latest driver_state says ready."""
         return bool(self.driver_states) and self.driver_states[-1].message == 'ready'
 
+    def bus_status(self):
+        """Return the values of the driver's bus status in the latest diagnostics, or {}."""
+        for array in reversed(self.diagnostics):
+            for status in array.status:
+                if status.name == 'crossstrip_driver: bus':
+                    return values(status)
+        return {}
+
     def history(self, goal_id):
         """Return the goal_status messages of one goal, in order."""
         return [s for s in self.statuses if s.hardware_id == goal_id]
