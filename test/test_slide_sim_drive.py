@@ -115,6 +115,7 @@ def test_heartbeat_producer_period():
 
 def test_power_state_machine_and_statusword():
     bench = Bench().operational()
+    bench.sdo_write(0x605A, 0, 6, 2)       # a holding quick stop: enable operation leaves it
     sequence = [(0x06, State.READY_TO_SWITCH_ON, 0x0231), (0x07, State.SWITCHED_ON, 0x0233),
                 (0x0F, State.OPERATION_ENABLED, 0x0637), (0x02, State.QUICK_STOP_ACTIVE, None),
                 (0x0F, State.OPERATION_ENABLED, None), (0x00, State.SWITCH_ON_DISABLED, 0x0240)]
@@ -124,6 +125,17 @@ def test_power_state_machine_and_statusword():
         assert bench.drive.state is state
         if statusword is not None:
             assert bench.drive.value(0x6041) == statusword
+
+
+def test_quick_stop_is_left_by_enable_operation_only_where_it_holds():
+    bench = Bench().enabled()
+    assert bench.drive.value(0x605A) == 2                # the shipped EDS: CiA 402's default
+    bench.controlword(0x02)
+    assert bench.drive.state is State.QUICK_STOP_ACTIVE
+    bench.controlword(0x0F)                              # transition 16 needs codes 5 ... 8
+    assert bench.drive.state is State.QUICK_STOP_ACTIVE
+    bench.run(0.002)
+    assert bench.drive.state is State.SWITCH_ON_DISABLED   # at rest, code 2 ends there
 
 
 def test_tpdo_on_event_timer_and_on_change():
@@ -235,3 +247,111 @@ def test_rpdo_only_when_operational_and_of_the_mapped_length():
     assert short == [(0x80 + NODE, struct.pack('<HB5x', 0x8210, 0x10))]
     bench.controlword(0x06)
     assert bench.drive.state is State.READY_TO_SWITCH_ON
+
+
+# -- motion dynamics: every stop mid-motion, against the ramps' own figures ------------------
+
+CRUISE = 10000                 # counts/s
+PROFILE_RAMP = 50000           # counts/s^2, 0x6083 and 0x6084
+QUICK_STOP_RAMP = 100000       # counts/s^2, 0x6085
+COAST = 20000                  # counts/s^2, the slide's friction with the power stage off
+
+
+def cruising(option_code=2, **kwargs):
+    """Return a drive at cruise speed toward a far target (0.5 s in: at 4000 counts)."""
+    bench = Bench(coast_deceleration=kwargs.pop('coast', COAST), **kwargs).enabled()
+    bench.sdo_write(0x6081, 0, CRUISE, 4)
+    bench.sdo_write(0x6083, 0, PROFILE_RAMP, 4)
+    bench.sdo_write(0x6084, 0, PROFILE_RAMP, 4)
+    bench.sdo_write(0x6085, 0, QUICK_STOP_RAMP, 4)
+    bench.sdo_write(0x605A, 0, option_code, 2)
+    bench.controlword(0x3F, 100000)
+    bench.controlword(0x2F, 100000)
+    bench.run(0.5)
+    # 0.2 s of ramp (1000 counts), then 0.3 s at cruise.
+    assert bench.drive.velocity_actual == CRUISE
+    assert bench.drive.position_actual == pytest.approx(4000, abs=10)
+    assert bench.drive.value(0x606C) == CRUISE
+    return bench
+
+
+def braking_distance(ramp, speed=CRUISE):
+    return speed * speed / (2.0 * ramp)
+
+
+@pytest.mark.parametrize('code, ramp, end', [
+    (1, PROFILE_RAMP, State.SWITCH_ON_DISABLED), (2, QUICK_STOP_RAMP, State.SWITCH_ON_DISABLED),
+    (3, QUICK_STOP_RAMP, State.SWITCH_ON_DISABLED), (5, PROFILE_RAMP, State.QUICK_STOP_ACTIVE),
+    (6, QUICK_STOP_RAMP, State.QUICK_STOP_ACTIVE), (7, QUICK_STOP_RAMP, State.QUICK_STOP_ACTIVE)])
+def test_quick_stop_brakes_on_the_ramp_of_its_option_code(code, ramp, end):
+    bench = cruising(code)
+    start = bench.drive.position_actual
+    bench.controlword(0x02)
+    assert bench.drive.state is State.QUICK_STOP_ACTIVE
+    bench.run(0.002)
+    assert not bench.drive.value(0x6041) & 0x0400       # still braking: no standstill yet
+    bench.run(CRUISE / ramp + 0.01)
+    # v^2 / 2a: 500 counts on the quick stop ramp, 1000 on the profile's.
+    assert bench.drive.position_actual - start == pytest.approx(braking_distance(ramp), abs=15)
+    assert bench.drive.velocity_actual == 0.0 and bench.drive.value(0x606C) == 0
+    assert bench.drive.state is end
+    assert bench.drive.power_cuts == []                 # braked under power, to rest
+    if end is State.QUICK_STOP_ACTIVE:
+        assert bench.drive.value(0x6041) & 0x0400       # standstill in quick stop
+        held = bench.drive.position_actual
+        bench.run(0.5)
+        assert bench.drive.position_actual == held
+
+
+def test_quick_stop_option_code_0_cuts_the_power_stage_and_the_slide_coasts(caplog):
+    bench = cruising(0)
+    start = bench.drive.position_actual
+    bench.controlword(0x02)
+    assert bench.drive.state is State.SWITCH_ON_DISABLED
+    bench.run(CRUISE / COAST + 0.01)
+    assert bench.drive.position_actual - start == pytest.approx(braking_distance(COAST), abs=15)
+    assert [(speed, after) for speed, _, after in bench.drive.power_cuts] == [
+        (pytest.approx(CRUISE), State.SWITCH_ON_DISABLED)]
+    assert 'power stage cut while moving at 10000 counts/s' in caplog.text
+
+
+@pytest.mark.parametrize('controlword', [0x00, 0x06, 0x07])
+def test_a_power_stage_switched_off_under_a_moving_slide_lets_it_coast(controlword):
+    bench = cruising(6)
+    start = bench.drive.position_actual
+    bench.controlword(controlword)     # disable voltage, shutdown, disable operation
+    assert len(bench.drive.power_cuts) == 1
+    bench.run(CRUISE / COAST + 0.01)
+    assert bench.drive.position_actual - start == pytest.approx(braking_distance(COAST), abs=15)
+
+
+def test_ideal_motion_stops_at_once_when_the_power_stage_is_cut():
+    bench = cruising(6, coast=float('inf'))
+    start = bench.drive.position_actual
+    bench.controlword(0x00)
+    bench.run(0.1)
+    assert bench.drive.position_actual == start and len(bench.drive.power_cuts) == 1
+
+
+def test_halt_brakes_on_the_profile_deceleration_and_holds():
+    bench = cruising()
+    start = bench.drive.position_actual
+    bench.controlword(0x12F, 100000)
+    bench.run(CRUISE / PROFILE_RAMP + 0.01)
+    assert bench.drive.position_actual - start == pytest.approx(
+        braking_distance(PROFILE_RAMP), abs=15)
+    assert bench.drive.state is State.OPERATION_ENABLED
+    assert bench.drive.value(0x6041) & 0x0400           # halted at rest: target reached
+    assert bench.drive.power_cuts == []
+
+
+def test_a_fault_mid_motion_brakes_on_the_quick_stop_ramp_before_the_fault_state():
+    bench = cruising()
+    start = bench.drive.position_actual
+    bench.drive.inject_fault(0x2310, bench.now)
+    assert bench.drive.state is State.FAULT_REACTION_ACTIVE
+    bench.run(CRUISE / QUICK_STOP_RAMP + 0.01)
+    assert bench.drive.state is State.FAULT
+    assert bench.drive.position_actual - start == pytest.approx(
+        braking_distance(QUICK_STOP_RAMP), abs=15)
+    assert bench.drive.power_cuts == []

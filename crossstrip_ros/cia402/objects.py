@@ -17,6 +17,7 @@ MODES_OF_OPERATION = 0x6060
 MODES_OF_OPERATION_DISPLAY = 0x6061
 POSITION_ACTUAL_VALUE = 0x6064
 FOLLOWING_ERROR_WINDOW = 0x6065
+VELOCITY_ACTUAL_VALUE = 0x606C
 TARGET_POSITION = 0x607A
 HOME_OFFSET = 0x607C
 SOFTWARE_POSITION_LIMIT = 0x607D
@@ -27,6 +28,14 @@ QUICK_STOP_DECELERATION = 0x6085
 HOMING_METHOD = 0x6098
 HOMING_SPEEDS = 0x6099
 HOMING_ACCELERATION = 0x609A
+
+# Quick stop option codes (0x605A): 0 disables the drive function at once (the slide coasts);
+# 1-4 brake (on the profile deceleration, the quick stop deceleration, or at the current or
+# voltage limit) and end in switch on disabled; 5-8 brake the same ways and stay in quick stop
+# active, holding the position. 2 is CiA 402's default; 6 is what the master writes.
+QUICK_STOP_HOLDING_CODES = (5, 6, 7, 8)
+QUICK_STOP_ON_PROFILE_RAMP = (1, 5)
+QUICK_STOP_HOLD = 6
 
 # Objects without which the master cannot drive a slide (contract: stop with an error).
 MANDATORY_OBJECTS = {CONTROLWORD: 'controlword', STATUSWORD: 'statusword',

@@ -3,11 +3,20 @@ The simulated drive's CiA 402 device: power states, profile position, homing and
 
 The power state machine is the table of :mod:`crossstrip_ros.cia402.statemachine`; this module
 adds what the states do to a slide: profile position moves with the set-point handshake and the
-software limits, quick stop and fault reaction ramps, homing on the current position (35) or on
-a simulated negative limit switch (17), and following-error supervision.
+software limits, the halt bit's braking on the profile deceleration, quick stop by the option
+code of 0x605A (its ramp, then switch on disabled or a hold), the fault reaction's braking,
+homing on the current position (35) or on a simulated negative limit switch (17), and
+following-error supervision.
+
+Like a real drive, the slide keeps its momentum: a power stage switched off while the slide
+moves (disable voltage, shutdown, disable operation, or quick stop option code 0) lets it
+coast to rest on its friction alone. Every such cut is counted in :attr:`power_cuts` and
+logged with its speed, so a test can assert that the master never made one.
 """
 
 import enum
+import logging
+import math
 
 from crossstrip_ros.cia402 import objects as od
 from crossstrip_ros.cia402 import statemachine as sm
@@ -19,6 +28,11 @@ SUPPORTED_MODES = (0, od.PROFILE_POSITION_MODE, od.HOMING_MODE)
 SUPPORTED_HOMING = (od.HOMING_ON_CURRENT_POSITION, od.HOMING_ON_CURRENT_POSITION_2017,
                     od.HOMING_ON_NEGATIVE_LIMIT_SWITCH)
 ERROR_CODE = 0x603F
+COAST_DECELERATION = 20000.0     # counts/s^2: the slide's friction with the power stage off
+# States in which the power stage drives the slide (elsewhere it coasts).
+POWERED = (State.OPERATION_ENABLED, State.QUICK_STOP_ACTIVE, State.FAULT_REACTION_ACTIVE)
+
+_LOG = logging.getLogger(__name__)
 
 
 class Homing(enum.Enum):
@@ -55,12 +69,24 @@ class Cia402Device:
         Where homing method 17 finds its switch (counts, slide frame).
     absolute_encoder : bool
         Whether the encoder keeps its reading through a power cycle.
+    coast_deceleration : float
+        Deceleration of a slide whose power stage is off (counts/s^2, its friction);
+        ``math.inf`` stops it at once (ideal motion, for tests that need exact timing).
+    name : str
+        How log lines name the drive.
 
     """
 
     def __init__(self, store, faults, emergency, position=0.0, negative_limit_switch=-50000,
-                 absolute_encoder=False):
+                 absolute_encoder=False, coast_deceleration=COAST_DECELERATION, name='drive'):
+        if not coast_deceleration > 0.0:
+            raise ValueError(f'coast_deceleration must be > 0 counts/s^2, got '
+                             f'{coast_deceleration!r}')
         self.store = store
+        self.name = name
+        self.coast_deceleration = coast_deceleration
+        self.power_cuts = []                     # (speed counts/s, from state, to state)
+        self._quick_stop_code = None             # 0x605A as the running quick stop took it
         self.absolute_encoder = absolute_encoder
         self.faults = faults
         self._emergency = emergency
@@ -92,7 +118,8 @@ class Cia402Device:
         An incremental encoder then counts from zero where the slide stands (the reference is
         lost: the drive must be homed again); an absolute one keeps its reading.
         """
-        self.state = State.NOT_READY_TO_SWITCH_ON
+        self._enter(State.NOT_READY_TO_SWITCH_ON)     # a cut, if the slide was moving
+        # A drive without power runs no model: its slide is taken to stop where it is.
         self.slide.stop()
         self._target = self._homing = None
         if not self.absolute_encoder:
@@ -111,7 +138,7 @@ class Cia402Device:
         register = error_register(code)
         self.store.put(od.ERROR_REGISTER, 0, register)
         self.store.put(ERROR_CODE, 0, code)
-        self.state = State.FAULT_REACTION_ACTIVE
+        self._enter(State.FAULT_REACTION_ACTIVE)
         self._target = self._homing = None
         self.update_statusword()
         self._emergency(code, register)
@@ -148,16 +175,20 @@ class Cia402Device:
                 self._emergency(0x0000, 0)
             self.update_statusword()
             return
-        self.state = sm.device_transition(state, controlword)
+        new = sm.device_transition(state, controlword)
+        if state is State.QUICK_STOP_ACTIVE and new is State.OPERATION_ENABLED and \
+                self._quick_stop_code not in od.QUICK_STOP_HOLDING_CODES:
+            new = state          # transition 16 exists only where the quick stop holds (5-8)
+        if new is State.QUICK_STOP_ACTIVE and state is not State.QUICK_STOP_ACTIVE:
+            self._quick_stop_code = self.store.get(od.QUICK_STOP_OPTION_CODE, 0, 2)
+            if self._quick_stop_code == 0:
+                new = State.SWITCH_ON_DISABLED      # option code 0: disable the drive at once
+        self._enter(new)
         if self.state is State.OPERATION_ENABLED and state is not State.OPERATION_ENABLED \
                 and state is not State.QUICK_STOP_ACTIVE:
             self._demand = self.slide.position
-        if state is State.OPERATION_ENABLED and self.state not in (
-                State.OPERATION_ENABLED, State.QUICK_STOP_ACTIVE):
-            self.slide.stop()                       # power stage off: the slide stops
-            self._target = self._homing = None
-        elif self.state is State.QUICK_STOP_ACTIVE:
-            self._target = self._homing = None      # the quick stop ramp takes over
+        if self.state is not State.OPERATION_ENABLED:
+            self._target = self._homing = None      # a ramp, or nothing, takes over
         if self.state is State.OPERATION_ENABLED:
             self._operation_mode_bits(previous, controlword)
         self.update_statusword()
@@ -186,6 +217,15 @@ class Cia402Device:
             elif not controlword & sm.CW_HOMING_START and self._homing is Homing.SEARCH:
                 self._homing = None                   # homing interrupted
 
+    def _enter(self, state):
+        """Take ``state``; a power stage switched off under a moving slide is a cut."""
+        previous, self.state = self.state, state
+        if previous in POWERED and state not in POWERED and self.slide.velocity != 0.0:
+            speed = abs(self.slide.velocity)
+            self.power_cuts.append((speed, previous, state))
+            _LOG.warning('%s: power stage cut while moving at %.0f counts/s (%s -> %s): the '
+                         'slide coasts', self.name, speed, previous.value, state.value)
+
     def _home_here(self):
         self.encoder_zero = self.slide.position - self.store.get(od.HOME_OFFSET)
         self._demand = self.slide.position
@@ -195,19 +235,32 @@ class Cia402Device:
 
     def move(self, dt):
         """Advance the slide by dt seconds."""
-        state = self.state
-        if state in (State.QUICK_STOP_ACTIVE, State.FAULT_REACTION_ACTIVE):
-            if self.slide.brake(dt, self.store.get(od.QUICK_STOP_DECELERATION)):
-                if state is State.FAULT_REACTION_ACTIVE:
-                    self.state = State.FAULT
-                elif self.store.get(od.QUICK_STOP_OPTION_CODE) < 5:
-                    self.state = State.SWITCH_ON_DISABLED
+        state, get = self.state, self.store.get
+        profile_deceleration = get(od.PROFILE_DECELERATION, 0, get(od.PROFILE_ACCELERATION))
+        quick_stop_deceleration = get(od.QUICK_STOP_DECELERATION, 0, profile_deceleration)
+        if state is State.QUICK_STOP_ACTIVE:
+            code = self._quick_stop_code
+            ramp = profile_deceleration if code in od.QUICK_STOP_ON_PROFILE_RAMP \
+                else quick_stop_deceleration
+            if self.slide.brake(dt, ramp) and code not in od.QUICK_STOP_HOLDING_CODES:
+                self._enter(State.SWITCH_ON_DISABLED)       # at standstill: no cut
             self._demand = self.slide.position
-        elif state is State.OPERATION_ENABLED and not self._controlword & sm.CW_HALT:
+        elif state is State.FAULT_REACTION_ACTIVE:
+            # The fault reaction (0x605E's default): brake on the quick stop ramp, then fault.
+            if self.slide.brake(dt, quick_stop_deceleration):
+                self._enter(State.FAULT)
+            self._demand = self.slide.position
+        elif state not in POWERED:
+            if self.slide.velocity != 0.0:                  # no torque: the slide coasts
+                if math.isinf(self.coast_deceleration):
+                    self.slide.stop()
+                else:
+                    self.slide.brake(dt, self.coast_deceleration)
+            self._demand = self.slide.position
+        elif not self._controlword & sm.CW_HALT:
             self._follow_profile(dt)
-        elif state is State.OPERATION_ENABLED:
-            self.slide.brake(dt, self.store.get(od.PROFILE_DECELERATION, 0,
-                                                self.store.get(od.PROFILE_ACCELERATION)))
+        else:
+            self.slide.brake(dt, profile_deceleration)      # halt: the profile's ramp
             self._demand = self.slide.position
 
     def _follow_profile(self, dt):
@@ -253,6 +306,8 @@ class Cia402Device:
         if state in (State.READY_TO_SWITCH_ON, State.SWITCHED_ON, State.OPERATION_ENABLED):
             word |= sm.SW_QUICK_STOP
         at_rest = self.slide.velocity == 0.0
+        if state is State.QUICK_STOP_ACTIVE and at_rest:
+            word |= sm.SW_TARGET_REACHED            # CiA 402: standstill in quick stop
         if state is State.OPERATION_ENABLED:
             mode = self.store.get(od.MODES_OF_OPERATION_DISPLAY)
             if mode == od.PROFILE_POSITION_MODE:
@@ -273,3 +328,5 @@ class Cia402Device:
         if self._following_error:
             word |= sm.SW_FOLLOWING_ERROR
         self.store.put(od.STATUSWORD, 0, word)
+        if od.VELOCITY_ACTUAL_VALUE in self.store.dictionary:
+            self.store.put(od.VELOCITY_ACTUAL_VALUE, 0, int(round(self.slide.velocity)))

@@ -19,7 +19,7 @@ import canopen
 from crossstrip_ros.cia402 import objects as od
 from crossstrip_ros.cia402.statemachine import State
 from crossstrip_ros.resources import shared_file
-from crossstrip_ros.slide_sim.device import Cia402Device
+from crossstrip_ros.slide_sim.device import Cia402Device, COAST_DECELERATION
 from crossstrip_ros.slide_sim.nmt import NmtSlave, Reset
 from crossstrip_ros.slide_sim.pdo import Pdo, TransmitPdo
 from crossstrip_ros.slide_sim.sdo_server import SdoServer
@@ -70,11 +70,14 @@ class SimulatedDrive:
         Time of power-on, s.
     absolute_encoder : bool
         The encoder keeps its reading through a power cycle (an incremental one restarts at 0).
+    coast_deceleration : float
+        How a slide whose power stage is cut slows down (counts/s^2, friction); ``math.inf``
+        stops it at once (ideal motion).
 
     """
 
     def __init__(self, node_id, eds=DEFAULT_EDS, position=0, negative_limit_switch=-50000,
-                 now=0.0, absolute_encoder=False):
+                 now=0.0, absolute_encoder=False, coast_deceleration=COAST_DECELERATION):
         if not 1 <= node_id <= 127:
             raise ValueError(f'node_id must be 1 ... 127, got {node_id!r}')
         self.node_id = node_id
@@ -83,7 +86,8 @@ class SimulatedDrive:
         self.store = ObjectStore(self.dictionary)
         self.nmt = NmtSlave(node_id, self.store, now)
         self.device = Cia402Device(self.store, self.faults, self._emergency, position,
-                                   negative_limit_switch, absolute_encoder)
+                                   negative_limit_switch, absolute_encoder,
+                                   coast_deceleration, f'node {node_id}')
         self.sdo = SdoServer(self.store, self._check, self._sdo_write)
         self.rpdo = Pdo(self.store, od.RPDO1_COMMUNICATION, od.RPDO1_MAPPING)
         self.tpdo = TransmitPdo(self.store)
@@ -116,6 +120,11 @@ class SimulatedDrive:
     def velocity_actual(self):
         """Return the slide velocity (counts/s)."""
         return self.device.slide.velocity
+
+    @property
+    def power_cuts(self):
+        """Return every power stage cut under a moving slide: [(counts/s, from, to)]."""
+        return list(self.device.power_cuts)
 
     def value(self, index, subindex=0):
         """Return the current value of an object of the dictionary."""

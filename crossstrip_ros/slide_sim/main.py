@@ -14,6 +14,7 @@ import sys
 import threading
 
 from crossstrip_ros.canbus import BusError, open_bus
+from crossstrip_ros.slide_sim.device import COAST_DECELERATION
 from crossstrip_ros.slide_sim.drive import DEFAULT_EDS, SimulatedDrive
 from crossstrip_ros.slide_sim.host import DriveHost
 
@@ -78,6 +79,10 @@ def build_parser():
     parser.add_argument('--absolute-encoders', action='store_true',
                         help='encoders keep their readings through a power cycle')
     parser.add_argument('--period', type=float, default=0.001, help='tick period, s')
+    parser.add_argument('--coast-deceleration', type=float, default=COAST_DECELERATION,
+                        help='deceleration of a slide whose power stage is switched off while '
+                             f'it moves (its friction), counts/s^2 (default '
+                             f'{COAST_DECELERATION:g}; inf: it stops at once)')
     parser.add_argument('--commands', action='store_true',
                         help='read fault commands on stdin, one per line: '
                              + '; '.join(f'{usage} ({meaning})'
@@ -117,7 +122,8 @@ def main(argv=None):
     try:
         host = DriveHost(bus, [], args.period)
         drives = [SimulatedDrive(node_id, args.eds, position, now=host.now(),
-                                 absolute_encoder=args.absolute_encoders)
+                                 absolute_encoder=args.absolute_encoders,
+                                 coast_deceleration=args.coast_deceleration)
                   for node_id, position in zip(args.node_ids, positions)]
         host.drives.extend(drives)
         host.start()
