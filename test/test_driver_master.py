@@ -27,6 +27,8 @@ def test_boot_configures_the_drives_over_sdo(rig):
         (0x6081, 0, 20000), (0x6083, 0, 500000), (0x6084, 0, 500000),
         (0x607D, 1, (-4000) & 0xFFFFFFFF), (0x607D, 2, 4000),
         (0x6098, 0, 35), (0x6099, 1, 2000), (0x6099, 2, 500), (0x609A, 0, 50000),
+        (0x6085, 0, 500000),                      # quick stop deceleration 0.5 m/s^2
+        (0x605A, 0, 6),                           # a quick stop brakes, then holds
         (0x6060, 0, 1),
         (0x6060, 0, 6), (0x6060, 0, 1),       # homing, then back to profile position
     ]

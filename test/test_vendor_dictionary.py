@@ -46,7 +46,8 @@ def test_boot_move_fault_recover_on_an_absolute_drive(rig):
 def test_a_power_cycle_keeps_an_absolute_position(rig):
     setup = vendor_rig(rig).ready()
     assert setup.master.move({'q1': 0.003})[0]
-    assert setup.until(lambda: setup.drives[0].position_actual == 3000)
+    assert setup.until(lambda: setup.drives[0].position_actual == 3000
+                       and setup.drives[0].velocity_actual == 0.0)
     setup.inject(0, lambda drive, now: drive.power_cycle(now))
     assert setup.until(lambda: setup.master.state is DriverState.FAULT)
     assert setup.master.recover()[0]

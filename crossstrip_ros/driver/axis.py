@@ -25,12 +25,14 @@ from crossstrip_ros.cia402.statemachine import decode_state, next_controlword, S
 from crossstrip_ros.driver.configuration import AxisError, DriveSetup, load_dictionary, \
     NO_HOMING
 from crossstrip_ros.driver.state import Feedback, HomingPhase
+from crossstrip_ros.driver.stopping import After, Ramp, StandstillWatch, Stop, stop_time
 from crossstrip_ros.driver.supervision import frame_time, LinkMonitor, ProgressWatch
 
 _LOG = logging.getLogger(__name__)
 
 # Controlwords of profile position mode (enable operation plus mode bits).
 _SET_POINT = sm.ENABLE_OPERATION | sm.CW_NEW_SET_POINT | sm.CW_CHANGE_SET_IMMEDIATELY   # 0x3F
+_HALT = sm.ENABLE_OPERATION | sm.CW_CHANGE_SET_IMMEDIATELY | sm.CW_HALT                  # 0x12F
 _HOLD_SET_POINT = sm.ENABLE_OPERATION | sm.CW_CHANGE_SET_IMMEDIATELY                     # 0x2F
 _HOMING_START = sm.ENABLE_OPERATION | sm.CW_HOMING_START                                 # 0x1F
 _RESEND_AFTER = 0.1       # s before an unanswered controlword is sent again
@@ -86,6 +88,7 @@ class Axis:
         self._nmt_state = None
         self._emcys = deque()
         self._history = deque()        # (bus time, counts) of the last _VELOCITY_WINDOW
+        self._standstill = StandstillWatch(master.feedback_period)
         self.malformed_frames = 0
         self._reset_sent = threading.Event()    # our NMT reset of this boot went out
         self._state_before_boot = None
@@ -117,6 +120,9 @@ class Axis:
         self._homing_deadline = 0.0
         self._homing_from = None
         self._faulted = False
+        self._stop = None              # the Stop under way
+        self._setup = None             # the DriveSetup of the last boot
+        self.quick_stop_no_hold = ''   # why a quick stop of this drive will not hold ('' holds)
 
     # -- Notifier thread: store only --------------------------------------------------------
 
@@ -133,8 +139,10 @@ class Axis:
             if self._reset_sent.is_set() and self._state_after_boot is None:
                 self._state_after_boot = decode_state(statusword)
             self._statusword, self._position = statusword, position
-            self.progress.update(self.scaling.to_meters(position), when)
+            self.progress.update(self.scaling.to_meters(position), when,
+                                 bool(statusword & sm.SW_SET_POINT_ACKNOWLEDGE))
             self.link.heard(when, feedback=True, syncs=self._sync_count())
+            self._standstill.update(position, arrival)
             self._history.append((when, position))
             while self._history and when - self._history[0][0] > _VELOCITY_WINDOW:
                 self._history.popleft()
@@ -242,8 +250,9 @@ class Axis:
         self._controlword = None
         self._awaiting_ack = False
         self._homing = None
-        setup = DriveSetup(self.node, self.config, self.master, self._bootup, self._started,
-                           self._warn, self._reset_sent)
+        self._stop = None
+        setup = self._setup = DriveSetup(self.node, self.config, self.master, self._bootup,
+                                         self._started, self._warn, self._reset_sent)
         self._submit('boot', setup.run)
 
     def set_profile(self, config):
@@ -298,16 +307,25 @@ class Axis:
     def move(self, position):
         """Send a new set-point (m) now, or as soon as the previous one is acknowledged."""
         counts = self.scaling.to_counts(position)
-        with self._lock:
-            self.progress.set_point(self.scaling.to_meters(counts))
+        if self._stop is not None and self._stop.after is After.HOLD:
+            # A new set-point ends the braking: it goes out with the halt bit cleared.
+            self._stop, self._awaiting_ack, self._pending_target = None, False, None
         if self._awaiting_ack:
             self._pending_target = counts
         else:
             self._awaiting_ack = True
+            self._watch(counts)
             self._send(_SET_POINT, counts)
+
+    def _watch(self, counts):
+        # Watched from when it goes out: a set-point queued behind the handshake of the one
+        # before is not yet the drive's, and that one's acknowledgement is not its own.
+        with self._lock:
+            self.progress.set_point(self.scaling.to_meters(counts))
 
     def disable(self):
         """Send disable voltage (controlword 0) if the drive is configured; never raises."""
+        self._stop = None
         if self.operational:
             try:
                 self._send(sm.DISABLE_VOLTAGE)
@@ -344,19 +362,115 @@ class Axis:
         self._faulted = True
         self.stalled = ''
 
-    def quick_stop(self):
-        """Command a quick stop at once (the drive ramps down and holds); never raises."""
+    def _forget_motion(self):
+        """Every stop: no set-point is watched or pending, so the next is judged afresh."""
         with self._lock:
             self.progress.clear()
-        self.power_target = State.QUICK_STOP_ACTIVE
         self._pending_target = None
         self._awaiting_ack = False
+
+    def _new_stop(self, ramp, after, now):
+        config = self.config
+        feedback = self.feedback()
+        speed = max(config.velocity, abs(feedback.velocity or 0.0))
+        deceleration = config.deceleration if ramp is Ramp.PROFILE else \
+            config.quick_stop_deceleration
+        return Stop(ramp, after, now,
+                    now + stop_time(speed, deceleration, self.master.feedback_period),
+                    feedback.position)
+
+    def quick_stop(self, now=None):
+        """
+        Command a quick stop at once; never raises.
+
+        The drive ramps down and holds where its option code lets it. A disable already
+        under way still follows at standstill.
+        """
+        now = time.monotonic() if now is None else now
+        self._forget_motion()
+        self.power_target = State.QUICK_STOP_ACTIVE
         self._homing = None
+        if self._stop is None or self._stop.after is not After.DISABLE:
+            self._stop = None
         if self.operational and self.state is State.OPERATION_ENABLED:
             try:
-                self._send(sm.QUICK_STOP)
+                self._send(sm.QUICK_STOP, now=now)
             except AxisError as error:
                 _LOG.error('%s', error)       # step() keeps resending it
+
+    def brake_to_hold(self, now):
+        """
+        Brake on the profile deceleration (the halt bit) and hold where the slide stops.
+
+        For cancel, abort and an empty trajectory. Return False when there is nothing to
+        brake (the axis is not operation enabled under a motion command).
+        """
+        self._forget_motion()
+        if not self.operational or self._homing is not None or \
+                self.power_target is not State.OPERATION_ENABLED or \
+                self.state is not State.OPERATION_ENABLED:
+            return False
+        self._stop = self._new_stop(Ramp.PROFILE, After.HOLD, now)
+        self._send(_HALT, now=now)
+        return True
+
+    def stop_and_disable(self, now):
+        """
+        Quick-stop, then disable once the slide stands still (or its stop is late).
+
+        For enable false, lifecycle deactivate, cleanup and shutdown, and the signals. A drive
+        in fault (or its reaction) is left to it: it stops by itself, and a fault is never
+        reset unasked.
+        """
+        self._forget_motion()
+        self._homing = None
+        state = self.state
+        if not self.operational or state in (State.FAULT, State.FAULT_REACTION_ACTIVE):
+            self.power_target = None if state in (State.FAULT, State.FAULT_REACTION_ACTIVE) \
+                else State.SWITCH_ON_DISABLED
+            self._stop = None
+            return
+        if state in (State.OPERATION_ENABLED, State.QUICK_STOP_ACTIVE):
+            if self._stop is None or self._stop.after is not After.DISABLE:
+                self._stop = self._new_stop(Ramp.QUICK_STOP, After.DISABLE, now)
+            self.power_target = State.QUICK_STOP_ACTIVE
+            if state is State.OPERATION_ENABLED:
+                try:
+                    self._send(sm.QUICK_STOP, now=now)
+                except AxisError as error:
+                    _LOG.error('%s', error)     # step() keeps resending it
+        else:
+            self._stop = None                   # no torque: nothing is braking
+            self.power_target = State.SWITCH_ON_DISABLED
+
+    def enable(self):
+        """Aim for operation enabled; the next set-point is judged from scratch."""
+        self._forget_motion()
+        self._stop = None
+        self.power_target = State.OPERATION_ENABLED
+
+    @property
+    def stopping(self):
+        """Return True while a stop waits for standstill."""
+        return self._stop is not None
+
+    @property
+    def stop_deadline(self):
+        """Return when the stop under way is late (monotonic s), or None."""
+        return None if self._stop is None else self._stop.deadline
+
+    def standstill(self, since):
+        """Return True if the slide has stood still since ``since`` (monotonic s)."""
+        with self._lock:
+            statusword = self._statusword
+            still = self._standstill.still(since)
+        state = None if statusword is None else decode_state(statusword)
+        if state is State.QUICK_STOP_ACTIVE and statusword & sm.SW_TARGET_REACHED:
+            return True                              # the drive's own word
+        if state in (State.SWITCH_ON_DISABLED, State.READY_TO_SWITCH_ON, State.SWITCHED_ON,
+                     State.FAULT):
+            return True          # the drive ended its stop itself (option codes 1-4), a fault
+        return still
 
     def start_homing(self, now):
         """Begin the configured homing (mode 6); progress is made in step()."""
@@ -441,6 +555,7 @@ class Axis:
                                 f'{type(error).__name__}: {error}')
             if name == 'boot':
                 self.operational = True
+                self.quick_stop_no_hold = self._setup.quick_stop_no_hold
                 with self._lock:          # supervision starts with the drive's first frames
                     self.link.restart(self.link.latest, self._sync_count())
                 if self._restarted and self.homed and self.config.homing_method != NO_HOMING:
@@ -468,6 +583,8 @@ class Axis:
         if self._homing in (HomingPhase.START, HomingPhase.RUNNING):
             events += self._step_homing(now, state, statusword)
         elif self.power_target is not None:
+            if self._stop is not None:
+                events += self._step_stop(now, state)
             self._step_power(now, state)
             if state is State.OPERATION_ENABLED and self.power_target is State.OPERATION_ENABLED:
                 self._step_set_point(now, statusword)
@@ -528,6 +645,47 @@ class Axis:
         if controlword != self._controlword or now - self._controlword_time > _RESEND_AFTER:
             self._send(controlword, now=now)
 
+    def _step_stop(self, now, state):
+        """Follow the stop under way: at standstill (or once late) hold or disable."""
+        stop = self._stop
+        if stop.after is After.HOLD and state is not State.OPERATION_ENABLED:
+            self._stop = None                # a quick stop or a fault took over
+            return []
+        standstill = self.standstill(stop.started)
+        if not standstill and not stop.late(now):
+            if stop.after is After.HOLD and self._controlword != _HALT and \
+                    now - self._controlword_time > _RESEND_AFTER:
+                self._send(_HALT, now=now)
+            return []
+        self._stop = None
+        events = []
+        joint = self.config.joint
+        position = self.feedback().position
+        travelled = '' if position is None or stop.position is None else \
+            f' after {abs(position - stop.position) * 1e3:.3f} mm'
+        if not standstill:
+            allowed = stop.deadline - stop.started
+            events.append(('warning', f'{joint}: not at standstill {now - stop.started:.3f} s '
+                                      f'after the {stop.ramp.value} ({allowed:.3f} s allowed); '
+                                      f'{"holding" if stop.after is After.HOLD else "disabling"}'
+                                      f' anyway'))
+        if stop.after is After.HOLD:
+            with self._lock:
+                counts = self._position
+            if counts is not None:
+                # Released from the halt on a set-point where the slide stands: it holds there.
+                with self._lock:
+                    self.progress.clear()
+                self._awaiting_ack = True
+                self._send(_SET_POINT, counts, now)
+            events.append(('info', f'{joint}: braked on the {stop.ramp.value}{travelled}; '
+                                   f'holding'))
+        else:
+            self.power_target = State.SWITCH_ON_DISABLED
+            events.append(('info', f'{joint}: stopped ({stop.ramp.value}){travelled}; '
+                                   f'disabling'))
+        return events
+
     def _step_set_point(self, now, statusword):
         acknowledged = statusword & sm.SW_SET_POINT_ACKNOWLEDGE
         if self._awaiting_ack and self._controlword == _SET_POINT and acknowledged:
@@ -537,6 +695,7 @@ class Axis:
             if self._pending_target is not None:
                 target, self._pending_target = self._pending_target, None
                 self._awaiting_ack = True
+                self._watch(target)
                 self._send(_SET_POINT, target, now)
         elif self._awaiting_ack and now - self._controlword_time > _RESEND_AFTER:
             self._send(self._controlword, now=now)

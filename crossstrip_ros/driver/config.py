@@ -19,6 +19,7 @@ class AxisConfig:
     velocity: float = 0.01            # m/s
     acceleration: float = 0.1         # m/s^2
     deceleration: float = 0.1         # m/s^2
+    quick_stop_deceleration: float = 0.5   # m/s^2 (0x6085)
     homing_method: int = 35           # 0: no homing (absolute encoder)
     homing_speed: float = 0.002       # m/s, search for the switch
     homing_zero_speed: float = 0.0005  # m/s, search for zero
@@ -28,7 +29,8 @@ class AxisConfig:
         require(isinstance(self.node_id, int) and 1 <= self.node_id <= 127,
                 f'{self.joint}: node id must be 1 ... 127, got {self.node_id!r}')
         limits(f'{self.joint} limits', self.limits, strict=True)
-        for name in ('velocity', 'acceleration', 'deceleration', 'homing_speed',
+        for name in ('velocity', 'acceleration', 'deceleration', 'quick_stop_deceleration',
+                     'homing_speed',
                      'homing_zero_speed', 'homing_acceleration'):
             positive(f'{self.joint}: {name}', getattr(self, name))
         require(-128 <= self.homing_method <= 127,

@@ -70,6 +70,7 @@ class DriveSetup:
         self._started = started
         self._warn = warn
         self._where = f'{config.joint} (node {config.node_id})'
+        self.quick_stop_no_hold = ''        # after configure(): why a quick stop will not hold
 
     def run(self):
         """Boot, configure and start the drive; raise AxisError saying what failed."""
@@ -160,7 +161,40 @@ class DriveSetup:
             self.put(od.HOMING_ACCELERATION, 0,
                      scaling.speed_to_counts(config.homing_acceleration),
                      'homing_acceleration', optional=True)
+        self.put(od.QUICK_STOP_DECELERATION, 0,
+                 scaling.speed_to_counts(config.quick_stop_deceleration),
+                 'quick_stop_deceleration', optional=True)
+        self.quick_stop_no_hold = self.configure_quick_stop()
         self.put(od.MODES_OF_OPERATION, 0, od.PROFILE_POSITION_MODE, 'the mode of operation')
+
+    def configure_quick_stop(self):
+        """
+        Make a quick stop end in a hold (0x605A = 6) where the dictionary lets it.
+
+        Return '' when a quick stop holds, else why it will not (the drive's fixed option code
+        ends a quick stop in switch on disabled: no holding torque), warned once.
+        """
+        name = f'0x{od.QUICK_STOP_OPTION_CODE:04X} (quick stop option code)'
+        entry = self._entry(od.QUICK_STOP_OPTION_CODE, 0)
+        if entry is None:
+            why = (f"the drive's dictionary lacks {name}: whether halt holds is the drive's "
+                   f'own setting')
+        elif entry.writable:
+            self.put(od.QUICK_STOP_OPTION_CODE, 0, od.QUICK_STOP_HOLD, 'halt (a holding quick '
+                     'stop)')
+            return ''
+        else:
+            try:
+                code = self._sdo(od.QUICK_STOP_OPTION_CODE, 0).raw
+            except (SdoAbortedError, SdoCommunicationError) as error:
+                code = f'unreadable ({error})'
+            if code in od.QUICK_STOP_HOLDING_CODES:
+                return ''
+            why = (f'{name} is fixed ({entry.access_type}) at {code}: a quick stop ends in '
+                   f'switch on disabled, so after halt the drive will not hold its position')
+        why = f'{self.config.joint}: {why}'
+        self._warn(why)
+        return why
 
     def write_profile(self, velocity=None, acceleration=None, deceleration=None):
         """Write the profile velocity, acceleration and deceleration (m/s, m/s^2)."""

@@ -40,6 +40,7 @@ class _Phase(enum.Enum):
     HALTED = 'halted; call enable or recover'
     NOT_HOMED = 'not homed'
     FAULT = 'fault'
+    STOPPING = 'stopping: bringing the drives to standstill, then disabling them'
     STOPPED = 'stopped'
 
 
@@ -48,7 +49,8 @@ _PUBLIC = {_Phase.BOOTING: DriverState.STARTING, _Phase.CONFIGURED: DriverState.
            _Phase.HOMING: DriverState.HOMING, _Phase.READY: DriverState.READY,
            _Phase.DISABLED: DriverState.HALTED, _Phase.HALTED: DriverState.HALTED,
            _Phase.NOT_HOMED: DriverState.HALTED,
-           _Phase.FAULT: DriverState.FAULT, _Phase.STOPPED: DriverState.STOPPED}
+           _Phase.FAULT: DriverState.FAULT, _Phase.STOPPING: DriverState.HALTED,
+           _Phase.STOPPED: DriverState.STOPPED}
 
 
 class BusWatch(can.Listener):
@@ -237,21 +239,32 @@ class SlideMaster:
             axis.power_target = None
             axis.start_boot()
 
-    def shutdown(self, timeout=0.5):
+    def shutdown(self):
         """
-        Stop and disable the drives, leave them pre-operational, then close the bus.
+        Stop the drives under control, disable them, leave them pre-operational, close the bus.
 
-        Blocks for at most ``timeout`` seconds while the drives ramp down; meant for the end of
-        the process, never for a callback.
+        A quick stop, then disable at standstill, stepping the axes itself: it blocks for at
+        most each stop's own deadline (the ramp's time plus a margin), after which it disables
+        anyway and says so. Meant for the end of the process, never for a callback.
         """
-        deadline = time.monotonic() + timeout
+        if self._phase is _Phase.STOPPED:
+            return
+        self._phase = _Phase.STOPPING
+        now = time.monotonic()
         for axis in self.axes:
-            axis.quick_stop()
-        while time.monotonic() < deadline and any(
-                axis.operational and axis.state is State.OPERATION_ENABLED
-                for axis in self.axes):
-            time.sleep(0.005)
+            axis.stop_and_disable(now)
+        # Each stop ends itself at its deadline; this bound is for an axis whose cycle cannot
+        # run (an SDO job under way).
+        bound = max([axis.stop_deadline for axis in self.axes if axis.stopping] or [now]) + 0.5
+        while any(axis.stopping for axis in self.axes) and time.monotonic() < bound:
+            for level, message in self.step():
+                getattr(_LOG, level if level in ('info', 'warning', 'error') else 'error')(
+                    '%s', message)
+            time.sleep(0.002)
         for axis in self.axes:
+            if axis.stopping:
+                _LOG.warning('%s: no standstill seen before the deadline of its stop; '
+                             'disabling anyway', axis.config.joint)
             axis.disable()
         for axis in self.axes:
             try:
@@ -278,17 +291,56 @@ class SlideMaster:
     # -- commands (return at once) ------------------------------------------------------------
 
     def enable(self, on):
-        """Enable (operation enabled) or disable (switch on disabled) both drives."""
+        """
+        Enable (operation enabled) or disable (switch on disabled) both drives.
+
+        Disabling is a controlled stop: quick stop, then disable at standstill (a drive in
+        fault stays so; the other is disabled all the same).
+        """
         verb = 'enable' if on else 'disable'
-        if self._phase in (_Phase.FAULT, _Phase.STOPPED):
+        if self._phase in (_Phase.STOPPED, _Phase.STOPPING) or (
+                on and self._phase is _Phase.FAULT):
             return False, f'cannot {verb}: {self.reason}'
         if self._phase is _Phase.BOOTING:
             return False, f'cannot {verb} yet: {self.reason}'
-        target = State.OPERATION_ENABLED if on else State.SWITCH_ON_DISABLED
+        now = time.monotonic()
         for axis in self.axes:
-            axis.power_target = target
-        self._phase = _Phase.ENABLING if on else _Phase.DISABLED
-        return True, 'enabling' if on else 'disabled'
+            if on:
+                axis.enable()
+            else:
+                axis.stop_and_disable(now)
+        if self._phase is not _Phase.FAULT:
+            self._phase = _Phase.ENABLING if on else _Phase.DISABLED
+        return True, 'enabling' if on else 'disabling at standstill'
+
+    def stop_motion(self):
+        """
+        Brake both axes on their profile deceleration and hold where they stop.
+
+        What cancel and abort of a goal and an empty joint_trajectory ask for; the driver stays
+        ready (the next command is judged from scratch). Answered at once; the hold follows at
+        standstill in :meth:`step`.
+        """
+        if self._phase is not _Phase.READY:
+            return False, f'nothing to stop: {self.reason}'
+        now = time.monotonic()
+        try:
+            braking = [axis.config.joint for axis in self.axes if axis.brake_to_hold(now)]
+        except AxisError as error:
+            self._trip(str(error), isinstance(error, SendError))
+            return False, str(error)
+        return True, f'braking {", ".join(braking) or "nothing (at rest)"} to a hold'
+
+    @property
+    def stopping(self):
+        """Return True while a stop waits for standstill on any axis."""
+        return any(axis.stopping for axis in self.axes)
+
+    @property
+    def quick_stop_no_hold(self):
+        """Return why a quick stop will not hold on some drive ('' when both hold)."""
+        return '; '.join(axis.quick_stop_no_hold for axis in self.axes
+                         if axis.quick_stop_no_hold)
 
     def home(self):
         """Run the configured homing on both axes."""
@@ -299,16 +351,17 @@ class SlideMaster:
             return False, f'cannot home: {self.reason}'
         self._home_pending = True
         for axis in self.axes:
-            axis.power_target = State.OPERATION_ENABLED
+            axis.enable()
         self._phase = _Phase.ENABLING
         return True, 'homing'
 
     def halt(self):
-        """Quick stop both axes; they hold position until enable or recover."""
-        if self._phase is _Phase.STOPPED:
-            return False, 'the driver is stopped'
+        """Quick stop both axes; they hold position (where they can) until enable or recover."""
+        if self._phase in (_Phase.STOPPED, _Phase.STOPPING):
+            return False, f'the driver is {self.reason}'
+        now = time.monotonic()
         for axis in self.axes:
-            axis.quick_stop()
+            axis.quick_stop(now)
         if self._phase is not _Phase.FAULT:
             self._phase = _Phase.HALTED
         return True, 'quick stop on both axes'
@@ -335,7 +388,7 @@ class SlideMaster:
             axis.forgive_faults()
             if not alive or axis.busy:
                 axis.start_boot(keep_homing=True)
-            axis.power_target = State.OPERATION_ENABLED
+            axis.enable()
         # Silence is judged again from the first frame after the recover (the bus may have
         # been gone, and the last frames heard are old).
         self._watch_after = bus_now if bus_now is not None else -math.inf
@@ -400,7 +453,7 @@ class SlideMaster:
 
     def step(self, now=None):
         """Supervise and advance both axes; return the (level, message) events of this cycle."""
-        if self._phase is _Phase.STOPPED:
+        if self._phase is _Phase.STOPPED or self.network.bus is None:
             return []
         now = time.monotonic() if now is None else now
         self.awake.tick(now)
@@ -431,7 +484,10 @@ class SlideMaster:
             target = State.OPERATION_ENABLED if self.enable_after_boot else \
                 State.SWITCH_ON_DISABLED
             for axis in self.axes:
-                axis.power_target = target
+                if target is State.OPERATION_ENABLED:
+                    axis.enable()
+                else:
+                    axis.power_target = target
             self._phase = _Phase.ENABLING if self.enable_after_boot else _Phase.CONFIGURED
         # After a recover the drives' states count only once the bus has spoken again, and a
         # rebooted drive's only once its state after the reset was compared with the one before.
@@ -469,7 +525,7 @@ class SlideMaster:
             self._frames_seen = seen
             self._quiet_since = self.awake.awake
         quiet = self.awake.awake - self._quiet_since
-        if self._phase in (_Phase.BOOTING, _Phase.STOPPED) or not all(
+        if self._phase in (_Phase.BOOTING, _Phase.STOPPED, _Phase.STOPPING) or not all(
                 axis.operational for axis in self.axes):
             return []
         timeout = self.config.heartbeat_timeout
@@ -489,7 +545,10 @@ class SlideMaster:
         return []
 
     def _trip(self, reason, interface_failed=False):
-        if self._phase is _Phase.FAULT:
+        if self._phase in (_Phase.FAULT, _Phase.STOPPING):
+            if self._phase is _Phase.STOPPING and not self.fault:
+                self.fault = reason           # shown; the stop under way goes on
+                return [('error', f'{reason} (while stopping)')]
             return []
         if interface_failed or (self._own_bus and self._bus_dead()):
             reason = (f'the CAN interface {self.config.can_interface}:'

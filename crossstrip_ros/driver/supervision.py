@@ -99,6 +99,10 @@ class ProgressWatch:
 
     ``slack`` covers the feedback period and the drive's own settling. Fed one position (m) at
     a time with its bus time; :meth:`stalled` says why not, or ''.
+
+    A new set-point is watched from the first feedback that shows the drive acknowledged it
+    (statusword bit 12): frames stamped before the drive took it -- a drive whose frames come
+    late, or a backlog at the master -- show the slide standing still for no fault of its own.
     """
 
     def __init__(self, velocity, acceleration, deceleration, epsilon, slack):
@@ -116,17 +120,24 @@ class ProgressWatch:
         """No set-point to watch (reached, halted, homing)."""
         self.target = None
         self._moved = self._closer = None      # (position or distance, bus time)
+        self._taken = False                    # the drive acknowledged the set-point
 
     def set_point(self, target):
-        """Watch a new set-point (m)."""
+        """Watch a new set-point (m), from the drive's acknowledgement of it on."""
         if target != self.target:
             self.target = target
             self._closer = None
+            self._taken = False
 
-    def update(self, position, time):
-        """Take a position (m) at bus time ``time``."""
+    def update(self, position, time, acknowledged=True):
+        """Take a position (m) at bus time ``time``; ``acknowledged``: statusword bit 12."""
         if self.target is None:
             return
+        if not self._taken:
+            if not acknowledged:
+                return
+            self._taken = True
+            self._moved = None
         distance = abs(self.target - position)
         if distance <= self.epsilon:
             self.clear()                          # arrived
@@ -138,7 +149,7 @@ class ProgressWatch:
 
     def stalled(self, time):
         """Return why the slide makes no progress at bus time ``time``, or ''."""
-        if self.target is None or self._moved is None:
+        if self.target is None or self._moved is None or not self._taken:
             return ''
         still = time - self._moved[1]
         if still > self.move_within:

@@ -71,7 +71,9 @@ PARAMETERS = (
     settable('profile_acceleration', [0.1, 0.1], 'profile acceleration of each axis '
              '(m/s^2)'),
     settable('profile_deceleration', [0.1, 0.1], 'profile deceleration of each axis '
-             '(m/s^2)'),
+             '(m/s^2): cancel, abort and an empty joint_trajectory brake on it'),
+    ParameterSpec('quick_stop_deceleration', [0.5, 0.5], 'quick stop deceleration (0x6085) of '
+                  'each axis (m/s^2): halt, faults, disable and shutdown brake on it'),
     ParameterSpec('home_on_start', True, 'home both axes once they are enabled at start'),
     ParameterSpec('homing_method', 35, 'CiA 402 homing method (0x6098) of both axes; 0: none '
                   '(absolute encoders)', -128, 127),
@@ -115,7 +117,7 @@ def master_config(values):
     if len(joints) != 2 or len(set(joints)) != 2 or not all(joints):
         raise ValueError(f'parameter joint_names must name two different joints, got {joints}')
     for name in ('node_ids', 'eds_files', 'counts_per_meter', 'offsets', 'profile_velocity',
-                 'profile_acceleration', 'profile_deceleration'):
+                 'profile_acceleration', 'profile_deceleration', 'quick_stop_deceleration'):
         if len(values[name]) != 2:
             raise ValueError(f'parameter {name} needs one value per joint (2), got '
                              f'{list(values[name])}')
@@ -134,6 +136,7 @@ def master_config(values):
                 velocity=float(values['profile_velocity'][i]),
                 acceleration=float(values['profile_acceleration'][i]),
                 deceleration=float(values['profile_deceleration'][i]),
+                quick_stop_deceleration=float(values['quick_stop_deceleration'][i]),
                 homing_method=values['homing_method'], homing_speed=values['homing_speed'],
                 homing_zero_speed=values['homing_speed'] / 4.0,
                 homing_acceleration=values['homing_acceleration']))
@@ -166,6 +169,7 @@ class DriverNode(LifecycleNode):
         self._not_configured = 'unconfigured (lifecycle): configure the node'
         self._setup_error = ''                  # why the last configure could not open the bus
         self._autostarting = False
+        self.finished = False                   # lifecycle shutdown: the process may end
         self._lock = threading.Lock()
         self._stepped = threading.Condition(self._lock)    # notified after every step
         self._trajectory = None
@@ -297,20 +301,18 @@ class DriverNode(LifecycleNode):
         return self._ready_for_motion('activate', not_homed_ok=True)
 
     def on_deactivate(self, state):
-        """Quick-stop, then disable the drives."""
+        """Quick-stop, then disable the drives at standstill."""
         with self._stepped:
             self._active = False
             self._trajectory = None
             self.master.enable_after_boot = False
-            timeout = self.values['service_timeout']
-            result = self._halt_and_wait(timeout)
-            if result[0] and self.master.state is not DriverState.FAULT:
-                self.master.enable(False)
-                result = self._wait(lambda: self._stopped('deactivate',
-                                                          State.SWITCH_ON_DISABLED), timeout)
+            accepted, message = self.master.enable(False)
+            result = self._wait(lambda: self._disabled('deactivate'),
+                                self.values['service_timeout']) if accepted else \
+                (False, message)
         if not result[0]:
             return self._failed('deactivate', result[1])
-        self.get_logger().info('deactivated: drives quick-stopped and disabled')
+        self.get_logger().info(f'deactivated: {result[1]}')
         return TransitionCallbackReturn.SUCCESS
 
     def on_cleanup(self, state):
@@ -321,9 +323,10 @@ class DriverNode(LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def on_shutdown(self, state):
-        """Stop as at Ctrl-C (quick stop, disable, pre-operational, bus closed)."""
+        """Stop as at Ctrl-C (quick stop, disable, pre-operational, bus closed), then end."""
         self._active = False
         self._close_master()
+        self.finished = True          # the process ends once this transition has answered
         return TransitionCallbackReturn.SUCCESS
 
     def on_error(self, state):
@@ -417,7 +420,7 @@ class DriverNode(LifecycleNode):
 
     def _on_trajectory(self, msg):
         if not msg.points:
-            self._stop_trajectory()
+            self._stop_motion()
             return
         points = [(point.positions, _seconds(point.time_from_start)) for point in msg.points]
         with self._lock:
@@ -458,21 +461,22 @@ class DriverNode(LifecycleNode):
         # by a cycle and two feedback periods (measured: the lag was 20 ms at 100 Hz, 5 ms).
         return 1.0 / self.values['state_rate'] + 2.0 * self.values['feedback_period']
 
-    def _stop_trajectory(self):
-        """Stop the trajectory playing and hold where the slides are (an empty trajectory)."""
+    def _stop_motion(self):
+        """
+        Stop what moves the slides (a trajectory or joint commands): an empty trajectory.
+
+        As joint_trajectory_controller does on cancel: they brake on the profile deceleration
+        and hold where they stop. Nothing to stop (not ready) is no error.
+        """
         with self._lock:
-            playing, self._trajectory = self._trajectory, None
-            if playing is None or self.master is None or \
-                    self.master.state is not DriverState.READY:
+            self._trajectory = None
+            if self.master is None or self.master.state is not DriverState.READY:
                 return
-            here = dict(zip(self.master.joints,
-                            (axis.position for axis in self.master.feedback())))
-            accepted, reason = self.master.move(here)
+            accepted, message = self.master.stop_motion()
         if accepted:
-            self.get_logger().info('joint_trajectory stopped (empty trajectory): holding at '
-                                   + ', '.join(f'{j} {v:.6f} m' for j, v in here.items()))
+            self.get_logger().info(f'joint_trajectory empty: {message}')
         else:
-            self._reject('joint_trajectory', f'stop failed: {reason}')
+            self._reject('joint_trajectory', f'stop failed: {message}')
 
     # -- services: each answers when what it started is over --------------------------------
 
@@ -500,10 +504,29 @@ class DriverNode(LifecycleNode):
             return False, f'{verb}: {self.master.reason}'
         return None
 
-    def _stopped(self, verb, target):
-        if any(axis.state is not target for axis in self.master.axes):
+    def _halted(self, verb):
+        """Both drives quick-stopped (or already stopped: disabled, in fault)."""
+        stopped = (State.QUICK_STOP_ACTIVE, State.SWITCH_ON_DISABLED, State.READY_TO_SWITCH_ON,
+                   State.SWITCHED_ON, State.FAULT, State.FAULT_REACTION_ACTIVE)
+        states = [axis.state for axis in self.master.axes]
+        if any(state not in stopped for state in states):
             return None
-        return True, f'{verb}: both drives {target.value}'
+        no_hold = self.master.quick_stop_no_hold
+        return True, f'{verb}: {self._said(states)}' + (f'; {no_hold}' if no_hold else '')
+
+    def _said(self, states):
+        if len(set(states)) == 1:
+            return f'both drives {states[0].value}'
+        return ', '.join(f'{a.config.joint} {s.value}' for a, s in zip(self.master.axes, states))
+
+    def _disabled(self, verb):
+        """Both drives disabled at standstill (a drive in fault stays in fault)."""
+        if self.master.stopping:
+            return None
+        states = [axis.state for axis in self.master.axes]
+        if any(state not in (State.SWITCH_ON_DISABLED, State.FAULT) for state in states):
+            return None
+        return True, f'{verb}: {self._said(states)} (stopped under control, then disabled)'
 
     def _run_service(self, verb, command):
         timeout = self.values['service_timeout']
@@ -518,12 +541,9 @@ class DriverNode(LifecycleNode):
             if not accepted:
                 return False, message
             if verb == 'halt':
-                return self._wait(lambda: self._stopped(verb, State.QUICK_STOP_ACTIVE)
-                                  if self.master.state is not DriverState.FAULT
-                                  else (True, f'{verb}: {self.master.reason}'), timeout)
+                return self._wait(lambda: self._halted(verb), timeout)
             if verb == 'disable':
-                return self._wait(lambda: self._stopped(verb, State.SWITCH_ON_DISABLED),
-                                  timeout)
+                return self._wait(lambda: self._disabled(verb), timeout)
             return self._wait(lambda: self._ready_for_motion(verb), timeout)
 
     def _on_enable(self, request, response):
@@ -536,17 +556,6 @@ class DriverNode(LifecycleNode):
     def _halt(self):
         self._trajectory = None
         return self.master.halt()
-
-    def _halt_and_wait(self, timeout):
-        """Quick-stop both axes and wait (lock held) until they are; a fault has done it."""
-        if self.master.state is DriverState.FAULT:
-            return True, 'fault'
-        accepted, message = self._halt()
-        if not accepted:
-            return False, message
-        return self._wait(lambda: self._stopped('halt', State.QUICK_STOP_ACTIVE)
-                          if self.master.state is not DriverState.FAULT else (True, 'fault'),
-                          timeout)
 
     def _service(self, command, verb):
         def serve(request, response):
@@ -710,14 +719,16 @@ class DriverNode(LifecycleNode):
         if master is None or master.state is DriverState.STOPPED:
             return
         with self._lock:
+            master.shutdown()
+            # Where the slides came to rest (the last feedback before the bus closed).
             joints = {name: feedback.position for name, feedback in
                       zip(master.joints, master.feedback()) if feedback.position is not None}
-            master.shutdown()
         self.session.mark_stopped(joints)
         where = ', '.join(f'{k} {v:.6f} m' for k, v in joints.items()) or 'no drive heard'
         # A logger of its own: after a signal the node's rosout publisher is already gone.
         rclpy.logging.get_logger(f'{self.get_name()}.shutdown').info(
-            f'stopped: drives quick-stopped, disabled and pre-operational ({where})')
+            f'stopped: drives quick-stopped, disabled at standstill and pre-operational '
+            f'({where})')
 
 
 def main(argv=None):

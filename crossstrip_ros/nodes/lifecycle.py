@@ -5,7 +5,10 @@ Bad parameters stop the node with one log line naming the parameter and exit sta
 contract: no traceback).
 """
 
+import signal
 import sys
+import threading
+import time
 
 from rclpy.exceptions import ParameterException
 
@@ -113,9 +116,14 @@ class Spinner:
         for executor, group in ((self.threaded, threaded), (self.single, single)):
             for node in group:
                 executor.add_node(node)
+        self._nodes = list(nodes)
         self._thread = None
         self._stopped = False
         self.error = None
+
+    def finished(self):
+        """Return True once a node asked for the process to end (lifecycle shutdown)."""
+        return any(getattr(node, 'finished', False) for node in self._nodes)
 
     def _spin_threaded(self):
         try:
@@ -141,15 +149,21 @@ class Spinner:
             self.threaded.spin_once(timeout_sec=timeout_sec)
 
     def spin(self):
-        """Spin until the context shuts down; re-raise what stopped the threaded executor."""
+        """
+        Spin until the context shuts down or a node has finished.
+
+        Re-raises what stopped the threaded executor.
+        """
         import rclpy
 
-        if self.single is None:
-            self.threaded.spin()
-            return
         self.start()
-        while rclpy.ok(context=self.context) and not self._stopped:
+        while rclpy.ok(context=self.context) and not self._stopped and not self.finished():
             self.spin_once(0.1)
+        if self.finished():
+            # Let the answer of the transition that finished the node go out.
+            deadline = time.monotonic() + 0.3
+            while rclpy.ok(context=self.context) and time.monotonic() < deadline:
+                self.spin_once(0.05)
 
     def shutdown(self):
         """Shut both executors down and join the thread."""
@@ -199,6 +213,7 @@ def run(node_factory, argv=None, name='node', summary='', specs=(), topics=()):
         if rclpy.ok():
             raise
     finally:
+        hold_signals(name)
         if spinner is not None:
             spinner.shutdown()
         if node is not None:
@@ -207,6 +222,27 @@ def run(node_factory, argv=None, name='node', summary='', specs=(), topics=()):
                 each.destroy_node()
         rclpy.try_shutdown()
     return status
+
+
+def hold_signals(name):
+    """
+    Ignore SIGINT and SIGTERM from now on, saying so once: the process is stopping.
+
+    A second Ctrl-C (a terminal's SIGINT to the group, then ros2 launch's own) must not cut the
+    controlled stop of the drives short; that stop is bounded by its own deadline.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        return
+    said = []
+
+    def ignore(signum, frame):
+        if not said:
+            said.append(signum)
+            print(f'[{name}] {signal.Signals(signum).name} ignored: already stopping',
+                  file=sys.stderr)
+
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, ignore)
 
 
 class StartupError(Exception):
