@@ -7,6 +7,7 @@ from crossstrip_ros.driver.commands import limit_violation, parse_joint_command,
     parse_trajectory
 from crossstrip_ros.kinematics import CrossStripModel
 from crossstrip_ros.trajectory import GoalExecutor, TERMINAL, TipGoal
+from crossstrip_ros.trajectory.executor import STOP
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -103,7 +104,7 @@ def test_every_goal_ends_exactly_once_whatever_arrives(events):
             if status.state in TERMINAL:
                 assert status.goal_id not in ends, 'a goal ended twice'
                 ends[status.goal_id] = status.state
-        if command is not None:
+        if command is not None and command is not STOP:
             assert LIMITS['q1'][0] <= command[0] <= LIMITS['q1'][1]
             assert LIMITS['q2'][0] <= command[1] <= LIMITS['q2'][1]
             q = command
@@ -116,8 +117,8 @@ def test_every_goal_ends_exactly_once_whatever_arrives(events):
             if status.state in TERMINAL:
                 assert status.goal_id not in ends
                 ends[status.goal_id] = status.state
-        if command is not None:
+        if command is not None and command is not STOP:
             q = command
-        if executor.active is None:
+        if executor.active is None and executor.stopping is None:
             break
     assert set(ends) == set(submitted)

@@ -5,6 +5,7 @@ import math
 from crossstrip_ros.kinematics import CrossStripModel
 from crossstrip_ros.trajectory import goal_id_from_stamp, GoalExecutor, Settings, TERMINAL, \
     TipGoal
+from crossstrip_ros.trajectory.executor import STOP, STOP_RESEND, STOP_TIMEOUT
 import pytest
 
 MODEL = CrossStripModel()
@@ -21,25 +22,29 @@ class Plant:
         self.q = (0.0, 0.035)
         self.statuses = []
         self.sent = []
+        self.stops = 0
         self.feed()
 
     def take(self, result):
         statuses, command = result
         self.statuses += statuses
-        if command is not None:
+        if command is STOP:
+            self.stops += 1                 # the joints stop where they are
+        elif command is not None:
             self.sent.append(command)
             self.q = command
         return statuses
 
-    def feed(self, dt=0.01):
+    def feed(self, dt=0.01, velocity=0.0):
         self.now += dt
-        return self.take(self.executor.on_joint_state(self.q[0], self.q[1], 0.0, 0.0, self.now))
+        return self.take(self.executor.on_joint_state(self.q[0], self.q[1], velocity, 0.0,
+                                                      self.now))
 
     def run(self, steps=100):
         for _ in range(steps):
             self.feed()
             self.take(self.executor.tick(self.now))
-            if self.executor.active is None:
+            if self.executor.active is None and self.executor.stopping is None:
                 break
 
     def submit(self, x, z, y=0.0, frame='', goal_id='1.000000000'):
@@ -119,6 +124,8 @@ def test_cancel_driver_fault_timeout_and_lost_joint_states():
     plant = Plant()
     plant.submit(*MODEL.tip(0.002, 0.03))
     plant.take(plant.executor.cancel(plant.now))
+    assert plant.stops == 1 and plant.states()[-1] == 'executing'    # braking first
+    plant.feed()
     assert plant.states()[-1] == 'canceled' and plant.statuses[-1].level == 1
     plant.submit(*MODEL.tip(0.002, 0.03), goal_id='2.000000000')
     plant.take(plant.executor.on_driver_state(False, 'fault: q1: heartbeat lost', plant.now))
@@ -132,11 +139,13 @@ def test_cancel_driver_fault_timeout_and_lost_joint_states():
     plant.now += 0.6                                 # no joint states for 0.6 s
     plant.take(plant.executor.tick(plant.now))
     assert plant.states('4.000000000')[-1] == 'aborted'
-    assert 'joint states lost' in plant.statuses[-1].reason
+    assert 'joint states lost' in plant.statuses[-1].reason and plant.stops == 2
     slow = Plant(goal_timeout=0.05)
     slow.submit(*MODEL.tip(0.001, 0.03))
     slow.executor.on_joint_state(0.0, 0.035, 0.0, 0.0, slow.now + 0.04)   # not arrived
     slow.take(slow.executor.tick(slow.now + 0.06))
+    assert slow.stops == 1 and slow.states()[-1] == 'executing'
+    slow.feed(0.07)
     assert slow.states()[-1] == 'aborted' and 'timeout' in slow.statuses[-1].reason
 
 
@@ -171,3 +180,58 @@ def test_every_goal_gets_exactly_one_terminal_state():
 def test_settings_are_checked():
     with pytest.raises(ValueError, match='unreachable_policy'):
         Settings(unreachable_policy='closest')
+
+
+def test_cancel_mid_move_ends_once_the_joints_are_at_rest_saying_where():
+    plant = Plant()
+    plant.submit(*MODEL.tip(0.002, 0.03))
+    plant.take(plant.executor.cancel(plant.now))
+    assert plant.stops == 1 and plant.executor.active is None
+    assert plant.executor.stopping == '1.000000000'
+    assert plant.executor.cancel(plant.now) == ([], None)       # already ending
+    plant.feed(velocity=0.01)                                    # still braking
+    assert plant.states()[-1] == 'executing'
+    plant.feed(STOP_RESEND, velocity=0.005)                      # still moving: asked again
+    assert plant.stops == 2
+    plant.feed()
+    end = plant.statuses[-1]
+    assert end.state == 'canceled' and end.reason == (
+        'canceled by request; stopped at q1 2.000 mm, q2 30.000 mm')
+    assert plant.executor.stopping is None
+
+
+def test_a_stop_not_seen_at_rest_ends_the_goal_after_its_timeout():
+    plant = Plant()
+    plant.submit(*MODEL.tip(0.002, 0.03))
+    plant.take(plant.executor.cancel(plant.now))
+    plant.feed(velocity=0.01)
+    plant.now += STOP_TIMEOUT
+    plant.take(plant.executor.tick(plant.now))
+    assert plant.states()[-1] == 'canceled'
+    assert f'not seen at rest within {STOP_TIMEOUT} s' in plant.statuses[-1].reason
+
+
+def test_a_preemption_by_a_goal_that_does_not_move_stops_the_slides_first():
+    plant = Plant()
+    plant.submit(*MODEL.tip(0.002, 0.03))
+    plant.submit(0.03, 0.076, goal_id='2.000000000')             # unreachable: rejected
+    assert plant.states('2.000000000') == ['rejected'] and plant.stops == 1
+    assert plant.states()[-1] == 'executing'
+    plant.feed()
+    assert plant.states()[-1] == 'preempted'
+    assert plant.statuses[-1].reason.startswith('preempted by goal 2.000000000; stopped at')
+    moving = Plant()
+    moving.submit(*MODEL.tip(0.002, 0.03))
+    moving.submit(*MODEL.tip(-0.002, 0.04), goal_id='2.000000000')
+    assert moving.stops == 0 and moving.states()[-1] == 'preempted'   # the new goal moves on
+
+
+def test_a_goal_during_a_stop_ends_the_stopping_goal_at_once():
+    plant = Plant()
+    plant.submit(*MODEL.tip(0.002, 0.03))
+    plant.take(plant.executor.cancel(plant.now))
+    plant.submit(*MODEL.tip(-0.002, 0.04), goal_id='2.000000000')
+    assert plant.states() == ['accepted', 'executing', 'canceled']
+    assert plant.states('2.000000000') == ['accepted', 'executing']
+    plant.run()
+    assert plant.states('2.000000000')[-1] == 'succeeded'

@@ -14,6 +14,7 @@ from crossstrip_ros.nodes.lifecycle import run
 from crossstrip_ros.nodes.parameters import accepted, declare_all, model_from, \
     ParameterSpec, proposed, refused, ROBOT_PARAMETERS, settable
 from crossstrip_ros.trajectory import goal_id_from_stamp, GoalExecutor, Settings, TipGoal
+from crossstrip_ros.trajectory.executor import STOP
 from crossstrip_ros.trajectory.goals import ERROR
 from crossstrip_ros.validation import is_finite_number
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
@@ -23,6 +24,7 @@ from rclpy.node import Node
 from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
 
 NAME = 'trajectory'
 SUMMARY = ('Runs node crossstrip_trajectory: takes planar tip goals, solves the inverse '
@@ -36,6 +38,8 @@ TOPICS = (
     'subscribes driver_state (diagnostic_msgs/',
     '           DiagnosticStatus, latched, liveliness): goals only while the driver is ready',
     'publishes  joint_command (sensor_msgs/JointState): set-points for the driver',
+    'publishes  joint_trajectory (trajectory_msgs/JointTrajectory): an empty one stops the',
+    '           slides (cancel, abort: they brake to a hold; the goal ends at rest)',
     'publishes  goal_status (diagnostic_msgs/DiagnosticStatus): accepted, executing, succeeded, '
     'rejected, aborted, preempted, canceled; reliable, transient local',
     'service    ~/cancel (std_srvs/Trigger): cancel the active goal',
@@ -120,6 +124,8 @@ class TrajectoryNode(Node):
         self.goal_status = self.create_publisher(DiagnosticStatus, 'goal_status',
                                                  qos.GOAL_STATUS)
         self.joint_command = self.create_publisher(JointState, 'joint_command', qos.COMMANDS)
+        self.joint_trajectory = self.create_publisher(JointTrajectory, 'joint_trajectory',
+                                                      qos.COMMANDS)
         self.create_subscription(PointStamped, 'tip_goal', self._on_goal, qos.COMMANDS)
         self.create_subscription(JointState, 'joint_states', self._on_joint_state,
                                  qos.SENSOR_STREAM)
@@ -165,7 +171,11 @@ class TrajectoryNode(Node):
                                           f'{status.reason}')
             elif status.state.terminal:
                 self.get_logger().info(f'goal {status.goal_id} {status.state}')
-        if set_point is not None:
+        if set_point is STOP:
+            # As to joint_trajectory_controller: an empty trajectory stops the slides; the
+            # driver brakes them on the profile deceleration and holds.
+            self.joint_trajectory.publish(JointTrajectory(joint_names=self.joint_names))
+        elif set_point is not None:
             self.joint_command.publish(JointState(name=self.joint_names,
                                                   position=[float(set_point[0]),
                                                             float(set_point[1])]))
@@ -221,15 +231,16 @@ class TrajectoryNode(Node):
         active = self.goals.active
         self._apply(self.goals.cancel(time.monotonic()))
         response.success = active is not None
-        response.message = f'goal {active} canceled' if active else 'no active goal'
+        response.message = (f'goal {active} canceling: the slides brake to a hold, the goal '
+                            f'ends canceled at rest' if active else 'no active goal')
         return response
 
     def _on_tick(self):
         self._apply(self.goals.tick(time.monotonic()))
 
     def close(self):
-        """Say that the node stops, and what became of a goal still running."""
-        active = self.goals.active
+        """Say that the node stops, and what became of a goal still running (or stopping)."""
+        active = self.goals.active or self.goals.stopping
         if active is not None:
             try:
                 self._apply(self.goals.abort('the trajectory node stopped'))

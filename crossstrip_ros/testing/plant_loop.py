@@ -8,6 +8,7 @@ noise streams its tip; time is simulated.
 from crossstrip_ros.kinematics import CrossStripModel
 from crossstrip_ros.plant import PhysicalRobot, PlantParameters
 from crossstrip_ros.trajectory import GoalExecutor, Settings, TipGoal
+from crossstrip_ros.trajectory.executor import STOP
 import numpy as np
 
 MODEL = CrossStripModel()
@@ -33,6 +34,8 @@ class PlantLoop:
     def _take(self, result):
         statuses, set_point = result
         self.statuses += statuses
+        if set_point is STOP:
+            return None          # the joints reach every set-point at once: nothing moves
         return set_point
 
     def _move(self, target):

@@ -9,6 +9,11 @@ tracker (``tip_measured`` seen lately) the tip is then measured -- the mean of t
 (:mod:`crossstrip_ros.trajectory.closed_loop`) until the measured in-plane error is within the
 tolerance. Every goal ends in exactly one terminal state: succeeded, rejected, aborted,
 preempted or canceled.
+
+A goal canceled or aborted while the slides move (or preempted by a goal that does not move
+them) first stops them: the executor asks for :data:`STOP` -- the owner sends an empty
+joint_trajectory, on which the driver brakes on the profile deceleration and holds -- and the
+terminal state comes once the joint states show them at rest, saying where they stopped.
 """
 
 from dataclasses import dataclass
@@ -23,6 +28,10 @@ from crossstrip_ros.validation import is_finite_number
 ACCEPTED, EXECUTING, SUCCEEDED = GoalState.ACCEPTED, GoalState.EXECUTING, GoalState.SUCCEEDED
 REJECTED, ABORTED = GoalState.REJECTED, GoalState.ABORTED
 PREEMPTED, CANCELED = GoalState.PREEMPTED, GoalState.CANCELED
+
+STOP = 'stop'              # the set-point that asks the driver to brake to a hold
+STOP_TIMEOUT = 3.0         # s to see the slides at rest after a stop before ending anyway
+STOP_RESEND = 0.5          # s between repeated stops while the slides still move
 
 
 @dataclass(frozen=True)
@@ -73,6 +82,7 @@ class _Active:
     at_limit: str = ''             # why the last correction was cut at the joint limits
     giving_up: str = ''            # going back to the best pose, to abort there with this
     measured: tuple = None         # the last averaged tip (x, y, z)
+    stopping: tuple = None         # (state, reason, since, last stop sent): ending at rest
 
 
 class GoalExecutor:
@@ -105,22 +115,45 @@ class GoalExecutor:
         """Return True while the driver says it is ready for motion."""
         return self._driver_ready
 
+    def joints_current(self, now):
+        """Return True if a joint state came within ``joint_states_timeout`` of ``now``."""
+        return self._joints is not None and \
+            now - self._joints[4] <= self.settings.joint_states_timeout
+
     @property
     def active(self):
-        """Return the id of the goal being executed, or None."""
-        return None if self._active is None else self._active.goal.goal_id
+        """Return the id of the goal being executed (not yet ending), or None."""
+        if self._active is None or self._active.stopping is not None:
+            return None
+        return self._active.goal.goal_id
+
+    @property
+    def stopping(self):
+        """Return the id of the goal whose slides are braking before it ends, or None."""
+        if self._active is None or self._active.stopping is None:
+            return None
+        return self._active.goal.goal_id
 
     # -- inputs -------------------------------------------------------------------------------
 
     def submit(self, goal, now):
         """Take a new goal (preempting the active one)."""
         statuses = []
-        if self._active is not None:
-            statuses.append(self._end(PREEMPTED, f'preempted by goal {goal.goal_id}'))
+        stop = None
+        if self._active is not None and self._active.stopping is not None:
+            state, why = self._active.stopping[:2]
+            statuses.append(self._end(state, why))           # ends as it was ending, at once
+        elif self._active is not None:
+            preempted = f'preempted by goal {goal.goal_id}'
+            if self._invalid(goal, now) or not self._moves(goal):
+                # The new goal will not move the slides: stop them, end this goal at rest.
+                stop = self._stop(PREEMPTED, preempted, now)
+            else:
+                statuses.append(self._end(PREEMPTED, preempted))
         reason = self._invalid(goal, now)
         if reason:
             statuses.append(self._status(goal, REJECTED, reason))
-            return statuses, None
+            return statuses + stop[0] if stop else statuses, stop[1] if stop else None
         q1_now, q2_now = self._joints[0], self._joints[1]
         try:
             result = self.model.inverse(goal.x, goal.z, self.settings.q1_limits,
@@ -133,7 +166,7 @@ class GoalExecutor:
         if not result.reachable:
             if self.settings.unreachable_policy == 'reject':
                 statuses.append(self._status(goal, REJECTED, f'unreachable: {result.reason}'))
-                return statuses, None
+                return statuses + stop[0] if stop else statuses, stop[1] if stop else None
             note = f'unreachable; moving to the nearest point: {result.reason}'
         set_points = [(result.q1, result.q2)]
         if self.settings.dither_enabled and self.settings.dither_cycles > 0:
@@ -146,22 +179,70 @@ class GoalExecutor:
         statuses.append(self._status(goal, EXECUTING, note, dither_cycle=0))
         return statuses, set_points[0]
 
-    def cancel(self, now):
-        """Cancel the active goal; return (statuses, None) and whether there was one."""
-        if self._active is None:
-            return [], None
-        return [self._end(CANCELED, 'canceled by request')], None
+    def _moves(self, goal):
+        """Return False for a goal the IK rejects outright (it will not move the slides)."""
+        if self.settings.unreachable_policy == 'nearest' or self._joints is None:
+            return True
+        try:
+            return bool(self.model.inverse(goal.x, goal.z, self.settings.q1_limits,
+                                           self.settings.q2_limits,
+                                           current=self._joints[:2]).reachable)
+        except Exception:       # noqa: B902 - submit() reports the failure itself
+            return False
 
-    def abort(self, reason):
-        """Abort the active goal (e.g. at shutdown); return (statuses, None)."""
+    def cancel(self, now):
+        """Cancel the active goal: the slides brake to a hold, the goal ends at rest."""
+        if self._active is None or self._active.stopping is not None:
+            return [], None
+        return self._stop(CANCELED, 'canceled by request', now)
+
+    def abort(self, reason, now=None):
+        """
+        Abort the active goal now (e.g. at shutdown): a stop is sent, the goal ends at once.
+
+        Returns (statuses, STOP or None).
+        """
         if self._active is None:
             return [], None
-        return [self._end(ABORTED, reason)], None
+        moving = self._active.stopping is None and not self._at_rest()
+        return [self._end(ABORTED, reason)], STOP if moving else None
+
+    def _at_rest(self):
+        """Return True if the last joint state shows both slides at rest (or none came)."""
+        if self._joints is None:
+            return True
+        limit = self.settings.velocity_tolerance
+        return abs(self._joints[2]) <= limit and abs(self._joints[3]) <= limit
+
+    def _stop(self, state, reason, now):
+        """End the active goal in ``state``: at once if nothing moves, else once at rest."""
+        active = self._active
+        if active.measuring or active.index >= len(active.set_points):
+            return [self._end(state, reason)], None          # at rest, being measured
+        active.stopping = (state, reason, now, now)
+        return [], STOP
+
+    def _stopped(self, now):
+        """End the goal: the slides are at rest after a stop (or were not seen so in time)."""
+        state, reason, since, _ = self._active.stopping
+        q1, q2 = self._joints[:2] if self._joints else (math.nan, math.nan)
+        where = f'stopped at q1 {q1 * 1e3:.3f} mm, q2 {q2 * 1e3:.3f} mm'
+        if now - since > STOP_TIMEOUT:
+            where = f'not seen at rest within {STOP_TIMEOUT} s of the stop; last at q1 ' \
+                    f'{q1 * 1e3:.3f} mm, q2 {q2 * 1e3:.3f} mm'
+        return [self._end(state, f'{reason}; {where}')], None
 
     def on_joint_state(self, q1, q2, v1, v2, now):
         """Take a measured joint state; advance the active goal when its set-point is reached."""
         self._joints = (q1, q2, v1, v2, now)
         active = self._active
+        if active is not None and active.stopping is not None:
+            if self._at_rest():
+                return self._stopped(now)
+            if now - active.stopping[3] > STOP_RESEND:
+                active.stopping = active.stopping[:3] + (now,)
+                return [], STOP                  # still moving: ask again
+            return [], None
         if active is None or active.measuring:
             return [], None
         target = active.set_points[active.index]
@@ -215,6 +296,10 @@ class GoalExecutor:
         was_ready, self._driver_ready = self._driver_ready, bool(ready)
         self._driver_reason = '' if ready else reason
         if was_ready and not ready and self._active is not None:
+            if self._active.stopping is not None:
+                # The driver stopped the slides itself (a halt, a fault).
+                state, why = self._active.stopping[:2]
+                return [self._end(state, f'{why}; driver not ready: {reason}')], None
             return [self._end(ABORTED, f'driver not ready: {reason}')], None
         return [], None
 
@@ -223,9 +308,13 @@ class GoalExecutor:
         active = self._active
         if active is None:
             return [], None
+        if active.stopping is not None:
+            if now - active.stopping[2] > STOP_TIMEOUT:
+                return self._stopped(now)
+            return [], None
         if now - active.started > self.settings.goal_timeout:
-            return [self._end(ABORTED, f'timeout: not done within '
-                                       f'{self.settings.goal_timeout} s')], None
+            return self._stop(ABORTED, f'timeout: not done within '
+                                       f'{self.settings.goal_timeout} s', now)
         if active.measuring:
             last_frame = max(self._tracker_seen or 0.0, active.measure_started)
             if now - last_frame > self.settings.closed_loop_timeout:
@@ -238,9 +327,11 @@ class GoalExecutor:
             return [], None
         last = self._joints[4] if self._joints else active.started
         if now - max(last, active.started) > self.settings.joint_states_timeout:
+            # Nothing to watch the stop by: ask for it and end at once.
             return [self._end(ABORTED, f'joint states lost: none for '
                                        f'{now - max(last, active.started):.3f} s (timeout '
-                                       f'{self.settings.joint_states_timeout} s)')], None
+                                       f'{self.settings.joint_states_timeout} s); the slides '
+                                       f'were told to stop')], STOP
         return [], None
 
     # -- measuring and correcting -------------------------------------------------------------
@@ -332,7 +423,7 @@ class GoalExecutor:
                     f'+/-{settings.out_of_plane_tolerance} m')
         if not self._driver_ready:
             return f'driver not ready: {self._driver_reason}'
-        if self._joints is None or now - self._joints[4] > settings.joint_states_timeout:
+        if not self.joints_current(now):
             return 'no current joint states from the driver'
         return ''
 
