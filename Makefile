@@ -46,6 +46,7 @@ bench: $(VENV_STAMP)
 	PYTHONPATH=$(CURDIR) $(BIN)/python bench/bench_driver.py
 	PYTHONPATH=$(CURDIR) $(BIN)/python bench/bench_system.py
 	PYTHONPATH=$(CURDIR) $(BIN)/python bench/bench_faults.py
+	PYTHONPATH=$(CURDIR) $(BIN)/python bench/bench_stops.py
 
 lint: $(VENV_STAMP)
 	$(BIN)/python -m pytest -q -m linter

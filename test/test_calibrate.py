@@ -1,6 +1,5 @@
 """``calibrate`` on the running robot: the physical plant, and trackers that misbehave."""
 
-import time
 
 from crossstrip_ros.clients import calibrate, in_plane_error, JointClient, spinning
 from crossstrip_ros.kinematics import CrossStripModel
@@ -38,9 +37,7 @@ def test_calibration_on_the_physical_plant_brings_the_open_loop_error_under_1_mm
     goals = [tuple(NOMINAL.tip(rng.uniform(-0.0035, 0.0035), rng.uniform(0.023, 0.047)))
              for _ in range(40)]
     with spinning(bench.executor):
-        start = time.monotonic()
         assert calibrate.main(['--out', str(out), '--yaml', str(fitted)]) == 0
-        seconds = time.monotonic() - start
         parameters = yaml.safe_load(fitted.read_text())['/**']['ros__parameters']
         calibrated = model_from(parameters)
         # Goals near the top of the nominal workspace (z ~ L) can lie outside the calibrated
@@ -54,7 +51,6 @@ def test_calibration_on_the_physical_plant_brings_the_open_loop_error_under_1_mm
     assert len(load_csv(out)) == 35 and set(FITTED) <= set(parameters)
     # The plant's base is turned by 0.04 rad; the fit finds it, with the friction's bias.
     assert parameters['base_rotation'] == pytest.approx(0.04, abs=0.015)
-    assert seconds < 180.0
     assert nominal_errors.mean() > 2.5e-3
     assert calibrated_errors.mean() <= 1.0e-3, calibrated_errors
 

@@ -125,11 +125,13 @@ def test_a_goal_preempts_the_correction():
 
 
 def test_closed_loop_through_the_testbed(rig):
+    # Computed before: the stack does not run meanwhile (the joint states would go stale).
+    goals, after_tracker = reachable_goals(3, seed=21), reachable_goals(1, seed=22)[0]
     bench = rig('system', parameters={'closed_loop': True, 'tracker_seed': 9}).ready(30.0)
     plant = bench.testbed.tracker.link
-    for x, z in reachable_goals(3, seed=21):
+    for x, z in goals:
         end = wait_terminal(bench, bench.client.send_goal(x, z), 30.0)
-        assert end.message == 'succeeded', values(end)
+        assert end.message == 'succeeded', values(end)['reason']
         found = values(end)
         assert float(found['measured_error']) <= 0.0002 and int(found['iterations']) >= 1
         tip = plant.tip()
@@ -137,6 +139,6 @@ def test_closed_loop_through_the_testbed(rig):
         assert abs(float(found['out_of_plane']) - tip[1]) < 0.3e-3
     # The tracker stops: the next goal aborts, naming the topic.
     bench.testbed.tracker.timer.cancel()
-    x, z = reachable_goals(1, seed=22)[0]
+    x, z = after_tracker
     end = wait_terminal(bench, bench.client.send_goal(x, z), 30.0)
     assert end.message == 'aborted' and 'no fresh tip_measured' in values(end)['reason']

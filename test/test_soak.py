@@ -10,7 +10,8 @@ SECONDS = float(os.environ.get('CROSSSTRIP_SOAK_SECONDS', '60'))
 def test_soak_loses_no_goal_and_never_crashes():
     result = soak(SECONDS, seed=2015, progress=lambda line: None)
     summary = {k: v for k, v in result.items() if k not in ('lost', 'doubled', 'kinds')}
-    assert result['sent'] > SECONDS / 5, summary
+    # Something was soaked (how many goals fit in the time is the benchmark's figure).
+    assert result['sent'] >= 5, summary
     assert result['lost'] == [] and result['doubled'] == [], result
     assert result['crashes'] == [], summary
     assert sum(result['terminal'].values()) == result['sent'], summary

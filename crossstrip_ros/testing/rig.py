@@ -198,7 +198,10 @@ class Rig:
                           and self.master.state is DriverState.READY, timeout), \
             self.master.reason if self.master is not None else 'the driver never configured'
         if self.testbed is not None:
-            assert self.until(lambda: self.testbed.trajectory.goals.driver_ready, timeout)
+            # The trajectory node takes goals once it has the driver's state and its joints.
+            goals = self.testbed.trajectory.goals
+            assert self.until(lambda: goals.driver_ready and goals.joints_current(
+                time.monotonic()), timeout)
         return self
 
     def for_bus_time(self, seconds):

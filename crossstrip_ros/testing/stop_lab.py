@@ -1,0 +1,210 @@
+"""
+A lab to stop the slides in, every part a process of its own.
+
+slide_sim with its motion dynamics, the driver and the trajectory node as separate processes
+on a loopback hub, and a client node here.
+
+slide_sim logs every power stage cut under a moving slide; the lab keeps its log, so a test or
+a benchmark can say there was none. Shared by ``test/test_stops.py`` and
+``bench/bench_stops.py``.
+"""
+
+import re
+import sys
+import threading
+import time
+
+from crossstrip_ros.kinematics import CrossStripModel
+from crossstrip_ros.testing.processes import driver_on_hub, ros_args, start_node, \
+    start_slide_sim, stop
+from crossstrip_ros.testing.rig import Client, spin_until, values
+
+MODEL = CrossStripModel()
+CRUISE = 0.01                       # m/s, the driver's default profile velocity
+PROFILE_DECELERATION = 0.1          # m/s^2, its default profile deceleration
+QUICK_STOP_DECELERATION = 0.5       # m/s^2, its default quick stop deceleration
+LATENCY = 0.15                      # s of cruise allowed between a request and the ramp
+TRAJECTORY = {'goal_timeout': 30.0}
+
+
+def allowed(deceleration, speed=CRUISE):
+    """Return the braking distance on a ramp plus LATENCY at cruise speed (m)."""
+    return speed * speed / (2.0 * deceleration) + LATENCY * speed
+
+
+class StopLab:
+    """slide_sim (its log kept), driver and trajectory processes, and a client here."""
+
+    def __init__(self, hub, eds=None, ros_home=None, domain=None):
+        self.hub, self.eds = hub, eds
+        # A lab of its own on the ROS graph: another lab's driver has the same names.
+        self.env = {'ROS_HOME': str(ros_home)} if ros_home else {}
+        if domain is not None:
+            self.env['ROS_DOMAIN_ID'] = str(domain)
+        self.sim = start_slide_sim(hub.url, *(['--eds', eds] if eds else []), commands=True)
+        self.sim_log = []
+        threading.Thread(target=self._read_sim_log, daemon=True).start()
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.client = Client(self.context, 'stop_client')
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.client.node)
+        self.trajectory = start_node('trajectory', *ros_args(TRAJECTORY), stderr=None,
+                                     env=self.env)
+        self.driver = None
+        self.start_driver()
+
+    def _read_sim_log(self):
+        for line in self.sim.stderr:
+            self.sim_log.append(line.rstrip())
+
+    def start_driver(self):
+        """Start a driver; its log goes on to stderr and is kept in ``driver_log``."""
+        extra = {'eds_files': [self.eds, self.eds]} if self.eds else {}
+        self.driver = driver_on_hub(self.hub.url, *ros_args(extra), env=self.env)
+        self.driver_log = []
+        threading.Thread(target=self._read_driver_log, args=(self.driver, self.driver_log),
+                         daemon=True).start()
+        return self.driver
+
+    @staticmethod
+    def _read_driver_log(driver, log):
+        for line in driver.stderr:
+            log.append(line.rstrip())
+            sys.stderr.write(line)
+
+    def stopped_at(self):
+        """Return the joints (m) the driver's last line says it stopped at, or None."""
+        for line in reversed(self.driver_log):
+            found = re.search(r'stopped: .*\(q1 (\S+) m, q2 (\S+) m\)', line)
+            if found:
+                return [float(found.group(1)), float(found.group(2))]
+        return None
+
+    def until(self, predicate, timeout=20.0):
+        return spin_until(self.executor, predicate, timeout)
+
+    def power_cuts(self):
+        self.until(lambda: False, 0.2)       # the log line of a late cut, if any
+        return [line for line in self.sim_log if 'power stage cut' in line]
+
+    def state(self):
+        states = self.client.driver_states
+        return states[-1].message if states else None
+
+    def ready(self):
+        assert self.until(lambda: self.state() == 'ready', 60.0), self.state()
+        assert self.until(lambda: len(self.client.joint_states) > 0)
+        return self
+
+    def call(self, service_type, name, request, timeout=30.0):
+        client = self.client.service(service_type, name)
+        assert self.until(client.service_is_ready, timeout), f'{name} not available'
+        future = client.call_async(request)
+        assert self.until(future.done, timeout), f'{name} did not answer'
+        return future.result()
+
+    def joints(self):
+        latest = self.client.joint_states[-1]
+        return list(latest.position), list(latest.velocity)
+
+    def cruise_q2(self, goal=False):
+        """Start a long q2 move (15 mm) and return once it cruises: (target, goal id or None)."""
+        q, _ = self.joints()
+        target = 0.020 if q[1] > 0.035 else 0.050
+        goal_id = None
+        if goal:
+            if abs(q[0]) < 0.001:
+                # Straight, the tip does not depend on q2: bend it first.
+                self.client.send_joints(['q1'], [0.002])
+                assert self.until(lambda: abs(self.joints()[0][0] - 0.002) < 1e-6, 10.0)
+                q = self.at_rest()
+            goal_id = self.accepted_goal(*MODEL.tip(q[0], target))
+        else:
+            self.client.send_joints(['q2'], [target])
+        assert self.until(lambda: abs(self.joints()[1][1]) >= 0.95 * CRUISE, 10.0), \
+            'the slide never reached its cruise speed'
+        return target, goal_id
+
+    def accepted_goal(self, x, z, timeout=20.0):
+        """Send a tip goal until the trajectory node takes it (it may not know the driver yet)."""
+        deadline = time.monotonic() + timeout
+        assert self.until(lambda: self.client.goals.get_subscription_count() > 0, timeout), \
+            'no trajectory node subscribes tip_goal'
+        while True:
+            goal = self.client.send_goal(x, z)
+            if not self.until(lambda: self.client.states(goal), 5.0):
+                assert time.monotonic() < deadline, 'no goal_status'
+                continue                       # published before the match completed
+            first = self.client.history(goal)[0]
+            if first.message != 'rejected':
+                return goal
+            reason = values(first)['reason']
+            assert reason.startswith(('driver not ready', 'no current joint states')) and \
+                time.monotonic() < deadline, reason
+            self.until(lambda: False, 0.3)
+
+    def standstill_after(self, request_time, before):
+        """
+        Return (seconds from the request to standstill, distance travelled on q2 (m)).
+
+        By the joint states' stamps (the driver's clock, the same as ``time.time()``): the
+        first joint state after the request from which on both slides stay at rest.
+        """
+        states = [(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9, msg)
+                  for msg in self.client.joint_states]
+        states = [(t, msg) for t, msg in states if t >= request_time]
+        moving = [i for i, (_, msg) in enumerate(states)
+                  if max(abs(v) for v in msg.velocity) >= 1e-4]
+        first_still = moving[-1] + 1 if moving else 0
+        stamp, msg = states[min(first_still, len(states) - 1)]
+        return stamp - request_time, abs(states[-1][1].position[1] - before[1])
+
+    def at_rest(self, timeout=10.0):
+        """Wait until ten joint states in a row show both slides at rest; return where."""
+        def still():
+            recent = list(self.client.joint_states)[-10:]
+            return len(recent) == 10 and all(
+                max(abs(v) for v in msg.velocity) < 1e-5 for msg in recent) and \
+                max(abs(a - b) for a, b in zip(recent[0].position, recent[-1].position)) < 2e-6
+        assert self.until(still, timeout), 'the slides did not come to rest'
+        return self.joints()[0]
+
+    def check_stop(self, before, target, deceleration):
+        """Assert that q2 stopped within its ramp's distance, short of the old target."""
+        after = self.at_rest()
+        travelled = abs(after[1] - before[1])
+        assert travelled <= allowed(deceleration), (travelled, allowed(deceleration))
+        assert abs(after[1] - target) > 0.010          # nowhere near the old target
+        return after
+
+    def next_move_succeeds(self):
+        q, _ = self.joints()
+        target = q[1] + (0.002 if q[1] < 0.040 else -0.002)
+        self.client.send_joints(['q2'], [target])
+        assert self.until(lambda: abs(self.joints()[0][1] - target) < 1e-6, 10.0), \
+            (self.joints(), target, self.client.bus_status())
+
+    def axis_states(self):
+        states = {}
+        for array in reversed(self.client.diagnostics):
+            for status in array.status:
+                joint = status.name.rpartition(' ')[2]
+                if joint in ('q1', 'q2') and joint not in states:
+                    states[joint] = values(status)
+            if len(states) == 2:
+                return states
+        return states
+
+    def close(self):
+        for process in (self.driver, self.trajectory, self.sim):
+            if process is not None:
+                stop(process)
+        import rclpy
+
+        self.executor.shutdown()
+        self.client.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
