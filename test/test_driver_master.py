@@ -238,6 +238,22 @@ def test_shutdown_stops_and_disables_the_drives(rig):
     # Past the consumer time (the drives' own heartbeats keep the bus time): still not faulted.
     assert setup.recorder.wait_frames(0x701, 20, 2.0)
     assert all(d.state is State.SWITCH_ON_DISABLED for d in setup.drives)
+    assert all(d.power_cuts == [] for d in setup.drives)     # disabled at standstill
+
+
+def test_a_stop_never_seen_at_standstill_disables_at_its_deadline_and_says_so(rig):
+    setup = rig().ready()
+    assert setup.master.move({'q2': 0.049})[0]
+    assert setup.until(lambda: abs(setup.drives[1].velocity_actual) > 0.0)
+    setup.set_fault(1, 'frozen_feedback')       # no frame will show q2 at rest
+    assert setup.master.enable(False)[0]
+    assert setup.until(lambda: any('q2: not at standstill' in message
+                                   for _, message in setup.events), 5.0), setup.events
+    late = next(m for _, m in setup.events if 'q2: not at standstill' in m)
+    assert late.endswith('disabling anyway') and 'after the quick stop' in late
+    assert setup.until(lambda: setup.drives[1].state is State.SWITCH_ON_DISABLED, 2.0)
+    # The drive itself had braked on its quick stop ramp long before: no cut.
+    assert setup.drives[1].power_cuts == []
 
 
 def test_an_interface_that_does_not_exist_is_one_clear_error():

@@ -135,6 +135,9 @@ def test_a_fault_on_one_axis_brakes_the_other_on_its_quick_stop_ramp(ready_lab):
     command(lab.sim, 'fault 1 0x2310')
     assert lab.until(lambda: lab.state() == 'fault', 5.0)
     lab.check_stop(before, target, QUICK_STOP_DECELERATION)
+    # halt with a drive in fault answers at once: that drive is stopped.
+    answer = lab.call(Trigger, 'crossstrip_driver/halt', Trigger.Request(), timeout=2.0)
+    assert answer.success, answer.message
     answer = lab.call(Trigger, 'crossstrip_driver/recover', Trigger.Request())
     assert answer.success, answer.message
     lab.next_move_succeeds()

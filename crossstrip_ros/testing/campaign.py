@@ -64,7 +64,9 @@ KINDS = {
                       True),
     'heartbeat loss': (*_switch(0, 'silent_heartbeat'), 'q1: heartbeat lost', True),
     'stale feedback': (*_switch(1, 'frozen_feedback'), 'q2: feedback stale', True),
-    'following error': (*_switch(0, 'stalled'), 'q1: drive reported EMCY 0x8611 following '
+    # q2 stalls: its 10 mm approach outlasts the following error window (2 mm) even when the
+    # stall comes late in it on a busy machine (q1's 3 mm may be nearly done by then).
+    'following error': (*_switch(1, 'stalled'), 'q2: drive reported EMCY 0x8611 following '
                         'error', True),
     'boot failure': (_boot(True), _boot(False), 'q2: ', True),
     'SDO timeout': (_sdo_timeout, _sdo_fixed, 'q1: the drive left NMT operational: booting',
@@ -113,7 +115,7 @@ ONSETS = {
     'heartbeat loss': (lambda rig, t0, t1: _last(rig, [0x701], t1),
                        lambda c: c.heartbeat_timeout),
     'stale feedback': (lambda rig, t0, t1: _last(rig, [0x182], t1), lambda c: c.stale_timeout),
-    'following error': (lambda rig, t0, t1: _first(rig, 0x81, t0, b'\x11\x86'),
+    'following error': (lambda rig, t0, t1: _first(rig, 0x82, t0, b'\x11\x86'),
                         lambda c: 0.0),
     'boot failure': (lambda rig, t0, t1: _last(rig, [0x182, 0x702], t1),
                      lambda c: min(c.stale_timeout, c.heartbeat_timeout)),
