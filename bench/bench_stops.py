@@ -39,12 +39,7 @@ def _empty_trajectory(lab):
 
 
 def _transition(transition):
-    def change(lab):
-        from lifecycle_msgs.msg import Transition
-        from lifecycle_msgs.srv import ChangeState
-        lab.call(ChangeState, 'crossstrip_driver/change_state', ChangeState.Request(
-            transition=Transition(id=getattr(Transition, transition))))
-    return change
+    return lambda lab: lab.transition(transition)
 
 
 def _fault_q1(lab):

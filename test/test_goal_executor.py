@@ -5,7 +5,8 @@ import math
 from crossstrip_ros.kinematics import CrossStripModel
 from crossstrip_ros.trajectory import goal_id_from_stamp, GoalExecutor, Settings, TERMINAL, \
     TipGoal
-from crossstrip_ros.trajectory.executor import STOP, STOP_RESEND, STOP_TIMEOUT
+from crossstrip_ros.trajectory.executor import STOP, STOP_RESEND, STOP_REST_STATES, \
+    STOP_TIMEOUT
 import pytest
 
 MODEL = CrossStripModel()
@@ -125,7 +126,8 @@ def test_cancel_driver_fault_timeout_and_lost_joint_states():
     plant.submit(*MODEL.tip(0.002, 0.03))
     plant.take(plant.executor.cancel(plant.now))
     assert plant.stops == 1 and plant.states()[-1] == 'executing'    # braking first
-    plant.feed()
+    for _ in range(STOP_REST_STATES):
+        plant.feed()
     assert plant.states()[-1] == 'canceled' and plant.statuses[-1].level == 1
     plant.submit(*MODEL.tip(0.002, 0.03), goal_id='2.000000000')
     plant.take(plant.executor.on_driver_state(False, 'fault: q1: heartbeat lost', plant.now))
@@ -145,7 +147,8 @@ def test_cancel_driver_fault_timeout_and_lost_joint_states():
     slow.executor.on_joint_state(0.0, 0.035, 0.0, 0.0, slow.now + 0.04)   # not arrived
     slow.take(slow.executor.tick(slow.now + 0.06))
     assert slow.stops == 1 and slow.states()[-1] == 'executing'
-    slow.feed(0.07)
+    for _ in range(STOP_REST_STATES):
+        slow.feed(0.07)
     assert slow.states()[-1] == 'aborted' and 'timeout' in slow.statuses[-1].reason
 
 
@@ -193,6 +196,9 @@ def test_cancel_mid_move_ends_once_the_joints_are_at_rest_saying_where():
     assert plant.states()[-1] == 'executing'
     plant.feed(STOP_RESEND, velocity=0.005)                      # still moving: asked again
     assert plant.stops == 2
+    for _ in range(STOP_REST_STATES - 1):
+        plant.feed()
+        assert plant.states()[-1] == 'executing'                 # at rest, not yet long
     plant.feed()
     end = plant.statuses[-1]
     assert end.state == 'canceled' and end.reason == (
@@ -217,7 +223,8 @@ def test_a_preemption_by_a_goal_that_does_not_move_stops_the_slides_first():
     plant.submit(0.03, 0.076, goal_id='2.000000000')             # unreachable: rejected
     assert plant.states('2.000000000') == ['rejected'] and plant.stops == 1
     assert plant.states()[-1] == 'executing'
-    plant.feed()
+    for _ in range(STOP_REST_STATES):
+        plant.feed()
     assert plant.states()[-1] == 'preempted'
     assert plant.statuses[-1].reason.startswith('preempted by goal 2.000000000; stopped at')
     moving = Plant()

@@ -21,8 +21,6 @@ from crossstrip_ros.testing import values
 from crossstrip_ros.testing.processes import command, Hub
 from crossstrip_ros.testing.stop_lab import allowed, MODEL, PROFILE_DECELERATION, \
     QUICK_STOP_DECELERATION, StopLab
-from lifecycle_msgs.msg import Transition
-from lifecycle_msgs.srv import ChangeState
 import pytest
 from std_srvs.srv import SetBool, Trigger
 import yaml
@@ -56,11 +54,11 @@ def test_cancel_of_a_tip_goal_brakes_to_a_hold_and_ends_at_rest(ready_lab):
     assert answer.success, answer.message
     assert lab.until(lambda: lab.client.terminal(goal) is not None, 5.0)
     end = lab.client.terminal(goal)
-    # The terminal state comes at standstill, and says where.
-    assert max(abs(v) for v in lab.joints()[1]) < 2e-4
     assert end.message == 'canceled'
     assert values(end)['reason'].startswith('canceled by request; stopped at q1 ')
-    lab.check_stop(before, target, PROFILE_DECELERATION)
+    after = lab.check_stop(before, target, PROFILE_DECELERATION)
+    # The terminal state came at standstill: where it says the slides were is where they rest.
+    assert float(values(end)['q2']) == pytest.approx(after[1], abs=5e-5)
     assert lab.state() == 'ready'
     follow = lab.client.send_goal(*MODEL.tip(0.001, 0.035))
     assert lab.until(lambda: lab.client.terminal(follow) is not None, 30.0)
@@ -115,14 +113,12 @@ def test_lifecycle_deactivate_stops_under_control(ready_lab):
     lab = ready_lab
     target, _ = lab.cruise_q2()
     before = lab.joints()[0]
-    answer = lab.call(ChangeState, 'crossstrip_driver/change_state', ChangeState.Request(
-        transition=Transition(id=Transition.TRANSITION_DEACTIVATE)))
+    answer = lab.transition('TRANSITION_DEACTIVATE')
     assert answer.success
     lab.check_stop(before, target, QUICK_STOP_DECELERATION)
     assert lab.until(lambda: all(s.get('cia402_state') == 'switch on disabled'
                                  for s in lab.axis_states().values()), 5.0)
-    answer = lab.call(ChangeState, 'crossstrip_driver/change_state', ChangeState.Request(
-        transition=Transition(id=Transition.TRANSITION_ACTIVATE)))
+    answer = lab.transition('TRANSITION_ACTIVATE')
     assert answer.success
     lab.ready()
     lab.next_move_succeeds()
@@ -230,8 +226,7 @@ def test_lifecycle_shutdown_stops_under_control_and_ends_the_process(own_lab):
     lab = own_lab
     target, _ = lab.cruise_q2()
     before = lab.joints()[0]
-    answer = lab.call(ChangeState, 'crossstrip_driver/change_state', ChangeState.Request(
-        transition=Transition(id=Transition.TRANSITION_ACTIVE_SHUTDOWN)))
+    answer = lab.transition('TRANSITION_ACTIVE_SHUTDOWN')
     assert answer.success
     assert lab.driver.wait(10.0) == 0, lab.driver_log[-5:]     # the process ends by itself
     assert lab.power_cuts() == []

@@ -144,7 +144,8 @@ class Axis:
             self.link.heard(when, feedback=True, syncs=self._sync_count())
             self._standstill.update(position, arrival)
             self._history.append((when, position))
-            while self._history and when - self._history[0][0] > _VELOCITY_WINDOW:
+            # Two frames at least, however far apart: late frames must not read as a stop.
+            while len(self._history) > 2 and when - self._history[0][0] > _VELOCITY_WINDOW:
                 self._history.popleft()
 
     def _on_heartbeat(self, state):

@@ -17,7 +17,7 @@ import time
 from crossstrip_ros.kinematics import CrossStripModel
 from crossstrip_ros.testing.processes import driver_on_hub, ros_args, start_node, \
     start_slide_sim, stop
-from crossstrip_ros.testing.rig import Client, spin_until, values
+from crossstrip_ros.testing.rig import call, Client, spin_until, values
 
 MODEL = CrossStripModel()
 CRUISE = 0.01                       # m/s, the driver's default profile velocity
@@ -101,11 +101,16 @@ class StopLab:
         return self
 
     def call(self, service_type, name, request, timeout=30.0):
-        client = self.client.service(service_type, name)
-        assert self.until(client.service_is_ready, timeout), f'{name} not available'
-        future = client.call_async(request)
-        assert self.until(future.done, timeout), f'{name} did not answer'
-        return future.result()
+        """Return a service's answer, asserting that it came within ``timeout``."""
+        return call(self, service_type, name, request, timeout)
+
+    def transition(self, name):
+        """Ask the driver for the lifecycle transition named as a Transition constant."""
+        from lifecycle_msgs.msg import Transition
+        from lifecycle_msgs.srv import ChangeState
+
+        return self.call(ChangeState, 'crossstrip_driver/change_state', ChangeState.Request(
+            transition=Transition(id=getattr(Transition, name))))
 
     def joints(self):
         latest = self.client.joint_states[-1]

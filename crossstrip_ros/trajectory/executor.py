@@ -32,6 +32,7 @@ PREEMPTED, CANCELED = GoalState.PREEMPTED, GoalState.CANCELED
 STOP = 'stop'              # the set-point that asks the driver to brake to a hold
 STOP_TIMEOUT = 3.0         # s to see the slides at rest after a stop before ending anyway
 STOP_RESEND = 0.5          # s between repeated stops while the slides still move
+STOP_REST_STATES = 3       # joint states in a row at rest that end a stopping goal
 
 
 @dataclass(frozen=True)
@@ -98,6 +99,7 @@ class GoalExecutor:
         self.settings = settings
         self._active = None
         self._joints = None          # (q1, q2, v1, v2, time) of the last joint state
+        self._at_rest_count = 0      # joint states in a row with both slides at rest
         self._driver_ready = False
         self._driver_reason = 'no driver_state received yet (is the driver running?)'
         self._tracker_seen = None    # when the last tip_measured frame came
@@ -235,9 +237,10 @@ class GoalExecutor:
     def on_joint_state(self, q1, q2, v1, v2, now):
         """Take a measured joint state; advance the active goal when its set-point is reached."""
         self._joints = (q1, q2, v1, v2, now)
+        self._at_rest_count = self._at_rest_count + 1 if self._at_rest() else 0
         active = self._active
         if active is not None and active.stopping is not None:
-            if self._at_rest():
+            if self._at_rest_count >= STOP_REST_STATES:
                 return self._stopped(now)
             if now - active.stopping[3] > STOP_RESEND:
                 active.stopping = active.stopping[:3] + (now,)
