@@ -127,7 +127,10 @@ def test_a_goal_preempts_the_correction():
 def test_closed_loop_through_the_testbed(rig):
     # Computed before: the stack does not run meanwhile (the joint states would go stale).
     goals, after_tracker = reachable_goals(3, seed=21), reachable_goals(1, seed=22)[0]
-    bench = rig('system', parameters={'closed_loop': True, 'tracker_seed': 9}).ready(30.0)
+    # joint_states_timeout: the one-process testbed can starve its own executor for most of a
+    # second on a busy machine; joint-state loss is tested elsewhere.
+    bench = rig('system', parameters={'closed_loop': True, 'tracker_seed': 9,
+                                      'joint_states_timeout': 3.0}).ready(30.0)
     plant = bench.testbed.tracker.link
     for x, z in goals:
         end = wait_terminal(bench, bench.client.send_goal(x, z), 30.0)

@@ -17,6 +17,8 @@ from crossstrip_ros.clients.ros import client_node, split_ros_args
 
 NODE_NAME = 'crossstrip_calibrate'
 
+DRIVER_STATE_WAIT = 10.0    # s, at least, for the driver's latched state
+
 
 def build_parser():
     parser = argparse.ArgumentParser(
@@ -55,7 +57,8 @@ def build_parser():
     parser.add_argument('--sheath-inner-diameter', type=float, default=0.004,
                         help='nominal inner diameter d, the start of the fit (m; default 0.004)')
     parser.add_argument('--timeout', type=float, default=30.0,
-                        help='s to wait for the driver, a move, or the frames (default 30)')
+                        help='s to wait for the driver (at least '
+                             f'{DRIVER_STATE_WAIT:g}), a move, or the frames (default 30)')
     return parser
 
 
@@ -92,7 +95,9 @@ def main(argv=None):
             print(f'calibrate: {len(poses)} configurations ({args.grid}), {args.samples} '
                   f'tip_measured frames each; waiting for the driver ...', flush=True)
             try:
-                client.wait_ready(args.timeout)
+                # A late-joining subscriber may get the driver's latched state only at the
+                # writer's next DDS heartbeat (seconds): wait for it at least that long.
+                client.wait_ready(max(args.timeout, DRIVER_STATE_WAIT))
             except RuntimeError as error:
                 print(f'calibrate: {error}', file=sys.stderr)
                 return 1
