@@ -233,6 +233,14 @@ class Cia402Device:
 
     # -- motion ---------------------------------------------------------------------------
 
+    @property
+    def in_motion(self):
+        """Return True while the slide, its demand or a homing search can move."""
+        return (self.slide.velocity != 0.0 or self._homing is Homing.SEARCH
+                or self.faults.stalled and self._target is not None
+                or self._target is not None and self.slide.position != self._target
+                and not self._controlword & sm.CW_HALT)
+
     def move(self, dt):
         """Advance the slide by dt seconds."""
         state, get = self.state, self.store.get

@@ -179,7 +179,8 @@ class SimulatedDrive:
                 self.tpdo.last_time = now
                 self.device.booted()
             return out
-        steps = max(1, int(dt / _MOTION_STEP + 0.999999))
+        # Small steps only while something moves: at rest one step is exact.
+        steps = max(1, int(dt / _MOTION_STEP + 0.999999)) if self.device.in_motion else 1
         for _ in range(steps):
             self.device.move(dt / steps)
             self.device.update_statusword()

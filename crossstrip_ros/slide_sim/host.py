@@ -9,6 +9,13 @@ busy machine -- it catches up: the queued frames are handled in order at their o
 drives tick through the missed interval at the tick period, and what they would have sent
 then goes out stamped with those times. A drive whose host was late therefore neither misses
 the master's heartbeats nor looks silent to a master that judges silence by timestamps.
+
+Catching up costs what running did, so a host that is late because its process is short of
+CPU would fall further behind for ever, answering every frame later (seconds, then never).
+Behind by more than a couple of periods, it catches up in longer steps (up to
+``CATCH_UP_STEP``): fewer ticks, the same motion (a drive integrates a long tick in its own
+small steps), a frame at most a step later than its due time -- as a real drive whose CPU was
+busy. Its lag then stays bounded, and a late frame is answered within a few steps.
 """
 
 import logging
@@ -19,6 +26,13 @@ import can
 from crossstrip_ros.slide_sim.drive import DEFAULT_EDS, SimulatedDrive
 
 _LOG = logging.getLogger(__name__)
+
+CATCH_UP_STEP = 0.02        # s: the longest tick of a late host (the heartbeats' test period)
+
+
+def catch_up_step(behind, period):
+    """Return the next tick's length when the drives are ``behind`` s behind their clock."""
+    return min(max(period, behind / 8.0), max(period, CATCH_UP_STEP))
 
 
 class DriveHost:
@@ -49,6 +63,7 @@ class DriveHost:
         self.period = period
         self.clock = clock
         self.late = 0.0                # the longest time the host was behind, s
+        self.ticks = 0                 # ticks run (a late host runs fewer, longer ones)
         self.listeners = []            # called with the drives' time after every tick
         self._lock = threading.RLock()
         self._stop = threading.Event()
@@ -90,11 +105,16 @@ class DriveHost:
                 _LOG.warning('slide_sim could not send 0x%03X: %s', can_id, error)
 
     def _tick_until(self, when):
-        """Tick the drives in steps of the period up to ``when``, sending what they send."""
-        while self._time + self.period <= when:
-            self._tick(self._time + self.period)
+        """Tick the drives up to ``when`` (in steps of the period, longer when late)."""
+        while True:
+            step = catch_up_step(when - self._time, self.period)
+            if self._time + step > when:
+                break
+            self._tick(self._time + step)
+            self.ticks += 1
         if when > self._time:
             self._tick(when)
+            self.ticks += 1
 
     def _tick(self, when):
         self._time = when
@@ -109,6 +129,7 @@ class DriveHost:
         # A frame stamped before the drives' present (it waited in the queue while they ran)
         # is handled now: their time never runs backwards.
         when = max(message.timestamp or self.clock(), self._time)
+        self.late = max(self.late, self.clock() - when)
         self._tick_until(when)
         for drive in self.drives:
             self._send(drive.receive(message.arbitration_id, message.data, when), when)

@@ -62,6 +62,7 @@ class TransmitPdo(Pdo):
         super().__init__(store, communication, mapping)
         self.last_time = 0.0
         self.last_data = None
+        self._last_first = None      # the first mapped object's value in the last frame
         self._sync_count = 0
 
     @property
@@ -74,8 +75,15 @@ class TransmitPdo(Pdo):
         if not self.event_driven:
             return False
         period = self.store.get(self.communication, 5) / 1000.0
-        changed = self.pack()[:2] != (self.last_data or b'')[:2]
-        return changed or (period > 0.0 and now - self.last_time >= period)
+        if period > 0.0 and now - self.last_time >= period:
+            return True
+        return self._first_value() != self._last_first
+
+    def _first_value(self):
+        # The first object (the statusword) decides "on change"; reading it is cheaper than
+        # packing the frame on every tick.
+        entries = self.mapping()
+        return self.store.get(entries[0][0], entries[0][1], 0) if entries else None
 
     def on_sync(self):
         """Count a SYNC; return True if a SYNC-driven TPDO is to be sent."""
@@ -89,4 +97,5 @@ class TransmitPdo(Pdo):
         """Return the TPDO frame, (cob_id, data) of the current values; note its time."""
         self.last_time = now
         self.last_data = self.pack()
+        self._last_first = self._first_value()
         return self.cob_id, self.last_data
