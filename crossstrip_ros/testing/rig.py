@@ -35,6 +35,9 @@ FAST_MOTION = {'profile_velocity': [0.02, 0.02], 'profile_acceleration': [0.5, 0
                'profile_deceleration': [0.5, 0.5]}
 FAST_NODES = dict(FAST_MOTION, **{k: v for k, v in FAST_MASTER.items()
                                   if k not in ('feedback_period', 'homing_timeout')})
+# The system stack runs five nodes, the drives and the plant on one interpreter: the shapes at
+# 20 Hz (not 100) leave the drives' host and the driver the CPU that the tests judge them by.
+SYSTEM_SHAPES = {'max_rate': 20.0}
 
 
 def slide_axes(eds=DEFAULT_EDS, **overrides):
@@ -109,6 +112,8 @@ class Rig:
             else:
                 base = {} if stack == 'kinematics' else (
                     FAST_NODES if fast_supervision else FAST_MOTION)
+                if stack == 'system':
+                    base = dict(SYSTEM_SHAPES, **base)
                 self._start_ros(stack, dict(base, **(parameters or {})), eds)
         except Exception:
             self.close()
