@@ -152,20 +152,65 @@ def test_cancel_driver_fault_timeout_and_lost_joint_states():
     assert slow.states()[-1] == 'aborted' and 'timeout' in slow.statuses[-1].reason
 
 
-def test_goals_wait_for_no_driver_but_are_rejected_until_it_says_ready():
+def test_a_goal_before_the_first_driver_state_waits_then_is_rejected_with_the_reason():
     plant = Plant(driver_ready=False)
     plant.submit(*MODEL.tip(0.002, 0.03))
-    assert plant.states() == ['rejected']
+    assert plant.states() == [] and plant.executor.waiting == '1.000000000'
+    plant.now += 0.9
+    plant.take(plant.executor.tick(plant.now))
+    assert plant.states() == []                      # still within ready_wait (1 s)
+    plant.now += 0.2
+    plant.take(plant.executor.tick(plant.now))
+    assert plant.states() == ['rejected'] and plant.executor.waiting is None
     assert plant.statuses[-1].reason == ('driver not ready: no driver_state received yet (is '
-                                         'the driver running?)')
-    plant.take(plant.executor.on_driver_state(False, 'halted; call enable or recover',
-                                              plant.now))
-    plant.submit(*MODEL.tip(0.002, 0.03), goal_id='2.000000000')
-    assert plant.statuses[-1].reason == 'driver not ready: halted; call enable or recover'
-    plant.take(plant.executor.on_driver_state(True, '', plant.now))
-    plant.submit(*MODEL.tip(0.002, 0.03), goal_id='3.000000000')
+                                         'the driver running?) (waited 1 s)')
+
+
+def test_a_waiting_goal_starts_when_the_driver_says_ready_and_ends_when_it_says_not():
+    plant = Plant(driver_ready=False)
+    plant.submit(*MODEL.tip(0.002, 0.03))
+    plant.take(plant.executor.on_driver_state(True, '', plant.now + 0.3))
+    assert plant.states() == ['accepted', 'executing']
     plant.run()
-    assert plant.states('3.000000000')[-1] == 'succeeded'
+    assert plant.states()[-1] == 'succeeded'
+    halted = Plant(driver_ready=False)
+    halted.submit(*MODEL.tip(0.002, 0.03))
+    halted.take(halted.executor.on_driver_state(False, 'halted; call enable or recover',
+                                                halted.now))
+    assert halted.states() == ['rejected']
+    assert halted.statuses[-1].reason == 'driver not ready: halted; call enable or recover'
+    # Once heard, a driver that is not ready rejects goals at once.
+    halted.submit(*MODEL.tip(0.002, 0.03), goal_id='2.000000000')
+    assert halted.states('2.000000000') == ['rejected']
+
+
+def test_a_goal_while_joint_states_are_late_waits_for_the_next_one():
+    plant = Plant()
+    plant.now += 0.6                                 # the last joint state is 0.6 s old
+    plant.submit(*MODEL.tip(0.002, 0.03))
+    assert plant.states() == []
+    plant.feed()
+    assert plant.states() == ['accepted', 'executing']
+    plant.run()
+    assert plant.states()[-1] == 'succeeded'
+    late = Plant(ready_wait=0.0)                     # no wait: rejected at once
+    late.now += 0.6
+    late.submit(*MODEL.tip(0.002, 0.03))
+    assert late.states() == ['rejected']
+    assert late.statuses[-1].reason == 'no current joint states from the driver'
+
+
+def test_a_waiting_goal_can_be_canceled_or_superseded():
+    plant = Plant(driver_ready=False)
+    plant.submit(*MODEL.tip(0.002, 0.03))
+    plant.take(plant.executor.cancel(plant.now))
+    assert plant.states() == ['canceled'] and plant.executor.waiting is None
+    plant.submit(*MODEL.tip(0.002, 0.03), goal_id='2.000000000')
+    plant.submit(*MODEL.tip(0.001, 0.03), goal_id='3.000000000')
+    assert plant.states('2.000000000') == ['rejected']
+    assert plant.statuses[-1].reason == ('superseded by goal 3.000000000 while waiting for '
+                                         'the driver')
+    assert plant.executor.waiting == '3.000000000'
 
 
 def test_every_goal_gets_exactly_one_terminal_state():

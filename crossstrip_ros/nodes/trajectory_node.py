@@ -60,6 +60,9 @@ PARAMETERS = ROBOT_PARAMETERS + (
              3600.0),
     settable('joint_states_timeout', 0.5, 'abort when joint states stop this long (s)',
              0.01, 60.0),
+    settable('ready_wait', 1.0, 'a goal that comes before the first driver_state, or while '
+             'joint states are late, waits this long for them before it is rejected (s)',
+             0.0, 60.0),
     settable('unreachable_policy', 'reject', "unreachable goals: 'reject' or 'nearest' "
              '(move to the nearest reachable point)'),
     settable('out_of_plane_tolerance', 0.001, 'largest |y| of a goal (m)', 0.0, 1.0),
@@ -82,7 +85,8 @@ _LEVELS = {0: DiagnosticStatus.OK, 1: DiagnosticStatus.WARN, 2: DiagnosticStatus
 RUN_TIME = tuple(spec.name for spec in PARAMETERS if not spec.read_only)
 _SETTINGS = ('q1_limits', 'q2_limits', 'base_frame', 'out_of_plane_tolerance', 'dither_enabled',
              'dither_amplitude', 'dither_cycles', 'position_tolerance', 'velocity_tolerance',
-             'settle_time', 'goal_timeout', 'joint_states_timeout', 'unreachable_policy',
+             'settle_time', 'goal_timeout', 'joint_states_timeout', 'ready_wait',
+             'unreachable_policy',
              'closed_loop', 'closed_loop_tolerance', 'closed_loop_iterations',
              'closed_loop_samples', 'closed_loop_timeout', 'closed_loop_outlier')
 

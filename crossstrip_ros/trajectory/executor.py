@@ -51,6 +51,7 @@ class Settings:
     settle_time: float = 0.0
     goal_timeout: float = 60.0
     joint_states_timeout: float = 0.5
+    ready_wait: float = 1.0
     unreachable_policy: str = 'reject'
     closed_loop: bool = False
     closed_loop_tolerance: float = 0.0002
@@ -101,6 +102,8 @@ class GoalExecutor:
         self._joints = None          # (q1, q2, v1, v2, time) of the last joint state
         self._at_rest_count = 0      # joint states in a row with both slides at rest
         self._driver_ready = False
+        self._driver_heard = False   # a driver_state has come
+        self._waiting = None         # (goal, deadline): a goal waiting for the driver's state
         self._driver_reason = 'no driver_state received yet (is the driver running?)'
         self._tracker_seen = None    # when the last tip_measured frame came
         self._averager = TipAverager(settings.closed_loop_samples, settings.closed_loop_outlier)
@@ -152,7 +155,17 @@ class GoalExecutor:
                 stop = self._stop(PREEMPTED, preempted, now)
             else:
                 statuses.append(self._end(PREEMPTED, preempted))
+        if self._waiting is not None:
+            statuses.append(self._status(self._waiting[0], REJECTED, f'superseded by goal '
+                                         f'{goal.goal_id} while waiting for the driver'))
+            self._waiting = None
         reason = self._invalid(goal, now)
+        if reason and self._active is None and self._passing(now) \
+                and self.settings.ready_wait > 0.0:
+            # Not yet heard, or its joint states late by a moment (a busy machine, DDS): the
+            # goal waits a little for them, as an action server would before accepting.
+            self._waiting = (goal, now + self.settings.ready_wait)
+            return statuses, None
         if reason:
             statuses.append(self._status(goal, REJECTED, reason))
             return statuses + stop[0] if stop else statuses, stop[1] if stop else None
@@ -181,6 +194,30 @@ class GoalExecutor:
         statuses.append(self._status(goal, EXECUTING, note, dither_cycle=0))
         return statuses, set_points[0]
 
+    def _passing(self, now):
+        """Return True if goals are refused only for a reason that passes by itself."""
+        if not self._driver_heard:
+            return True
+        return self._driver_ready and not self.joints_current(now)
+
+    def _retry_waiting(self, now):
+        """Take the waiting goal once the driver is heard and current; reject it when late."""
+        if self._waiting is None:
+            return [], None
+        goal, deadline = self._waiting
+        if self._passing(now) and now < deadline:
+            return [], None
+        self._waiting = None
+        if self._passing(now):
+            return [self._status(goal, REJECTED, self._invalid(goal, now) + f' (waited '
+                                 f'{self.settings.ready_wait:g} s)')], None
+        return self.submit(goal, now)
+
+    @property
+    def waiting(self):
+        """Return the id of the goal waiting for the driver's state, or None."""
+        return None if self._waiting is None else self._waiting[0].goal_id
+
     def _moves(self, goal):
         """Return False for a goal the IK rejects outright (it will not move the slides)."""
         if self.settings.unreachable_policy == 'nearest' or self._joints is None:
@@ -194,6 +231,9 @@ class GoalExecutor:
 
     def cancel(self, now):
         """Cancel the active goal: the slides brake to a hold, the goal ends at rest."""
+        if self._waiting is not None:
+            goal, self._waiting = self._waiting[0], None
+            return [self._status(goal, CANCELED, 'canceled while waiting for the driver')], None
         if self._active is None or self._active.stopping is not None:
             return [], None
         return self._stop(CANCELED, 'canceled by request', now)
@@ -238,6 +278,8 @@ class GoalExecutor:
         """Take a measured joint state; advance the active goal when its set-point is reached."""
         self._joints = (q1, q2, v1, v2, now)
         self._at_rest_count = self._at_rest_count + 1 if self._at_rest() else 0
+        if self._waiting is not None:
+            return self._retry_waiting(now)
         active = self._active
         if active is not None and active.stopping is not None:
             if self._at_rest_count >= STOP_REST_STATES:
@@ -298,6 +340,9 @@ class GoalExecutor:
         """
         was_ready, self._driver_ready = self._driver_ready, bool(ready)
         self._driver_reason = '' if ready else reason
+        self._driver_heard = True
+        if self._waiting is not None:
+            return self._retry_waiting(now)
         if was_ready and not ready and self._active is not None:
             if self._active.stopping is not None:
                 # The driver stopped the slides itself (a halt, a fault).
@@ -307,7 +352,9 @@ class GoalExecutor:
         return [], None
 
     def tick(self, now):
-        """Check the active goal's timeouts."""
+        """Check the active goal's timeouts (and the waiting goal's)."""
+        if self._waiting is not None:
+            return self._retry_waiting(now)
         active = self._active
         if active is None:
             return [], None
