@@ -163,3 +163,95 @@ def test_a_destroyed_driver_leaves_the_graph(context):
     finally:
         executor.shutdown()
         probe.destroy_node()
+
+
+TRANSITIONS = {Transition.TRANSITION_CONFIGURE: 'configure',
+               Transition.TRANSITION_CLEANUP: 'cleanup',
+               Transition.TRANSITION_ACTIVATE: 'activate',
+               Transition.TRANSITION_DEACTIVATE: 'deactivate',
+               Transition.TRANSITION_UNCONFIGURED_SHUTDOWN: 'shutdown',
+               Transition.TRANSITION_INACTIVE_SHUTDOWN: 'shutdown',
+               Transition.TRANSITION_ACTIVE_SHUTDOWN: 'shutdown'}
+VALID = {LifecycleState.PRIMARY_STATE_UNCONFIGURED: {Transition.TRANSITION_CONFIGURE,
+                                                     Transition.TRANSITION_UNCONFIGURED_SHUTDOWN},
+         LifecycleState.PRIMARY_STATE_INACTIVE: {Transition.TRANSITION_CLEANUP,
+                                                 Transition.TRANSITION_ACTIVATE,
+                                                 Transition.TRANSITION_INACTIVE_SHUTDOWN},
+         LifecycleState.PRIMARY_STATE_ACTIVE: {Transition.TRANSITION_DEACTIVATE,
+                                               Transition.TRANSITION_ACTIVE_SHUTDOWN}}
+
+
+def change(rig, transition_id=0, label=''):
+    request = ChangeState.Request(transition=Transition(id=transition_id, label=label))
+    return call(rig, ChangeState, '/crossstrip_driver/change_state', request).success
+
+
+def test_every_invalid_transition_from_every_state_is_refused_and_the_driver_lives_on(
+        managed, caplog):
+    rig = managed
+    for state, step in ((LifecycleState.PRIMARY_STATE_UNCONFIGURED,
+                         Transition.TRANSITION_CONFIGURE),
+                        (LifecycleState.PRIMARY_STATE_INACTIVE, Transition.TRANSITION_ACTIVATE),
+                        (LifecycleState.PRIMARY_STATE_ACTIVE, None)):
+        assert lifecycle_state(rig).id == state
+        for transition_id in sorted(set(TRANSITIONS) - VALID[state]):
+            assert not change(rig, transition_id), (state, transition_id)
+            # By label too (as `ros2 lifecycle set` may send it); a label valid from another
+            # state, but not this one, is refused the same way.
+            label = TRANSITIONS[transition_id]
+            if not any(TRANSITIONS[valid] == label for valid in VALID[state]):
+                assert not change(rig, label=label), (state, label)
+            assert lifecycle_state(rig).id == state         # still here, in the same state
+        if step is not None:
+            assert change(rig, step)
+    # Active all along: the drives were never touched by the refused requests.
+    assert driver_state(rig, 'ready')
+    assert [d.state for d in rig.drives] == [State.OPERATION_ENABLED] * 2
+    assert change(rig, Transition.TRANSITION_DEACTIVATE)
+    assert lifecycle_state(rig).id == LifecycleState.PRIMARY_STATE_INACTIVE
+
+
+def test_a_refused_transition_says_the_state_and_the_valid_ones(managed):
+    from crossstrip_ros.nodes.transitions import refusal
+
+    node = managed.node
+    assert refusal(node, Transition.TRANSITION_ACTIVATE, '') == (
+        'transition 3 is not valid from state unconfigured; valid: configure, shutdown')
+    assert refusal(node, 0, 'deactivate') == (
+        "transition 'deactivate' is not valid from state unconfigured; valid: configure, "
+        'shutdown')
+    assert refusal(node, Transition.TRANSITION_CONFIGURE, '') == ''
+    assert refusal(node, Transition.TRANSITION_CONFIGURE, '', 'autostart runs') == (
+        'transition refused: autostart runs (state unconfigured)')
+
+
+def test_an_unwritable_ros_home_fails_configure_with_the_reason(rig, tmp_path, monkeypatch):
+    blocker = tmp_path / 'not_a_directory'
+    blocker.write_text('')
+    monkeypatch.setenv('ROS_HOME', str(blocker / 'ros_home'))
+    monkeypatch.setenv('ROS_LOG_DIR', str(tmp_path / 'log'))      # rclpy's own logs elsewhere
+    run = rig('driver', parameters={'autostart': False})
+    assert not transition(run, Transition.TRANSITION_CONFIGURE)
+    assert lifecycle_state(run).id == LifecycleState.PRIMARY_STATE_UNCONFIGURED
+    reason = driver_state(run, 'stopped')['reason']
+    assert reason.startswith('unconfigured (lifecycle): configure failed: ') and \
+        'not_a_directory' in reason, reason
+
+
+def test_a_transition_that_raises_is_logged_and_leaves_the_drives_stopped(managed,
+                                                                          monkeypatch):
+    rig = managed
+    assert transition(rig, Transition.TRANSITION_CONFIGURE)
+    errors = []
+    logger = rig.node.get_logger()
+    monkeypatch.setattr(type(logger), 'error', lambda self, text, **kw: errors.append(text))
+    monkeypatch.setattr(rig.master, 'enable',
+                        lambda on: (_ for _ in ()).throw(RuntimeError('injected')))
+    assert not transition(rig, Transition.TRANSITION_ACTIVATE)
+    assert any(text.startswith('activate failed unexpectedly') and 'Traceback' in text
+               and 'RuntimeError: injected' in text for text in errors), errors
+    assert lifecycle_state(rig).id == LifecycleState.PRIMARY_STATE_UNCONFIGURED
+    assert driver_state(rig, 'stopped')['reason'] == (
+        'unconfigured (lifecycle): activate failed: RuntimeError: injected; the drives were '
+        'stopped')
+    assert rig.until(lambda: all(d.nmt_state == NMT_PRE_OPERATIONAL for d in rig.drives), 5.0)

@@ -22,6 +22,7 @@ from crossstrip_ros.cia402 import objects as od
 from crossstrip_ros.cia402 import statemachine as sm
 from crossstrip_ros.cia402.codes import emcy_text
 from crossstrip_ros.cia402.statemachine import decode_state, next_controlword, State
+from crossstrip_ros.driver.callbacks import CallbackGuard
 from crossstrip_ros.driver.configuration import AxisError, DriveSetup, load_dictionary, \
     NO_HOMING
 from crossstrip_ros.driver.state import Feedback, HomingPhase
@@ -97,10 +98,12 @@ class Axis:
         self._lost_reference = ''
         self._last_arrival = None      # time.monotonic() of the latest frame's arrival
         self.last_emcy = ''
-        self.node.nmt.add_heartbeat_callback(self._on_heartbeat)
-        self.node.emcy.add_callback(self._on_emcy)
+        self.callback_errors = CallbackGuard(config.joint)
+        guard = self.callback_errors.wrap
+        self.node.nmt.add_heartbeat_callback(guard('heartbeat', self._on_heartbeat))
+        self.node.emcy.add_callback(guard('EMCY', self._on_emcy))
         self._tpdo = self.node.tpdo[1]
-        self._tpdo.add_callback(self._on_tpdo)
+        self._tpdo.add_callback(guard('TPDO', self._on_tpdo))
         self._rpdo = self.node.rpdo[1]
         # Owned by step() (the owner's thread).
         self.warnings = []

@@ -29,6 +29,7 @@ from crossstrip_ros.nodes import qos
 from crossstrip_ros.nodes.lifecycle import run, StartupError
 from crossstrip_ros.nodes.parameters import accepted, declare_all, ParameterSpec, proposed, \
     refused, settable
+from crossstrip_ros.nodes.transitions import guard_change_state, reported
 from crossstrip_ros.resources import shared_file
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
@@ -169,6 +170,7 @@ class DriverNode(LifecycleNode):
         self._not_configured = 'unconfigured (lifecycle): configure the node'
         self._setup_error = ''                  # why the last configure could not open the bus
         self._autostarting = False
+        self.transition_error = 'a transition failed'    # what the last one raised
         self.finished = False                   # lifecycle shutdown: the process may end
         self._lock = threading.Lock()
         self._stepped = threading.Condition(self._lock)    # notified after every step
@@ -211,6 +213,13 @@ class DriverNode(LifecycleNode):
         self._started = threading.Event()
         if self._autostart is None:
             self._started.set()
+        guard_change_state(self, self._transition_busy)
+
+    def _transition_busy(self):
+        """Return why a ChangeState request must wait ('' if it need not): autostart runs."""
+        if not self._started.is_set():
+            return 'autostart is configuring and activating the node; try again when it is done'
+        return ''
 
     @property
     def _joints(self):
@@ -235,6 +244,7 @@ class DriverNode(LifecycleNode):
         finally:
             self._started.set()
 
+    @reported
     def on_configure(self, state):
         """Open the bus, boot and configure the drives; answer once they are (disabled)."""
         config = master_config(self.values)
@@ -246,6 +256,13 @@ class DriverNode(LifecycleNode):
             master = SlideMaster(config, bus=self._bus,
                                  home_on_start=self.values['home_on_start'],
                                  unclean_stop=unclean, enable_after_boot=False)
+            # Written before the drives start: a record that cannot be written stops here,
+            # before any drive is touched, and a stop during the boot counts as unclean.
+            try:
+                self.session.mark_running()
+            except OSError:
+                master.shutdown()            # closes the bus it opened
+                raise
         except (BusError, ValueError, OSError) as error:
             self._setup_error = str(error)
             # Starting by itself, the node stops with this error (one line, see run()).
@@ -253,7 +270,6 @@ class DriverNode(LifecycleNode):
         with self._stepped:
             self.master = master
             master.start()
-        self.session.mark_running()
         self.get_logger().info(
             f'booting drives {list(self.values["node_ids"])} on {config.can_interface}:'
             f'{config.can_channel}; joint limits q1 {list(self.values["q1_limits"])}, '
@@ -267,6 +283,7 @@ class DriverNode(LifecycleNode):
             return self._failed('configure', message)
         return TransitionCallbackReturn.SUCCESS
 
+    @reported
     def on_activate(self, state):
         """
         Enable the drives (and home them when due); answer once ready for motion.
@@ -300,6 +317,7 @@ class DriverNode(LifecycleNode):
             return True, f'activate: {self.master.reason}'
         return self._ready_for_motion('activate', not_homed_ok=True)
 
+    @reported
     def on_deactivate(self, state):
         """Quick-stop, then disable the drives at standstill."""
         with self._stepped:
@@ -315,6 +333,7 @@ class DriverNode(LifecycleNode):
         self.get_logger().info(f'deactivated: {result[1]}')
         return TransitionCallbackReturn.SUCCESS
 
+    @reported
     def on_cleanup(self, state):
         """Leave the drives pre-operational and close the bus."""
         self._active = False
@@ -322,6 +341,7 @@ class DriverNode(LifecycleNode):
         self._not_configured = 'unconfigured (lifecycle): configure the node'
         return TransitionCallbackReturn.SUCCESS
 
+    @reported
     def on_shutdown(self, state):
         """Stop as at Ctrl-C (quick stop, disable, pre-operational, bus closed), then end."""
         self._active = False
@@ -333,6 +353,8 @@ class DriverNode(LifecycleNode):
         """Stop the drives and start over unconfigured (a transition raised)."""
         self._active = False
         self._close_master()
+        self._not_configured = (f'unconfigured (lifecycle): {self.transition_error}; the '
+                                f'drives were stopped')
         return TransitionCallbackReturn.SUCCESS
 
     def destroy_node(self):
@@ -686,11 +708,14 @@ class DriverNode(LifecycleNode):
                 'last_homing': axis.homing_record,
                 'stalled': axis.stalled,
                 'malformed_frames': str(axis.malformed_frames),
+                'callback_errors': str(axis.callback_errors.count),
+                'last_callback_error': axis.callback_errors.last,
                 'driver_state': master.state.value,
                 'warnings': '; '.join(axis.warnings),
             }
             msg.status.append(DiagnosticStatus(
-                level=DiagnosticStatus.ERROR if axis.stalled else level,
+                level=DiagnosticStatus.ERROR if axis.stalled or axis.callback_errors.count
+                else level,
                 name=f'crossstrip_driver: {axis.config.joint}', message=master.reason,
                 hardware_id=f'canopen node {axis.config.node_id}',
                 values=[KeyValue(key=k, value=v) for k, v in values.items()]))
@@ -723,7 +748,11 @@ class DriverNode(LifecycleNode):
             # Where the slides came to rest (the last feedback before the bus closed).
             joints = {name: feedback.position for name, feedback in
                       zip(master.joints, master.feedback()) if feedback.position is not None}
-        self.session.mark_stopped(joints)
+        try:
+            self.session.mark_stopped(joints)
+        except OSError as error:
+            self.get_logger().error(f'could not record the clean stop in the session record: '
+                                    f'{error}')
         where = ', '.join(f'{k} {v:.6f} m' for k, v in joints.items()) or 'no drive heard'
         # A logger of its own: after a signal the node's rosout publisher is already gone.
         rclpy.logging.get_logger(f'{self.get_name()}.shutdown').info(

@@ -195,15 +195,17 @@ def run(node_factory, argv=None, name='node', summary='', specs=(), topics=()):
     node = spinner = None
     status = 0
     try:
-        node = node_factory()
+        try:
+            node = node_factory()
+        except (ValueError, ParameterException) as error:
+            # Only the node's construction judges parameters: a ValueError later is a bug.
+            print(f'[{name}] error: {error}', file=sys.stderr)
+            return 2
         spinner = Spinner(getattr(node, 'nodes', [node]))
         freeze_garbage()
         spinner.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (ValueError, ParameterException) as error:
-        print(f'[{name}] error: {error}', file=sys.stderr)
-        status = 2
     except StartupError as error:
         print(f'[{name}] error: {error}', file=sys.stderr)
         status = 1
