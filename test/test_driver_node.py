@@ -38,7 +38,9 @@ def test_joint_states_at_the_state_rate(node_rig):
     rig.for_bus_time(1.0)
     stamps = [s.header.stamp.sec + s.header.stamp.nanosec * 1e-9 for s in list(states)[start:]]
     rate = (len(stamps) - 1) / (stamps[-1] - stamps[0])
-    assert 150.0 < rate < 230.0
+    # Above what the default (100 Hz) can give, and not above 200 Hz: 150-210 Hz on an idle
+    # machine, 119 Hz measured beside two busy processes (a late cycle is not made up).
+    assert 110.0 < rate < 230.0, rate
     last = states[-1]
     assert list(last.name) == ['q1', 'q2']
     assert list(last.position) == pytest.approx([0.0, 0.035])     # homed at q2's offset

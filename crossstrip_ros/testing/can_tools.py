@@ -65,9 +65,20 @@ def sdo_writes(recorder, node_id):
 
 
 def set_points(recorder, node_id, since=0.0):
-    """Return the target positions (counts) of the new set-points (controlword 0x3F) sent."""
-    return [struct.unpack('<Hi', data)[1] for data in recorder.data(0x200 + node_id, since)
-            if len(data) == 6 and data[0] == 0x3F]
+    """
+    Return the target positions (counts) of the new set-points sent: controlword 0x3F.
+
+    A new set-point is bit 4's rising edge: a frame sent again unchanged (the master repeats an
+    unanswered controlword on a busy machine) is the same set-point, counted once.
+    """
+    points, previous = [], None
+    for data in recorder.data(0x200 + node_id, since):
+        if len(data) != 6:
+            continue
+        if data[0] == 0x3F and data != previous:
+            points.append(struct.unpack('<Hi', data)[1])
+        previous = data
+    return points
 
 
 def open_recorder(channel):

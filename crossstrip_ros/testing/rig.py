@@ -36,8 +36,11 @@ FAST_MOTION = {'profile_velocity': [0.02, 0.02], 'profile_acceleration': [0.5, 0
 FAST_NODES = dict(FAST_MOTION, **{k: v for k, v in FAST_MASTER.items()
                                   if k not in ('feedback_period', 'homing_timeout')})
 # The system stack runs five nodes, the drives and the plant on one interpreter: the shapes at
-# 20 Hz (not 100) leave the drives' host and the driver the CPU that the tests judge them by.
-SYSTEM_SHAPES = {'max_rate': 20.0}
+# 20 Hz (not 100) leave the drives' host and the driver the CPU that the tests judge them by,
+# and its supervision has the margins of a busy machine (that one process can stall for a few
+# tenths of a second beside other work; the tests of supervision itself use the driver stack).
+SYSTEM_STACK = {'max_rate': 20.0, 'joint_states_timeout': 2.0}
+SYSTEM_SUPERVISION = {'heartbeat_timeout': 0.5, 'consumer_timeout': 1.0, 'stale_timeout': 0.3}
 
 
 def slide_axes(eds=DEFAULT_EDS, **overrides):
@@ -113,7 +116,8 @@ class Rig:
                 base = {} if stack == 'kinematics' else (
                     FAST_NODES if fast_supervision else FAST_MOTION)
                 if stack == 'system':
-                    base = dict(SYSTEM_SHAPES, **base)
+                    base = dict(base, **SYSTEM_STACK,
+                                **(SYSTEM_SUPERVISION if fast_supervision else {}))
                 self._start_ros(stack, dict(base, **(parameters or {})), eds)
         except Exception:
             self.close()
