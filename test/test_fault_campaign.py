@@ -4,8 +4,12 @@ from crossstrip_ros.testing import campaign
 import pytest
 
 # Detected within its supervision timeout (0 for faults a frame announces) plus this, counted
-# from the fault's first sign on the bus. The load benchmark measures the margin under load.
-MARGIN = 0.15
+# from the fault's first sign on the bus to the trip by the wall clock: the supervision judges
+# by bus time, but the trip waits for a control cycle, which a busy machine delays (0.33 s seen
+# beside two busy processes). How small the margin is, idle and under load, is the figure of
+# bench_faults.py and bench_load.py (target 50 ms idle); this bound catches a detection that
+# misses its timeout, not a late cycle.
+MARGIN = 0.5
 
 
 @pytest.mark.parametrize('kind', list(campaign.KINDS))
