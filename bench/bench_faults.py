@@ -14,7 +14,7 @@ os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 import canopen  # noqa: E402
 from crossstrip_ros.testing import campaign  # noqa: E402
-from crossstrip_ros.testing.rig import Rig  # noqa: E402
+from crossstrip_ros.testing.rig import Rig, TIGHT_SUPERVISION  # noqa: E402
 from crossstrip_ros.testing.verdicts import quiet_logs, verdict  # noqa: E402
 
 canopen.Network.NOTIFIER_CYCLE = 0.05
@@ -27,7 +27,8 @@ def main():
           'goal succeeded |')
     print('|---|---|---|---|---|---|')
     for kind in campaign.KINDS:
-        rig = Rig(f'bench-faults-{uuid.uuid4().hex[:8]}', 'system').ready()
+        rig = Rig(f'bench-faults-{uuid.uuid4().hex[:8]}', 'system',
+                  parameters=TIGHT_SUPERVISION).ready()
         try:
             row = campaign.run_row(rig, kind)
         finally:

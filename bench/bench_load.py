@@ -35,6 +35,7 @@ from crossstrip_ros.testing import call, campaign, Client, FAST_MOTION, Recorder
     spin_until, values, wait_terminal  # noqa: E402
 from crossstrip_ros.testing.processes import driver_on_hub, Hub, ros_args, start_node, \
     start_slide_sim, stop  # noqa: E402
+from crossstrip_ros.testing.rig import TIGHT_SUPERVISION  # noqa: E402
 from crossstrip_ros.testing.verdicts import quiet_logs, verdict  # noqa: E402
 import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
@@ -140,7 +141,8 @@ def _ready(executor, client):
 def campaign_rows():
     rows = []
     for kind in campaign.KINDS:
-        rig = Rig(f'load-faults-{uuid.uuid4().hex[:8]}', 'system').ready(30.0)
+        rig = Rig(f'load-faults-{uuid.uuid4().hex[:8]}', 'system',
+                  parameters=TIGHT_SUPERVISION).ready(30.0)
         try:
             rows.append(campaign.run_row(rig, kind))
         finally:

@@ -41,6 +41,8 @@ FAST_NODES = dict(FAST_MOTION, **{k: v for k, v in FAST_MASTER.items()
 # tenths of a second beside other work; the tests of supervision itself use the driver stack).
 SYSTEM_STACK = {'max_rate': 20.0, 'joint_states_timeout': 2.0}
 SYSTEM_SUPERVISION = {'heartbeat_timeout': 0.5, 'consumer_timeout': 1.0, 'stale_timeout': 0.3}
+# The benchmarks measure detection with the tight values (FAST_NODES) on the system stack.
+TIGHT_SUPERVISION = {name: FAST_NODES[name] for name in SYSTEM_SUPERVISION}
 
 
 def slide_axes(eds=DEFAULT_EDS, **overrides):
