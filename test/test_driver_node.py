@@ -110,12 +110,13 @@ def test_joint_trajectory_reaches_each_point_at_its_time(node_rig):
     record = list(states)
     errors = [(position_at(record, start + seconds, i) - value)
               for seconds, positions in points for i, value in enumerate(positions)]
-    # Led by the control delay and the braking distance, the drives are within 0.07 mm of
+    # Led by the control delay and the braking distance, the drives are within 0.1-0.25 mm of
     # each point at its time on an idle machine (the corners, where a profile-position drive
-    # cannot turn at once); 0.3 mm leaves room for a busy one. Sent at their times, as before,
-    # each point would only start its move then: 1-3 mm off here, the length of its segment.
+    # cannot turn at once); beside two busy processes a late cycle adds to it (0.3-0.7 mm).
+    # Sent at their times, as before, each point would only start its move then: 1-3 mm off
+    # here, the length of its segment -- which this bound still tells apart.
     print("position errors at the points' times (mm):", [round(e * 1e3, 3) for e in errors])
-    assert max(map(abs, errors)) < 3e-4, errors
+    assert max(map(abs, errors)) < 9e-4, errors
     assert list(record[-1].position) == pytest.approx([-0.001, 0.034], abs=1e-9)
     # Streamed, a set-point per cycle (fewer on a busy machine), none beyond the points (so the
     # limits hold between them), the last one the last point.
