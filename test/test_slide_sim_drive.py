@@ -217,6 +217,26 @@ def test_injected_fault_sends_emcy_and_reset_clears_it():
     assert bench.drive.value(0x1001) == 0
 
 
+def test_a_persistent_fault_outlives_fault_resets_until_its_cause_is_cleared():
+    bench = Bench().enabled()
+    bench.drive.inject_fault(0x7305, bench.now, persistent=True)    # incremental encoder 1
+    frames = bench.run(0.01)
+    emcy = (0x80 + NODE, struct.pack('<HB5x', 0x7305, 0x01))    # generic error only
+    assert emcy in frames and bench.drive.state is State.FAULT
+    for _ in range(3):                      # each reset: nothing changes, nothing is said
+        bench.controlword(0x00)
+        answer = bench.controlword(0x80)
+        assert bench.drive.state is State.FAULT
+        assert not [frame for frame in answer + bench.run(0.01) if frame[0] == 0x80 + NODE]
+        assert bench.drive.value(0x603F) == 0x7305
+        assert bench.drive.value(0x6041) & 0x0008          # statusword: fault
+    bench.drive.clear_fault_cause(bench.now)
+    bench.controlword(0x00)
+    bench.controlword(0x80)
+    assert bench.drive.state is State.SWITCH_ON_DISABLED
+    assert bench.drive.value(0x603F) == 0
+
+
 def test_stall_trips_the_following_error():
     bench = Bench().enabled()
     bench.drive.faults.stalled = True

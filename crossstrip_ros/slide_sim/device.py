@@ -103,6 +103,7 @@ class Cia402Device:
         self._set_point_acknowledged = False
         self._internal_limit = False
         self._following_error = False
+        self.fault_cause = None         # an EMCY code a fault reset does not clear (hardware)
 
     @property
     def position_actual(self):
@@ -131,8 +132,16 @@ class Cia402Device:
             self.state = State.SWITCH_ON_DISABLED
         self.update_statusword()
 
-    def fault(self, code):
-        """Enter fault reaction with an EMCY (ignored while already faulted)."""
+    def fault(self, code, persistent=False):
+        """
+        Enter fault reaction with an EMCY (ignored while already faulted).
+
+        A ``persistent`` fault (a broken encoder, a hot power stage) outlives fault resets:
+        the drive stays in fault, saying nothing more (the EMCY went out once), until
+        :meth:`clear_fault_cause`.
+        """
+        if persistent:
+            self.fault_cause = code
         if self.state in (State.FAULT, State.FAULT_REACTION_ACTIVE):
             return
         register = error_register(code)
@@ -142,6 +151,10 @@ class Cia402Device:
         self._target = self._homing = None
         self.update_statusword()
         self._emergency(code, register)
+
+    def clear_fault_cause(self):
+        """Remove the persistent fault's cause: the next fault reset clears the fault."""
+        self.fault_cause = None
 
     # -- objects --------------------------------------------------------------------------
 
@@ -167,7 +180,9 @@ class Cia402Device:
         previous, self._controlword = self._controlword, controlword
         state = self.state
         if controlword & sm.CW_FAULT_RESET and not previous & sm.CW_FAULT_RESET:
-            if state is State.FAULT:
+            if state is State.FAULT and self.fault_cause is not None:
+                pass        # the cause is still there: the reset does nothing
+            elif state is State.FAULT:
                 self.state = State.SWITCH_ON_DISABLED
                 self.store.put(od.ERROR_REGISTER, 0, 0)
                 self.store.put(ERROR_CODE, 0, 0)
@@ -283,9 +298,12 @@ class Cia402Device:
             return
         if mode != od.PROFILE_POSITION_MODE or self._target is None:
             return
-        # A drive without a profile deceleration (0x6084) brakes with its acceleration.
-        profile = (get(od.PROFILE_VELOCITY), get(od.PROFILE_ACCELERATION),
-                   get(od.PROFILE_DECELERATION, 0, get(od.PROFILE_ACCELERATION)))
+        # A drive without a profile deceleration (0x6084) brakes with its acceleration; the
+        # maxima (0x607F, 0x60C5, 0x60C6) bound the profile where the dictionary has them.
+        profile = (min(get(od.PROFILE_VELOCITY), get(od.MAX_PROFILE_VELOCITY, 0, math.inf)),
+                   min(get(od.PROFILE_ACCELERATION), get(od.MAX_ACCELERATION, 0, math.inf)),
+                   min(get(od.PROFILE_DECELERATION, 0, get(od.PROFILE_ACCELERATION)),
+                       get(od.MAX_DECELERATION, 0, math.inf)))
         if self.faults.jammed:
             # Held fast, and the drive's position loop holds its demand with it: no fault.
             self.slide.stop()

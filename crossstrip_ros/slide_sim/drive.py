@@ -132,9 +132,13 @@ class SimulatedDrive:
 
     # -- fault injection ------------------------------------------------------------------
 
-    def inject_fault(self, code, now):
-        """Raise a drive fault with the given EMCY error code."""
-        self.device.fault(code)
+    def inject_fault(self, code, now, persistent=False):
+        """Raise a drive fault with the given EMCY error code (persistent: resets fail)."""
+        self.device.fault(code, persistent)
+
+    def clear_fault_cause(self, now):
+        """Remove a persistent fault's cause (a fault reset clears the fault after this)."""
+        self.device.clear_fault_cause()
 
     def power_cycle(self, now):
         """Switch the drive off and on: it boots again after the boot delay."""

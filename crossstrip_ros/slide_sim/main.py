@@ -20,6 +20,8 @@ from crossstrip_ros.slide_sim.host import DriveHost
 
 COMMANDS = {
     'fault NODE CODE': 'raise a drive fault with the EMCY code (e.g. fault 1 0x2310)',
+    'persistent-fault NODE CODE / clear-cause NODE': 'a fault that fault resets do not clear '
+                                                     '(until its cause is cleared)',
     'jam NODE / unjam NODE': 'hold the slide fast, the drive seeing no error (or free it)',
     'stall NODE / unstall NODE': 'the slide stops while its demand runs on (following error)',
     'silence NODE / unsilence NODE': "stop (or resume) the drive's heartbeat",
@@ -50,9 +52,12 @@ def apply_command(drives, line, now):
         name, value = _SWITCHES[verb]
         setattr(drive.faults, name, value)
         return f'node {node}: {name} = {value}'
-    if verb == 'fault' and len(words) == 3:
-        drive.inject_fault(int(words[2], 0), now)
-        return f'node {node}: fault {words[2]}'
+    if verb in ('fault', 'persistent-fault') and len(words) == 3:
+        drive.inject_fault(int(words[2], 0), now, persistent=verb == 'persistent-fault')
+        return f'node {node}: {verb} {words[2]}'
+    if verb == 'clear-cause' and len(words) == 2:
+        drive.clear_fault_cause(now)
+        return f'node {node}: fault cause cleared'
     if verb == 'power-cycle' and len(words) == 2:
         drive.power_cycle(now)
         return f'node {node}: power cycled'
