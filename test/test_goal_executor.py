@@ -166,6 +166,18 @@ def test_a_goal_before_the_first_driver_state_waits_then_is_rejected_with_the_re
                                          'the driver running?) (waited 1 s)')
 
 
+def test_a_malformed_goal_before_the_first_driver_state_is_rejected_at_once():
+    # No wait can mend the goal itself: its own reason, without waiting for the driver.
+    for kwargs, reason in (({'frame': 'world'}, "frame 'world' is not 'crossstrip_base' "
+                                                '(or empty)'),
+                           ({'y': 0.01}, 'goal is out of the bending plane: y = 0.01 m, '
+                                         'allowed +/-0.001 m')):
+        plant = Plant(driver_ready=False)
+        plant.submit(*MODEL.tip(0.002, 0.03), **kwargs)
+        assert plant.states() == ['rejected'] and plant.executor.waiting is None
+        assert plant.statuses[-1].reason == reason
+
+
 def test_a_waiting_goal_starts_when_the_driver_says_ready_and_ends_when_it_says_not():
     plant = Plant(driver_ready=False)
     plant.submit(*MODEL.tip(0.002, 0.03))

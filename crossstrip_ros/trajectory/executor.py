@@ -160,8 +160,8 @@ class GoalExecutor:
                                          f'{goal.goal_id} while waiting for the driver'))
             self._waiting = None
         reason = self._invalid(goal, now)
-        if reason and self._active is None and self._passing(now) \
-                and self.settings.ready_wait > 0.0:
+        if reason and not self._malformed(goal) and self._active is None \
+                and self._passing(now) and self.settings.ready_wait > 0.0:
             # Not yet heard, or its joint states late by a moment (a busy machine, DDS): the
             # goal waits a little for them, as an action server would before accepting.
             self._waiting = (goal, now + self.settings.ready_wait)
@@ -463,6 +463,10 @@ class GoalExecutor:
     # -- helpers ------------------------------------------------------------------------------
 
     def _invalid(self, goal, now):
+        return self._malformed(goal) or self._not_ready(now)
+
+    def _malformed(self, goal):
+        """Return what is wrong with the goal itself ('' if nothing): no wait can mend it."""
         settings = self.settings
         if not all(is_finite_number(v) for v in (goal.x, goal.y, goal.z)):
             return f'goal ({goal.x}, {goal.y}, {goal.z}) is not finite'
@@ -471,6 +475,10 @@ class GoalExecutor:
         if abs(goal.y) > settings.out_of_plane_tolerance:
             return (f'goal is out of the bending plane: y = {goal.y} m, allowed '
                     f'+/-{settings.out_of_plane_tolerance} m')
+        return ''
+
+    def _not_ready(self, now):
+        """Return why the driver cannot take a goal now ('' if it can)."""
         if not self._driver_ready:
             return f'driver not ready: {self._driver_reason}'
         if not self.joints_current(now):
