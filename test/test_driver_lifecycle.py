@@ -255,3 +255,37 @@ def test_a_transition_that_raises_is_logged_and_leaves_the_drives_stopped(manage
         'unconfigured (lifecycle): activate failed: RuntimeError: injected; the drives were '
         'stopped')
     assert rig.until(lambda: all(d.nmt_state == NMT_PRE_OPERATIONAL for d in rig.drives), 5.0)
+
+
+NODE_THAT_FAILS_LATER = """
+import sys
+from crossstrip_ros.nodes.lifecycle import run
+from rclpy.node import Node
+
+
+class Failing(Node):
+    def __init__(self):
+        super().__init__('failing_later')
+        self.create_timer(0.1, self.fail)
+
+    def fail(self):
+        raise ValueError('a bug after start-up')
+
+    def close(self):
+        pass
+
+
+sys.exit(run(Failing, sys.argv, 'failing'))
+"""
+
+
+def test_a_value_error_after_start_up_is_a_failure_exit_1_not_a_bad_parameter():
+    import subprocess
+    import sys
+    from crossstrip_ros.testing.processes import environment
+    done = subprocess.run([sys.executable, '-c', NODE_THAT_FAILS_LATER], env=environment(),
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 1, done.stderr
+    assert 'ValueError: a bug after start-up' in done.stderr
+    assert 'Traceback' in done.stderr                   # a bug shows where it is
+    assert '[failing] error:' not in done.stderr        # not reported as a bad parameter

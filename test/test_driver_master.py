@@ -108,6 +108,27 @@ def test_drive_fault_emcy(rig):
     assert_recovers(setup)
 
 
+def test_a_fault_that_resets_do_not_clear_ends_the_recover_with_its_cause(rig):
+    # A broken encoder: the drive stays in fault through every fault reset, saying nothing.
+    from crossstrip_ros.driver.axis import FAULT_RESET_PATIENCE
+    setup = rig().ready()
+    setup.inject(0, lambda drive, now: drive.inject_fault(0x7305, now, persistent=True))
+    assert_tripped(setup, 'q1: drive reported EMCY 0x7305')
+    assert setup.master.recover()[0]
+    start = setup.simulation.now()
+    assert setup.until(lambda: setup.master.state is FAULT, 3.0), setup.master.reason
+    # Given up after the patience (plus a cycle and a feedback period), not at a timeout.
+    assert FAULT_RESET_PATIENCE < setup.simulation.now() - start < FAULT_RESET_PATIENCE + 0.3
+    assert setup.master.fault.startswith('q1: the drive stays in fault after 0.5 s of fault '
+                                         'resets: its cause persists (last heard: EMCY 0x7305')
+    assert setup.master.reason.endswith('remove the cause; call recover')
+    resets = [data for _, can_id, data in list(setup.recorder.frames)
+              if can_id == 0x201 and data[0] == 0x80]
+    assert resets                                 # the resets did go out on the bus
+    setup.inject(0, lambda drive, now: drive.clear_fault_cause(now))
+    assert_recovers(setup)
+
+
 # (drive, fault switch, reason, detection bound s, command that makes it show)
 FAULT_SWITCHES = {
     'heartbeat loss': (0, 'silent_heartbeat', 'q1: heartbeat lost', 0.15 + 0.1, None),

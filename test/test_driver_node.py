@@ -235,6 +235,32 @@ def test_invalid_parameters_stop_the_node_with_one_line(ros_args, named):
     assert 'Traceback' not in done.stderr
 
 
+def test_a_misspelt_parameter_stops_the_node_naming_the_nearest_valid_name(tmp_path):
+    shared = tmp_path / 'lab.yaml'
+    shared.write_text('/**:\n  ros__parameters:\n    length: 0.078\n'      # shared: not judged
+                      'crossstrip_driver:\n  ros__parameters:\n    can_interfce: socketcan\n')
+    done = run_driver('--params-file', str(shared))
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.strip() == (
+        f'[driver] error: parameter can_interfce ({shared}) is not a parameter of '
+        f'crossstrip_driver; did you mean can_interface? (unknown_parameters:=warn only '
+        f'warns, for files shared by several nodes)')
+    done = run_driver('-p', 'homing_metod:=17')
+    assert done.returncode == 2 and 'did you mean homing_method?' in done.stderr
+
+
+def test_unknown_parameters_warn_lets_a_shared_file_pass(tmp_path):
+    # Warned of, and the node runs (it fails later for its own reason: no such CAN channel).
+    shared = tmp_path / 'lab.yaml'
+    shared.write_text('crossstrip_driver:\n  ros__parameters:\n    gripper_force: 2.0\n'
+                      '    unknown_parameters: warn\n')
+    done = run_driver('--params-file', str(shared), '-p', 'can_interface:=socketcan',
+                      '-p', 'can_channel:=nosuchcan0')
+    assert done.returncode == 1, done.stderr
+    assert 'parameter gripper_force' in done.stderr and 'is not a parameter of' in done.stderr
+    assert "cannot open CAN interface 'socketcan'" in done.stderr
+
+
 def test_a_missing_can_interface_is_one_line_and_exit_1():
     done = run_driver('-p', 'can_interface:=socketcan', '-p', 'can_channel:=nosuchcan0')
     assert done.returncode == 1

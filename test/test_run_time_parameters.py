@@ -186,18 +186,68 @@ def test_driver_profile_set_while_running_is_written_to_the_drives(driver, name,
         timeout=20.0)
 
 
-@pytest.mark.parametrize('name, timer', [('state_rate', '_cycle_timer'),
-                                         ('diagnostics_rate', '_diagnostics_timer')])
-def test_driver_rates_set_while_running(driver, name, timer):
+@pytest.mark.parametrize('name, topic', [('state_rate', 'joint_states'),
+                                         ('diagnostics_rate', 'diagnostics')])
+def test_driver_rates_set_while_running(driver, name, topic):
     valid, invalid, refusal = DRIVER[name]
     result = set_one(driver.node, name, invalid)
     assert not result.successful and refusal in result.reason
     assert set_one(driver.node, name, valid).successful
-    assert getattr(driver.node, timer).timer_period_ns == round(1e9 / valid)
+    # The new rate on the topic, by the messages' stamps over a second of bus time.
+    received = getattr(driver.client, topic)
+    driver.for_bus_time(0.3)           # what was on the way at the old rate has come
+    start = len(received)
+    driver.for_bus_time(1.5 if name == 'state_rate' else 2.5)
+    stamps = [s.header.stamp.sec + s.header.stamp.nanosec * 1e-9
+              for s in list(received)[start:]]
+    rate = (len(stamps) - 1) / (stamps[-1] - stamps[0])
     if name == 'state_rate':
-        states = driver.client.joint_states
-        start = len(states)
-        driver.for_bus_time(1.0)
-        stamps = [s.header.stamp.sec + s.header.stamp.nanosec * 1e-9
-                  for s in list(states)[start:]]
-        assert 35.0 < (len(stamps) - 1) / (stamps[-1] - stamps[0]) < 60.0
+        assert 35.0 < rate < 60.0, rate                 # 50 Hz
+    else:
+        assert 3.0 < rate < 5.0, rate                   # 4 Hz, the drives at rest
+
+
+@pytest.mark.parametrize('name, value, refusal', [
+    ('profile_velocity', [5.0, 5.0], 'q1: velocity must be at most 1.0 m/s, got 5.0'),
+    ('profile_velocity', [0.01, 0.5], "q2: profile_velocity 0.5 exceeds the drive's 0x607F max "
+                                      'profile velocity (0.2 in SI units)'),
+    ('profile_acceleration', [1000.0, 1000.0], 'q1: acceleration must be at most 100.0 m/s^2'),
+    ('profile_deceleration', [8.0, 0.1], "q1: profile_deceleration 8 exceeds the drive's "
+                                         '0x60C6 max deceleration (5 in SI units)'),
+])
+def test_driver_profile_beyond_a_sane_range_or_the_drives_maxima_is_refused_unwritten(
+        driver, name, value, refusal):
+    written = [len(sdo_writes(driver.recorder, node_id)) for node_id in (1, 2)]
+    configs = [axis.config for axis in driver.master.axes]
+    values = list(driver.node.values[name])
+    result = set_one(driver.node, name, value)
+    assert not result.successful and refusal in result.reason, result.reason
+    driver.for_bus_time(0.1)
+    assert [len(sdo_writes(driver.recorder, node_id)) for node_id in (1, 2)] == written
+    assert [axis.config for axis in driver.master.axes] == configs
+    assert list(driver.node.values[name]) == values
+
+
+def test_a_profile_that_one_drive_does_not_take_leaves_both_as_they_were(driver):
+    # q2 falls off the bus: its writes time out, q1 (written first) is written back.
+    before = list(driver.node.values['profile_velocity'])
+    driver.inject(1, lambda drive, now: setattr(drive.faults, 'disconnected', True))
+    result = set_one(driver.node, 'profile_velocity', [0.015, 0.015])
+    assert not result.successful
+    assert result.reason.startswith('writing the profile to the drives failed: q2: ')
+    assert 'the old profile is kept' in result.reason
+    assert list(driver.node.values['profile_velocity']) == before
+    assert [axis.config.velocity for axis in driver.master.axes] == before
+    assert driver.drives[0].value(od.PROFILE_VELOCITY) == round(before[0] * 1e6)
+    new_writes = [value for index, _, value in sdo_writes(driver.recorder, 1)
+                  if index == od.PROFILE_VELOCITY][-2:]
+    assert new_writes == [15000, round(before[0] * 1e6)]      # the new, then the old again
+
+
+def test_a_profile_beyond_the_drives_maximum_stops_the_driver_at_start(rig):
+    from crossstrip_ros.nodes.lifecycle import StartupError
+    setup = rig('driver', parameters={'profile_velocity': [0.3, 0.01]})
+    assert setup.until(lambda: setup.node.failure is not None, 10.0)
+    assert isinstance(setup.node.failure, StartupError)
+    assert str(setup.node.failure) == ("q1: profile_velocity 0.3 exceeds the drive's 0x607F max "
+                                       'profile velocity (0.2 in SI units); lower the parameter')

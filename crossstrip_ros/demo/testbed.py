@@ -10,6 +10,7 @@ import sys
 import uuid
 
 from crossstrip_ros.nodes import driver_node, kinematics_node, tracker_node, trajectory_node
+from crossstrip_ros.nodes.discovery import announce_often
 from crossstrip_ros.nodes.driver_node import DriverNode
 from crossstrip_ros.nodes.kinematics_node import KinematicsNode
 from crossstrip_ros.nodes.lifecycle import run
@@ -79,6 +80,7 @@ def main(argv=None):
     unique = list({spec.name: spec for spec in specs}.values())
     topics = driver_node.TOPICS + kinematics_node.TOPICS + trajectory_node.TOPICS \
         + tracker_node.TOPICS
+    announce_often()                # the driver's participant: late joiners find it at once
     return run(Testbed, argv, NAME, SUMMARY, unique, topics)
 
 

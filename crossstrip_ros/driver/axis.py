@@ -23,6 +23,7 @@ from crossstrip_ros.cia402 import statemachine as sm
 from crossstrip_ros.cia402.codes import emcy_text
 from crossstrip_ros.cia402.statemachine import decode_state, next_controlword, State
 from crossstrip_ros.driver.callbacks import CallbackGuard
+from crossstrip_ros.driver.config import profile_excess
 from crossstrip_ros.driver.configuration import AxisError, DriveSetup, load_dictionary, \
     NO_HOMING
 from crossstrip_ros.driver.state import Feedback, HomingPhase
@@ -37,6 +38,7 @@ _HALT = sm.ENABLE_OPERATION | sm.CW_CHANGE_SET_IMMEDIATELY | sm.CW_HALT         
 _HOLD_SET_POINT = sm.ENABLE_OPERATION | sm.CW_CHANGE_SET_IMMEDIATELY                     # 0x2F
 _HOMING_START = sm.ENABLE_OPERATION | sm.CW_HOMING_START                                 # 0x1F
 _RESEND_AFTER = 0.1       # s before an unanswered controlword is sent again
+FAULT_RESET_PATIENCE = 0.5   # s of fault resets that leave the drive in fault: its cause stays
 _VELOCITY_WINDOW = 0.01   # s of feedback the velocity estimate spans (two TPDOs at 5 ms)
 _PROGRESS_COUNTS = 5      # counts a slide must move to count as moving
 _NMT_NAMES = {od.NMT_BOOT_UP: 'booting (it restarted)', od.NMT_STOPPED: 'stopped',
@@ -123,6 +125,8 @@ class Axis:
         self._homing_deadline = 0.0
         self._homing_from = None
         self._faulted = False
+        self._resetting_since = None   # when fault resets began on a drive still in fault
+        self._reset_refused = ''       # why the resets are given up (reported once)
         self._stop = None              # the Stop under way
         self._setup = None             # the DriveSetup of the last boot
         self.quick_stop_no_hold = ''   # why a quick stop of this drive will not hold ('' holds)
@@ -261,19 +265,44 @@ class Axis:
 
     def set_profile(self, config):
         """
-        Take ``config``'s motion profile (velocity, accelerations) and write it to the drive.
+        Write ``config``'s motion profile (velocity, accelerations) to the drive, then take it.
 
-        Return the Future of the SDO writes, or None when the drive is not configured yet
-        (its next boot writes the new profile).
+        Return the Future of the job: done once the drive holds the new profile and the axis
+        moves by it. If a write fails, the old profile is written back and nothing changes
+        here (the Future raises). Refused (ValueError) while the drive is not configured or an
+        SDO job (a boot) is under way: the boot would write the old profile after it.
         """
-        self.config = config
-        with self._lock:
-            self.progress.set_profile(config.velocity, config.acceleration, config.deceleration)
-        if not self.operational:
-            return None
-        setup = DriveSetup(self.node, config, self.master, self._bootup, self._started,
-                           self._warn)
-        return self._worker.submit(setup.write_profile)
+        refusal = self.profile_refusal(config)
+        if refusal:
+            raise ValueError(refusal)
+        old = self.config
+        new_setup, old_setup = (DriveSetup(self.node, each, self.master, self._bootup,
+                                           self._started, self._warn) for each in (config, old))
+
+        def write_and_take():
+            try:
+                new_setup.write_profile()
+            except Exception as error:      # noqa: B902 - any SDO error: back to the old one
+                try:
+                    old_setup.write_profile()
+                except Exception as again:  # noqa: B902
+                    raise AxisError(f'{error}; writing the old profile back failed too '
+                                    f'({again}): the drive may hold part of the new one until '
+                                    f'its next boot') from error
+                raise
+            self.config = config
+            with self._lock:
+                self.progress.set_profile(config.velocity, config.acceleration,
+                                          config.deceleration)
+
+        return self._worker.submit(write_and_take)
+
+    def profile_refusal(self, config):
+        """Return why ``config``'s profile cannot be written now ('' if it can)."""
+        if self.busy or not self.operational:
+            return (f'{self.config.joint} is not configured yet (booting or silent); set the '
+                    f'profile again once driver_state is ready')
+        return profile_excess(config, self._setup.maxima)
 
     def _set_mode(self, mode):
         setup = DriveSetup(self.node, self.config, self.master, self._bootup, self._started,
@@ -364,6 +393,8 @@ class Axis:
     def forgive_faults(self):
         """Let the fault the drive shows now pass (a recover resets it); a new one trips."""
         self._faulted = True
+        self._resetting_since = None
+        self._reset_refused = ''
         self.stalled = ''
 
     def _forget_motion(self):
@@ -518,6 +549,9 @@ class Axis:
                 fault = fault or f'{self.config.joint}: drive reported {text}'
         if not self.operational:
             return fault
+        refused, self._reset_refused = self._reset_refused, ''
+        if refused:
+            return fault or refused
         joint, master = self.config.joint, self.master
         if not judge_silence:
             heartbeat_silence = feedback_silence = unanswered = 0
@@ -637,6 +671,7 @@ class Axis:
 
     def _step_power(self, now, state):
         controlword = next_controlword(state, self.power_target)
+        self._judge_fault_resets(now, state, controlword)
         if controlword is None:
             return
         if controlword == sm.FAULT_RESET and (self._controlword or 0) & sm.CW_FAULT_RESET:
@@ -648,6 +683,25 @@ class Axis:
             self._target = position                 # hold where the slide is
         if controlword != self._controlword or now - self._controlword_time > _RESEND_AFTER:
             self._send(controlword, now=now)
+
+    def _judge_fault_resets(self, now, state, controlword):
+        """
+        Give up resetting a fault that stays (a broken encoder): say why, once, and stop.
+
+        A drive whose fault's cause persists may stay in fault without a word; without this,
+        a recover would wait for it until its service timeout.
+        """
+        if state is not State.FAULT or controlword != sm.FAULT_RESET:
+            self._resetting_since = None
+            return
+        if self._resetting_since is None:
+            self._resetting_since = now
+        elif now - self._resetting_since > FAULT_RESET_PATIENCE and not self._reset_refused:
+            self._reset_refused = (
+                f'{self.config.joint}: the drive stays in fault after '
+                f'{now - self._resetting_since:.1f} s of fault resets: its cause persists'
+                f' (last heard: {self.last_emcy or "no EMCY"}); remove the cause')
+            self._resetting_since = now
 
     def _step_stop(self, now, state):
         """Follow the stop under way: at standstill (or once late) hold or disable."""

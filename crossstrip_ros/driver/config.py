@@ -6,6 +6,33 @@ from crossstrip_ros.cia402.scaling import JointScaling
 from crossstrip_ros.validation import limits, positive, require
 
 
+# Sane upper bounds of a profile on any slide of this kind (a lead-screw stage of a few
+# centimetres): far above the prototype's figures, far below a typo's. Where the drive's
+# dictionary has its maxima (0x607F, 0x60C5, 0x60C6), those bound the profile too (see
+# profile_excess), read from the drive at configuration.
+SANE_VELOCITY = 1.0           # m/s
+SANE_ACCELERATION = 100.0     # m/s^2
+
+# (the drive's maximum, AxisConfig field, parameter, object)
+MAXIMA = (('velocity', 'profile_velocity', '0x607F max profile velocity'),
+          ('acceleration', 'profile_acceleration', '0x60C5 max acceleration'),
+          ('deceleration', 'profile_deceleration', '0x60C6 max deceleration'))
+
+
+def profile_excess(config, maxima):
+    """
+    Return why ``config``'s profile exceeds the drive's maxima ('' if it does not).
+
+    ``maxima`` maps AxisConfig fields (velocity, acceleration, deceleration) to the drive's
+    maxima in SI units; a field the drive has no maximum for is not judged.
+    """
+    for field_name, parameter, obj in MAXIMA:
+        if field_name in maxima and getattr(config, field_name) > maxima[field_name]:
+            return (f'{config.joint}: {parameter} {getattr(config, field_name):g} exceeds the '
+                    f"drive's {obj} ({maxima[field_name]:g} in SI units)")
+    return ''
+
+
 @dataclass(frozen=True)
 class AxisConfig:
     """One slide: its drive, its units and its motion limits (SI units)."""
@@ -33,6 +60,13 @@ class AxisConfig:
                      'homing_speed',
                      'homing_zero_speed', 'homing_acceleration'):
             positive(f'{self.joint}: {name}', getattr(self, name))
+        require(self.velocity <= SANE_VELOCITY,
+                f'{self.joint}: velocity must be at most {SANE_VELOCITY} m/s, got '
+                f'{self.velocity!r}')
+        for name in ('acceleration', 'deceleration', 'quick_stop_deceleration'):
+            require(getattr(self, name) <= SANE_ACCELERATION,
+                    f'{self.joint}: {name} must be at most {SANE_ACCELERATION} m/s^2, got '
+                    f'{getattr(self, name)!r}')
         require(-128 <= self.homing_method <= 127,
                 f'{self.joint}: homing_method must fit an INTEGER8, got {self.homing_method!r}')
         self.scaling  # validates counts_per_meter and offset
@@ -62,6 +96,7 @@ class MasterConfig:
     boot_retries: int = 2
     sdo_timeout: float = 0.3              # s per SDO answer
     homing_timeout: float = 30.0          # s
+    cycle_stall_timeout: float = 0.1      # s without a step() before our heartbeat is withheld
 
     def __post_init__(self):
         require(len(self.axes) >= 1, 'at least one axis is needed')
@@ -72,7 +107,7 @@ class MasterConfig:
                 f'got {self.master_node_id}')
         for name in ('heartbeat_period', 'heartbeat_timeout', 'consumer_timeout',
                      'feedback_period', 'stale_timeout', 'boot_timeout', 'sdo_timeout',
-                     'homing_timeout'):
+                     'homing_timeout', 'cycle_stall_timeout'):
             positive(name, getattr(self, name))
         require(self.heartbeat_timeout > self.heartbeat_period,
                 'heartbeat_timeout must exceed heartbeat_period')

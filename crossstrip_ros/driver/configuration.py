@@ -15,6 +15,7 @@ from canopen.objectdictionary import ODVariable
 from canopen.sdo.exceptions import SdoAbortedError, SdoCommunicationError
 from crossstrip_ros.cia402 import objects as od
 from crossstrip_ros.cia402.codes import sdo_abort_text
+from crossstrip_ros.driver.config import profile_excess
 
 _LOG = logging.getLogger(__name__)
 
@@ -71,6 +72,7 @@ class DriveSetup:
         self._warn = warn
         self._where = f'{config.joint} (node {config.node_id})'
         self.quick_stop_no_hold = ''        # after configure(): why a quick stop will not hold
+        self.maxima = {}                    # after configure(): the drive's profile maxima (SI)
 
     def run(self):
         """Boot, configure and start the drive; raise AxisError saying what failed."""
@@ -147,6 +149,10 @@ class DriveSetup:
             kind, timer = od.TRANSMISSION_EVENT, max(1, round(master.feedback_period * 1000))
         self._configure_pdo(self.node.tpdo[1], od.TPDO1_BASE + node_id, kind, timer,
                             od.TPDO1_ENTRIES, 'feedback_period/feedback_sync')
+        self.read_maxima()
+        excess = profile_excess(config, self.maxima)
+        if excess:
+            raise ConfigurationError(f'{excess}; lower the parameter')
         self.write_profile()
         limits = f'{config.joint}_limits'
         low, high = scaling.limits_to_counts(config.limits)
@@ -195,6 +201,22 @@ class DriveSetup:
         why = f'{self.config.joint}: {why}'
         self._warn(why)
         return why
+
+    def read_maxima(self):
+        """Read the drive's profile maxima that its dictionary has into ``maxima`` (SI)."""
+        self.maxima = {}
+        for field_name, index in (('velocity', od.MAX_PROFILE_VELOCITY),
+                                  ('acceleration', od.MAX_ACCELERATION),
+                                  ('deceleration', od.MAX_DECELERATION)):
+            entry = self._entry(index, 0)
+            if entry is None:
+                continue
+            try:
+                counts = self._sdo(index, 0).raw
+            except (SdoAbortedError, SdoCommunicationError) as error:
+                raise AxisError(f'{self._where}: reading 0x{index:04X} ({entry.name}) failed: '
+                                f'{error}') from None
+            self.maxima[field_name] = counts / self.config.counts_per_meter
 
     def write_profile(self, velocity=None, acceleration=None, deceleration=None):
         """Write the profile velocity, acceleration and deceleration (m/s, m/s^2)."""

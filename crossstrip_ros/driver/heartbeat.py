@@ -6,6 +6,11 @@ with on-board cyclic messages) keep sending after the process dies, and then the
 not notice that the master is gone. And never silently dead: a failed send is counted and kept,
 the thread never ends on an error, and :attr:`PeriodicSender.age` tells the master how long
 nothing went out, so it can say so and stop the slides before the drives fault on their own.
+
+A sender may be tied to what it stands for: ``withhold()`` is asked before each frame and
+returns why the frame must not go out ('' to send). The heartbeat is withheld while the
+master's control cycle is not running, so that the drives' consumers fault them as they would
+for a dead process.
 """
 
 import logging
@@ -23,7 +28,7 @@ class PeriodicSender:
     schedule starts again from then: no burst of missed frames.
     """
 
-    def __init__(self, network, can_id, data, period, name):
+    def __init__(self, network, can_id, data, period, name, withhold=None):
         self.network = network
         self.can_id = can_id
         self.data = bytes(data)
@@ -35,6 +40,9 @@ class PeriodicSender:
         self.last_error = ''
         self.last_sent = None          # time.monotonic() of the last frame sent
         self.crashed = ''              # why the thread ended, if it ended by itself
+        self.withhold = withhold
+        self.withheld = 0              # frames not sent because withhold() said why
+        self.withholding = ''          # why frames are being withheld now ('' when sent)
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name=f'{name}-sender', daemon=True)
 
@@ -74,6 +82,17 @@ class PeriodicSender:
             _LOG.error('%s sender stopped: %s', self.name, self.crashed)
 
     def _send_one(self):
+        why = self.withhold() if self.withhold is not None else ''
+        if why:
+            self.withheld += 1
+            if not self.withholding:
+                _LOG.error('%s withheld: %s; the drives fault within their consumer time',
+                           self.name, why)
+            self.withholding = why
+            return
+        if self.withholding:
+            _LOG.warning('%s sent again after %d withheld frames', self.name, self.withheld)
+            self.withholding = ''
         try:
             self.network.send_message(self.can_id, self.data)
         except Exception as error:        # noqa: B902 - any interface's send error is counted

@@ -79,18 +79,18 @@ class BusWatch(can.Listener):
 
 def profile_errors(writes, timeout):
     """
-    Wait for the profile writes of :meth:`SlideMaster.set_profile`; return why any failed.
+    Wait for the profile writes of :meth:`SlideMaster.set_profile`; return {joint: error}.
 
-    '' when all succeeded; else the drive may hold part of the new profile (its next boot
-    writes all of it).
+    Only the joints whose write failed are in it (empty when all succeeded); such a drive was
+    written back to its old profile (see :meth:`Axis.set_profile`).
     """
-    errors = []
+    errors = {}
     for joint, write in writes:
         try:
             write.result(timeout)
         except Exception as error:      # noqa: B902 - SDO, CAN and timeout errors alike
-            errors.append(f'{joint}: {error or type(error).__name__}')
-    return '; '.join(errors)
+            errors[joint] = str(error) or type(error).__name__
+    return errors
 
 
 class SlideMaster:
@@ -148,6 +148,8 @@ class SlideMaster:
                 if axis.config.homing_method in ZEROING_METHODS:
                     axis.unreferenced = f'{unclean_stop}: the slides may have moved since'
         self.awake = AwakeClock()
+        self.stepped_at = time.monotonic()    # when step() last ran (the heartbeat checks it)
+        self.cycle_stall_timeout = config.cycle_stall_timeout    # the node's rate may change
         self._frames_seen = None       # the drives' latest frame times at the last step
         self._quiet_since = 0.0        # awake time of the last step that saw a new frame
         self._watch_after = None       # after a recover: the bus time silence is judged after
@@ -216,10 +218,24 @@ class SlideMaster:
         self.heartbeat = PeriodicSender(self.network, od.HEARTBEAT_BASE
                                         + self.config.master_node_id,
                                         bytes([od.NMT_OPERATIONAL]),
-                                        self.config.heartbeat_period, 'heartbeat').start()
+                                        self.config.heartbeat_period, 'heartbeat',
+                                        withhold=self.cycle_stalled).start()
         if self.config.feedback_sync:
             self.sync = PeriodicSender(self.network, od.SYNC_COB_ID, b'',
                                        self.config.feedback_period, 'SYNC').start()
+
+    def cycle_stalled(self, now=None):
+        """
+        Return why our heartbeat must not go out ('' if it may): step() has not run lately.
+
+        A master whose cycle stopped (a hung thread, a deadlock) no longer supervises the
+        drives; withholding the heartbeat lets their consumers fault them, as for a dead process.
+        """
+        gap = (time.monotonic() if now is None else now) - self.stepped_at
+        limit = self.cycle_stall_timeout
+        if gap > limit:
+            return f'the control cycle has not run for {gap:.3f} s (limit {limit} s)'
+        return ''
 
     def _stop_senders(self):
         for sender in (self.heartbeat, self.sync):
@@ -409,14 +425,19 @@ class SlideMaster:
 
     def set_profile(self, axes):
         """
-        Take the motion profiles of ``axes`` (AxisConfigs, in axis order) and write them.
+        Write the motion profiles of ``axes`` (AxisConfigs, in axis order) to the drives.
 
-        Return the writes under way as (joint, Future) pairs, see :func:`profile_errors`;
-        a drive not configured yet gets the new profile at its boot.
+        Return the writes under way as (joint, Future) pairs, see :func:`profile_errors`; each
+        axis takes its new profile once its drive holds it. Raise ValueError, with nothing
+        written, while a drive is not configured (booting, silent) or where a profile exceeds
+        the drive's maxima.
         """
-        writes = [(axis.config.joint, axis.set_profile(config))
-                  for axis, config in zip(self.axes, axes)]
-        return [(joint, write) for joint, write in writes if write is not None]
+        for axis, config in zip(self.axes, axes):
+            refusal = axis.profile_refusal(config)
+            if refusal:
+                raise ValueError(refusal)
+        return [(axis.config.joint, axis.set_profile(config))
+                for axis, config in zip(self.axes, axes)]
 
     @property
     def joints(self):
@@ -456,6 +477,7 @@ class SlideMaster:
         if self._phase is _Phase.STOPPED or self.network.bus is None:
             return []
         now = time.monotonic() if now is None else now
+        self.stepped_at = time.monotonic()
         self.awake.tick(now)
         events = self._supervise_bus()
         bus_now = self.bus_now
@@ -464,9 +486,15 @@ class SlideMaster:
                 axis.watch_from(bus_now)
             self._watch_after = None
         for axis in self.axes:
+            emcy = axis.last_emcy
+            was_in_fault = self._phase is _Phase.FAULT
             reason = axis.supervise(bus_now, judge_silence=self._watch_after is None)
             if reason:
                 events += self._trip(reason)
+            if was_in_fault and axis.last_emcy != emcy:
+                # The trip said nothing (the driver was in fault already): this does.
+                events.append(('error', f'{axis.config.joint}: drive reported '
+                                        f'{axis.last_emcy} (while in fault: {self.fault})'))
             try:
                 events += axis.step(now)
                 lost = axis.take_lost_reference()

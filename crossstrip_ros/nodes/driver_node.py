@@ -2,10 +2,13 @@
 ``ros2 run crossstrip_ros driver``: node ``crossstrip_driver``, the two slides over CAN.
 
 A thin shell around :class:`crossstrip_ros.driver.SlideMaster`: parameters in, joint states,
-diagnostics and the driver's state out, commands and services passed on. The master's step runs
-from a timer in a callback group of its own; the services run in another and wait (on the
-step, never by sleeping) until what they started is over, so ``recover`` answers when the
-drives are ready for motion. Every call into the master holds one lock.
+diagnostics and the driver's state out, commands and services passed on. The control cycle (the
+master's step, joint states, driver_state, diagnostics) runs on a thread of its own, outside the
+executor, so nothing a client asks for can delay it; our heartbeat is withheld when it stops.
+The services are coroutines: they wait for what they started (``recover`` answers when the
+drives are ready for motion) on a future the cycle resolves, holding no thread while they wait;
+beyond ``MAX_WAITING_CALLS`` at once they are refused as busy, except ``halt``, which never
+waits behind anything. Every call into the master holds one lock, briefly.
 
 A lifecycle node: configure opens the bus, boots and configures the drives (they stay
 disabled); activate enables them and homes when due; deactivate quick-stops and disables;
@@ -16,17 +19,21 @@ it configures and activates itself once spun, so ``ros2 run`` gives a driver rea
 import sys
 import threading
 import time
+import traceback
 
 from crossstrip_ros.canbus import BusError
 from crossstrip_ros.cia402.statemachine import State
 from crossstrip_ros.driver import AxisConfig, MasterConfig, SlideMaster
 from crossstrip_ros.driver.commands import parse_joint_command, parse_trajectory, \
     segment_speed_violation, TrajectoryPlayer
+from crossstrip_ros.driver.cycle import CycleThread
 from crossstrip_ros.driver.master import profile_errors
 from crossstrip_ros.driver.session import default_path, SessionRecord
 from crossstrip_ros.driver.state import DriverState
 from crossstrip_ros.nodes import qos
+from crossstrip_ros.nodes.discovery import announce_often
 from crossstrip_ros.nodes.lifecycle import run, StartupError
+from crossstrip_ros.nodes.logs import BACKGROUND
 from crossstrip_ros.nodes.parameters import accepted, declare_all, ParameterSpec, proposed, \
     refused, settable
 from crossstrip_ros.nodes.transitions import guard_change_state, reported
@@ -35,6 +42,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 import rclpy.logging
+from rclpy.task import Future
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
@@ -107,6 +115,8 @@ PARAMETERS = (
              0.01, 100.0),
 )
 _PROFILE = ('profile_velocity', 'profile_acceleration', 'profile_deceleration')
+MAX_WAITING_CALLS = 4     # enable, home and recover calls waiting at once; more are busy
+STATE_REPUBLISH = 0.25    # s: driver_state again, unchanged, for subscribers that matched late
 _LEVELS = {DriverState.READY: DiagnosticStatus.OK, DriverState.STARTING: DiagnosticStatus.WARN,
            DriverState.HOMING: DiagnosticStatus.WARN, DriverState.HALTED: DiagnosticStatus.WARN,
            DriverState.FAULT: DiagnosticStatus.ERROR, DriverState.STOPPED: DiagnosticStatus.STALE}
@@ -147,7 +157,24 @@ def master_config(values):
              'heartbeat_period', 'heartbeat_timeout', 'consumer_timeout', 'feedback_period',
              'feedback_sync', 'stale_timeout', 'boot_timeout', 'boot_retries', 'sdo_timeout',
              'homing_timeout')
-    return MasterConfig(axes=tuple(axes), **{name: values[name] for name in names})
+    return MasterConfig(axes=tuple(axes), cycle_stall_timeout=cycle_stall_timeout(values),
+                        **{name: values[name] for name in names})
+
+
+def cycle_stall_timeout(values):
+    """
+    Return how long the control cycle may not run before our heartbeat is withheld (s).
+
+    Five cycle periods (two heartbeat periods at the least): a stall that long withholds a
+    frame or two, which the drives' consumers allow; one that lasts their consumer time more
+    faults them, as a dead process would.
+    """
+    return max(5.0 / values['state_rate'], 2.0 * values['heartbeat_period'])
+
+
+def _listed(verbs):
+    """Return 'recover', 'recover and home', 'home, recover and home'."""
+    return verbs[0] if len(verbs) == 1 else ', '.join(verbs[:-1]) + ' and ' + verbs[-1]
 
 
 def _seconds(stamp):
@@ -157,7 +184,7 @@ def _seconds(stamp):
 class DriverNode(LifecycleNode):
     """Node crossstrip_driver."""
 
-    NEEDS_THREADS = True      # its services wait on its step (see lifecycle.Spinner)
+    NEEDS_THREADS = True      # its transitions wait for the drives (see lifecycle.Spinner)
 
     def __init__(self, bus=None, **node_kwargs):
         super().__init__('crossstrip_driver', **node_kwargs)
@@ -177,9 +204,17 @@ class DriverNode(LifecycleNode):
         self._trajectory = None
         self._published_state = None
         self._asserted = -float('inf')
+        self._state_sent = -float('inf')
+        self._diagnosed = -float('inf')
+        self._emcys_shown = ()
         self._rejections = 0
         self._last_rejection = ''
-        cycle, services = MutuallyExclusiveCallbackGroup(), ReentrantCallbackGroup()
+        self._waiters = []                      # (done, deadline, verb, Future), the cycle's
+        self._calls = []                        # the verbs of the service calls waiting
+        self._halt_at_start = False             # halt came while autostart was configuring
+        self._halts = 0                         # halts done (one during activate is no failure)
+        self.failure = None                     # what ends the process (raised by the Spinner)
+        services = ReentrantCallbackGroup()
         self.joint_states = self.create_publisher(JointState, 'joint_states', qos.JOINT_STATES)
         self.driver_state = self.create_publisher(DiagnosticStatus, 'driver_state',
                                                   qos.DRIVER_STATE)
@@ -190,19 +225,12 @@ class DriverNode(LifecycleNode):
         self.create_subscription(JointTrajectory, 'joint_trajectory', self._on_trajectory,
                                  qos.COMMANDS)
         self.create_service(SetBool, '~/enable', self._on_enable, callback_group=services)
-        self.create_service(Trigger, '~/home',
-                            self._service(lambda: self.master.home(), 'home'),
+        self.create_service(Trigger, '~/home', self._service(self._home, 'home'),
                             callback_group=services)
-        self.create_service(Trigger, '~/halt', self._service(self._halt, 'halt'),
-                            callback_group=services)
+        self.create_service(Trigger, '~/halt', self._on_halt, callback_group=services)
         self.create_service(Trigger, '~/recover',
                             self._service(lambda: self.master.recover(), 'recover'),
                             callback_group=services)
-        self._cycle_timer = self.create_timer(1.0 / self.values['state_rate'], self._on_cycle,
-                                              callback_group=cycle)
-        self._diagnostics_timer = self.create_timer(1.0 / self.values['diagnostics_rate'],
-                                                    self._on_diagnostics_timer,
-                                                    callback_group=cycle)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         # The transitions wait on the control cycle: run them once the node is spun.
         self._autostart = self.create_timer(
@@ -214,6 +242,8 @@ class DriverNode(LifecycleNode):
         if self._autostart is None:
             self._started.set()
         guard_change_state(self, self._transition_busy)
+        self._cycle = CycleThread(self._on_cycle, 1.0 / self.values['state_rate'],
+                                  name=f'{self.get_name()}-cycle').start()
 
     def _transition_busy(self):
         """Return why a ChangeState request must wait ('' if it need not): autostart runs."""
@@ -237,8 +267,9 @@ class DriverNode(LifecycleNode):
             self._autostarting = False
             if configured is not TransitionCallbackReturn.SUCCESS:
                 if self._setup_error:
-                    # As a bad parameter: the interface or the dictionaries do not fit; stop.
-                    raise StartupError(self._setup_error)
+                    # As a bad parameter: the interface or the dictionaries do not fit; stop
+                    # (the Spinner raises it in the main thread).
+                    self.failure = StartupError(self._setup_error)
                 return
             self.trigger_activate()
         finally:
@@ -270,8 +301,8 @@ class DriverNode(LifecycleNode):
         with self._stepped:
             self.master = master
             master.start()
-        self.get_logger().info(
-            f'booting drives {list(self.values["node_ids"])} on {config.can_interface}:'
+        self._log(
+            'info', f'booting drives {list(self.values["node_ids"])} on {config.can_interface}:'
             f'{config.can_channel}; joint limits q1 {list(self.values["q1_limits"])}, '
             f'q2 {list(self.values["q2_limits"])} m; homing method '
             f'{self.values["homing_method"]}'
@@ -292,13 +323,17 @@ class DriverNode(LifecycleNode):
         and says so on driver_state (a fault is never reset without being asked).
         """
         with self._stepped:
+            if self._halt_at_start and not self._started.is_set():
+                return self._failed('activate', 'halt was called while autostart configured '
+                                    'the drives; activate the node to enable them')
             self._active = True
             self.master.enable_after_boot = True     # a recover's reboot enables again
             if self.master.state is DriverState.FAULT:
                 ok, message = True, f'activate: {self.master.reason}'
             else:
+                halts = self._halts
                 accepted, message = self.master.enable(True)
-                ok, message = self._wait(lambda: self._activated(), self.values[
+                ok, message = self._wait(lambda: self._activated(halts), self.values[
                     'service_timeout']) if accepted else (False, message)
             if not ok:
                 self._active = False
@@ -306,14 +341,13 @@ class DriverNode(LifecycleNode):
                 self.master.enable(False)
         if not ok:
             return self._failed('activate', message)
-        if message.startswith('activate: ready'):
-            self.get_logger().info(message)
-        else:
-            self.get_logger().warning(message)
+        self._log('info' if message.startswith('activate: ready') else 'warning', message)
         return TransitionCallbackReturn.SUCCESS
 
-    def _activated(self):
-        if self.master.state is DriverState.FAULT:
+    def _activated(self, halts):
+        if self.master.state is DriverState.FAULT or (
+                self.master.state is DriverState.HALTED and self._halts != halts):
+            # A fault, or a halt called while activating: active, and driver_state says why.
             return True, f'activate: {self.master.reason}'
         return self._ready_for_motion('activate', not_homed_ok=True)
 
@@ -330,7 +364,7 @@ class DriverNode(LifecycleNode):
                 (False, message)
         if not result[0]:
             return self._failed('deactivate', result[1])
-        self.get_logger().info(f'deactivated: {result[1]}')
+        self._log('info', f'deactivated: {result[1]}')
         return TransitionCallbackReturn.SUCCESS
 
     @reported
@@ -358,7 +392,8 @@ class DriverNode(LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def destroy_node(self):
-        """Destroy the node and its lifecycle state machine."""
+        """Stop the control cycle; destroy the node and its lifecycle state machine."""
+        self._cycle.stop()
         super().destroy_node()
         # rclpy's LifecycleNode leaves its state machine alive, and with it the rcl node and
         # the context's DDS participant, until the garbage collector frees it -- which after
@@ -368,7 +403,7 @@ class DriverNode(LifecycleNode):
 
     def _failed(self, transition, reason, log=True):
         if log:
-            self.get_logger().error(f'{transition} failed: {reason}')
+            self._log('error', f'{transition} failed: {reason}')
         if self.master is None:
             self._not_configured = f'unconfigured (lifecycle): configure failed: {reason}'
         return TransitionCallbackReturn.FAILURE
@@ -406,15 +441,46 @@ class DriverNode(LifecycleNode):
         except ValueError as error:
             return refused(error)
         if self.master is not None and any(p.name in _PROFILE for p in parameters):
-            with self._lock:
-                writes = self.master.set_profile(config.axes)
-            error = profile_errors(writes, timeout=2.0 * config.sdo_timeout * len(_PROFILE))
+            error = self._write_profile(config, master_config(self.values))
             if error:
-                return refused(f'writing the profile to the drives failed: {error}')
-        self._cycle_timer.timer_period_ns = round(1e9 / values['state_rate'])
-        self._diagnostics_timer.timer_period_ns = round(1e9 / values['diagnostics_rate'])
+                return refused(error)
+        self._cycle.period = 1.0 / values['state_rate']
+        with self._lock:
+            if self.master is not None:
+                self.master.cycle_stall_timeout = config.cycle_stall_timeout
         self.values = values
         return accepted(self.get_logger(), parameters)
+
+    def _write_profile(self, config, old):
+        """
+        Write a new profile to both drives; return why it failed ('' when both hold it).
+
+        All or nothing: when one drive's writes fail, the other is written back to the old
+        profile, and the parameters stay as they were.
+        """
+        timeout = 2.0 * config.sdo_timeout * len(_PROFILE)
+        with self._lock:
+            try:
+                writes = self.master.set_profile(config.axes)
+            except ValueError as error:
+                return f'profile not changed: {error}'
+        errors = profile_errors(writes, timeout=timeout)
+        if not errors:
+            return ''
+        again = {}
+        with self._lock:
+            back = []
+            for axis, before in zip(self.master.axes, old.axes):
+                if axis.config.joint not in errors and axis.config != before:
+                    try:
+                        back.append((axis.config.joint, axis.set_profile(before)))
+                    except ValueError as error:
+                        again[axis.config.joint] = str(error)
+        again.update(profile_errors(back, timeout=timeout))
+        said = '; '.join(f'{joint}: {error}' for joint, error in errors.items())
+        undone = '; '.join(f'{joint}: {error}' for joint, error in again.items())
+        return (f'writing the profile to the drives failed: {said}; the old profile is kept'
+                + (f' (writing it back failed: {undone})' if undone else ''))
 
     # -- commands -------------------------------------------------------------------------
 
@@ -422,7 +488,7 @@ class DriverNode(LifecycleNode):
         """Log a rejected command and show it on diagnostics at once (with the count)."""
         self._rejections += 1
         self._last_rejection = f'{what} rejected: {reason}'
-        self.get_logger().warning(self._last_rejection)
+        self._log('warning', self._last_rejection)
         self._publish_diagnostics()
 
     def _on_joint_command(self, msg):
@@ -496,7 +562,7 @@ class DriverNode(LifecycleNode):
                 return
             accepted, message = self.master.stop_motion()
         if accepted:
-            self.get_logger().info(f'joint_trajectory empty: {message}')
+            self._log('info', f'joint_trajectory empty: {message}')
         else:
             self._reject('joint_trajectory', f'stop failed: {message}')
 
@@ -550,73 +616,181 @@ class DriverNode(LifecycleNode):
             return None
         return True, f'{verb}: {self._said(states)} (stopped under control, then disabled)'
 
-    def _run_service(self, verb, command):
+    async def _run_service(self, verb, command):
+        """
+        Start ``command`` (after autostart) and wait until what it started is over.
+
+        A coroutine: it waits on futures the control cycle resolves, holding no thread. At
+        most MAX_WAITING_CALLS wait at once; more are refused at once as busy.
+        """
         timeout = self.values['service_timeout']
-        self._started.wait(timeout)
         with self._lock:
-            refusal = self._refusal()
-            if refusal:
-                if verb == 'halt' and self.master is not None:
-                    return True, f'{verb}: nothing to stop, the drives are disabled ({refusal})'
-                return False, f'{verb}: {refusal}'
-            accepted, message = command()
+            if len(self._calls) >= MAX_WAITING_CALLS:
+                return False, (f'{verb}: busy: {_listed(self._calls)} waiting to be answered; '
+                               f'call again once one has answered')
+            self._calls.append(verb)
+        try:
+            if not self._started.is_set():
+                await self._until(verb, lambda: (True, '') if self._started.is_set() else None,
+                                  timeout)
+            with self._lock:
+                refusal = self._refusal()
+                if refusal:
+                    return False, f'{verb}: {refusal}'
+                accepted, message = command()
+                if not accepted:
+                    return False, message
+                done = (lambda: self._disabled(verb)) if verb == 'disable' else \
+                    (lambda: self._ready_for_motion(verb))
+                answer = self._until_locked(verb, done, timeout)
+            return await answer
+        finally:
+            with self._lock:
+                self._calls.remove(verb)
+
+    async def _serve_halt(self):
+        """
+        Quick-stop both axes now, whatever else runs or waits; answer at standstill.
+
+        Never waits behind autostart or another call: while autostart configures, the drives
+        are disabled (nothing to stop), and autostart then leaves them so.
+        """
+        with self._lock:
+            if self.master is None:
+                return False, f'halt: {self._refusal()}'
+            if not self._started.is_set() and not self._active:
+                self._halt_at_start = True
+                return True, ('halt: nothing to stop, the drives are disabled while being '
+                              'configured; autostart will not enable them')
+            if self._refusal():
+                return True, (f'halt: nothing to stop, the drives are disabled '
+                              f'({self._refusal()})')
+            self._trajectory = None
+            accepted, message = self.master.halt()
             if not accepted:
                 return False, message
-            if verb == 'halt':
-                return self._wait(lambda: self._halted(verb), timeout)
-            if verb == 'disable':
-                return self._wait(lambda: self._disabled(verb), timeout)
-            return self._wait(lambda: self._ready_for_motion(verb), timeout)
+            self._halts += 1
+            answer = self._until_locked('halt', lambda: self._halted('halt'),
+                                        self.values['service_timeout'])
+        return await answer
 
-    def _on_enable(self, request, response):
+    def _home(self):
+        """Home both axes; a call while homing runs waits for that homing (lock held)."""
+        if self.master.state is DriverState.HOMING:
+            return True, 'homing'
+        return self.master.home()
+
+    def _until(self, verb, done, timeout):
+        """Return a future of ``done()``'s first (success, message), or of the timeout's."""
+        with self._lock:
+            return self._until_locked(verb, done, timeout)
+
+    def _until_locked(self, verb, done, timeout):
+        future = Future(executor=self.executor)
+        # A done callback makes the executor wake when the cycle's thread sets the result,
+        # and so resume the coroutine that awaits it.
+        future.add_done_callback(lambda _: None)
+        result = done()
+        if result is not None:
+            future.set_result(result)
+        else:
+            self._waiters.append((done, time.monotonic() + timeout, verb, timeout, future))
+        return future
+
+    def _answer_waiters(self):
+        """Resolve the waiting calls whose condition now holds or whose time is up (lock held)."""
+        if not self._waiters:
+            return
+        now = time.monotonic()
+        waiting = []
+        for waiter in self._waiters:
+            done, deadline, verb, timeout, future = waiter
+            try:
+                result = done()
+            except Exception as error:   # noqa: B902 - answered, logged, never lost
+                self._log('error', f'{verb}: the wait failed (a bug: please report it): '
+                                   f'{traceback.format_exc().rstrip()}')
+                result = False, f'{verb} failed: {type(error).__name__}: {error}'
+            if result is None and now >= deadline:
+                reason = self.master.reason if self.master is not None else self._refusal()
+                result = False, f'not done within service_timeout {timeout} s: {reason}'
+            if result is None:
+                waiting.append(waiter)
+            elif not future.done():
+                future.set_result(result)
+        self._waiters = waiting
+
+    async def _on_enable(self, request, response):
         verb = 'enable' if request.data else 'disable'
-        response.success, response.message = self._run_service(
-            verb, lambda: self.master.enable(request.data))
-        self._log_service(response)
+        response.success, response.message = await self._answer(
+            verb, self._run_service(verb, lambda: self.master.enable(request.data)))
         return response
 
-    def _halt(self):
-        self._trajectory = None
-        return self.master.halt()
+    async def _on_halt(self, request, response):
+        response.success, response.message = await self._answer('halt', self._serve_halt())
+        return response
 
     def _service(self, command, verb):
-        def serve(request, response):
-            response.success, response.message = self._run_service(verb, command)
-            self._log_service(response)
+        async def serve(request, response):
+            response.success, response.message = await self._answer(
+                verb, self._run_service(verb, command))
             return response
         return serve
 
-    def _log_service(self, response):
-        # rclpy ties a severity to each call site: one call per severity.
-        if response.success:
-            self.get_logger().info(response.message)
-        else:
-            self.get_logger().warning(response.message)
+    async def _answer(self, verb, call):
+        """Await a service's call; log its answer; an error is an answer too, never lost."""
+        try:
+            success, message = await call
+        except Exception as error:      # noqa: B902 - the client gets an answer, the log a trace
+            self._log('error', f'{verb} failed (a bug: please report it): '
+                               f'{traceback.format_exc().rstrip()}')
+            success, message = False, f'{verb} failed: {type(error).__name__}: {error}'
+        self._log_service(success, message)
+        return success, message
+
+    def _log_service(self, success, message):
+        self._log('info' if success else 'warning', message)
+
+    def _log(self, level, text):
+        """Log a line without waiting for rclpy's logger (see logs.py): any thread may."""
+        BACKGROUND.put(self.get_logger(), level, text)
 
     # -- the cycle ------------------------------------------------------------------------
 
     def _on_cycle(self):
+        """One control cycle, on the cycle's thread: step, publish, answer waiting calls."""
+        try:
+            self._cycle_once()
+        except Exception:              # noqa: B902 - quiet only once ROS has shut down
+            if not self.context.ok():
+                return
+            raise
+
+    def _cycle_once(self):
         with self._stepped:
             events = self.master.step() if self.master is not None else []
+            # Logged before a waiting transition or call is woken: the log keeps their order.
+            for level, message in events:
+                if level == 'fatal':
+                    # The parameters do not fit the drives: stop, as for a bad parameter.
+                    self.failure = StartupError(message)
+                self._log(level if level in ('error', 'warning') else
+                          'error' if level == 'fatal' else 'info', message)
             if self.master is not None:
                 self._play_trajectory()
                 self._publish_joint_states()
-            self._publish_state()
             now = time.monotonic()
+            self._publish_state(republish=now - self._state_sent >= STATE_REPUBLISH)
+            emcys = tuple(a.last_emcy for a in self.master.axes) if self.master else ()
+            if now - self._diagnosed >= 1.0 / self.values['diagnostics_rate'] or \
+                    emcys != self._emcys_shown:
+                self._emcys_shown = emcys           # a new EMCY is shown at once
+                self._publish_diagnostics()
             if now - self._asserted >= qos.DRIVER_STATE_ASSERT:
                 self._asserted = now
                 self.driver_state.assert_liveliness()
+            self._answer_waiters()
             self._stepped.notify_all()
-        for level, message in events:
-            if level == 'fatal':
-                # The parameters do not fit the drives: stop, as for a bad parameter.
-                raise StartupError(message)
-            if level == 'error':
-                self.get_logger().error(message)
-            elif level == 'warning':
-                self.get_logger().warning(message)
-            else:
-                self.get_logger().info(message)
 
     def _play_trajectory(self):
         if self._trajectory is None:
@@ -660,25 +834,30 @@ class DriverNode(LifecycleNode):
             values[f'{joint}_homed'] = str(homed.get(joint, False)).lower()
         return values
 
-    def _publish_state(self):
-        """Publish driver_state (and diagnostics) when the state or what it says changes."""
+    def _publish_state(self, republish=False):
+        """
+        Publish driver_state (and diagnostics) when the state or what it says changes.
+
+        With ``republish``, the same state again: a subscriber that matched after the last
+        change hears it now, not at the DDS writer's next heartbeat (seconds with Fast DDS).
+        """
         state, reason = self._state()
         values = self._state_values(reason)
         published = (state, tuple(values.items()))
-        if published == self._published_state:
+        changed = published != self._published_state
+        if not changed and not republish:
             return
         self._published_state = published
+        self._state_sent = time.monotonic()
         self.driver_state.publish(DiagnosticStatus(
             level=_LEVELS[state], name=self.get_fully_qualified_name(), message=state.value,
             hardware_id=f"{self.values['can_interface']}:{self.values['can_channel']}",
             values=[KeyValue(key=k, value=v) for k, v in values.items()]))
-        self._publish_diagnostics()
-
-    def _on_diagnostics_timer(self):
-        with self._lock:
+        if changed:
             self._publish_diagnostics()
 
     def _publish_diagnostics(self):
+        self._diagnosed = time.monotonic()
         msg = DiagnosticArray()
         msg.header.stamp = self.get_clock().now().to_msg()
         master = self.master
@@ -751,9 +930,10 @@ class DriverNode(LifecycleNode):
         try:
             self.session.mark_stopped(joints)
         except OSError as error:
-            self.get_logger().error(f'could not record the clean stop in the session record: '
-                                    f'{error}')
+            self._log('error', f'could not record the clean stop in the session record: '
+                               f'{error}')
         where = ', '.join(f'{k} {v:.6f} m' for k, v in joints.items()) or 'no drive heard'
+        BACKGROUND.flush()
         # A logger of its own: after a signal the node's rosout publisher is already gone.
         rclpy.logging.get_logger(f'{self.get_name()}.shutdown').info(
             f'stopped: drives quick-stopped, disabled at standstill and pre-operational '
@@ -762,6 +942,7 @@ class DriverNode(LifecycleNode):
 
 def main(argv=None):
     """Entry point of ``ros2 run crossstrip_ros driver``."""
+    announce_often()                # before rclpy starts: late joiners find the driver at once
     return run(DriverNode, argv, NAME, SUMMARY, PARAMETERS, TOPICS)
 
 

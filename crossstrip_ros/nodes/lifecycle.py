@@ -25,13 +25,20 @@ def print_help(name, summary, specs, topics):
     """Print an executable's usage: what it runs, its parameters and its interfaces."""
     lines = [f'usage: {name} [--ros-args --params-file config/crossstrip.yaml] '
              f'[--ros-args -p name:=value ...]', '', summary, '', 'parameters:']
-    lines += [spec.usage() for spec in specs]
+    from crossstrip_ros.nodes.parameters import UNKNOWN_PARAMETERS
+
+    lines += [spec.usage() for spec in tuple(specs) + (UNKNOWN_PARAMETERS,)]
     lines += ['', 'interfaces:'] + [f'  {topic}' for topic in topics]
     print('\n'.join(lines))
 
 
 class _RosLogHandler:
-    """Forwards the package's Python log records to a ROS logger (timestamps, levels, rosout)."""
+    """
+    Forwards the package's Python log records to a ROS logger (timestamps, levels, rosout).
+
+    Through the log thread (see logs.py): the records come from threads that must not wait,
+    our heartbeat, the control cycle and canopen's receive thread among them.
+    """
 
     def __init__(self, logger):
         import logging
@@ -43,18 +50,21 @@ class _RosLogHandler:
     def emit(self, record):
         import logging
 
+        from crossstrip_ros.nodes.logs import BACKGROUND
+
         text = record.getMessage()
         if record.name.startswith('canopen'):
             # canopen logs what our own reports already say (an SDO timeout's abort, ...).
-            self.logger.debug(f'{record.name}: {text}')
-        elif record.levelno >= logging.ERROR:        # one call per severity (rclpy's rule)
-            self.logger.error(text)
+            level, text = 'debug', f'{record.name}: {text}'
+        elif record.levelno >= logging.ERROR:
+            level = 'error'
         elif record.levelno >= logging.WARNING:
-            self.logger.warning(text)
+            level = 'warning'
         elif record.levelno >= logging.INFO:
-            self.logger.info(text)
+            level = 'info'
         else:
-            self.logger.debug(text)
+            level = 'debug'
+        BACKGROUND.put(self.logger, level, text)
 
 
 def route_python_logging(name):
@@ -96,12 +106,12 @@ class Spinner:
     """
     Spin nodes as each needs: the driver on a multi-threaded executor, the rest on one thread.
 
-    A node whose services wait for what they started (``NEEDS_THREADS``, the driver) gets a
-    multi-threaded executor of its own, in a thread, so that its step keeps running while a
-    service waits. The others share a single-threaded executor: rclpy's multi-threaded one
-    costs about twice the CPU per callback (measured: a 200 Hz joint-state stream fell to
-    about 100 Hz beside a client node on it), and the kinematics node runs a callback for
-    every joint state.
+    A node whose callbacks wait (``NEEDS_THREADS``, the driver: its lifecycle transitions wait
+    for the drives) gets a multi-threaded executor of its own, in a thread, so that its
+    services are answered while a transition waits. The others share a single-threaded
+    executor: rclpy's multi-threaded one costs about twice the CPU per callback (measured: a
+    200 Hz joint-state stream fell to about 100 Hz beside a client node on it), and the
+    kinematics node runs a callback for every joint state.
     """
 
     def __init__(self, nodes, context=None):
@@ -143,6 +153,11 @@ class Spinner:
         self.start()
         if self.error is not None:
             raise self.error
+        for node in self._nodes:
+            # What a node's own threads found must end the process (the driver's cycle).
+            failure = getattr(node, 'failure', None)
+            if failure is not None:
+                raise failure
         if self.single is not None:
             self.single.spin_once(timeout_sec=timeout_sec)
         else:
@@ -197,6 +212,7 @@ def run(node_factory, argv=None, name='node', summary='', specs=(), topics=()):
     try:
         try:
             node = node_factory()
+            check_parameter_names(argv, getattr(node, 'nodes', [node]))
         except (ValueError, ParameterException) as error:
             # Only the node's construction judges parameters: a ValueError later is a bug.
             print(f'[{name}] error: {error}', file=sys.stderr)
@@ -222,8 +238,36 @@ def run(node_factory, argv=None, name='node', summary='', specs=(), topics=()):
             node.close()
             for each in getattr(node, 'nodes', [node]):
                 each.destroy_node()
+        from crossstrip_ros.nodes.logs import BACKGROUND
+
+        BACKGROUND.flush()
         rclpy.try_shutdown()
     return status
+
+
+def check_parameter_names(argv, nodes):
+    """
+    Stop (ValueError) at a parameter given to a node that no node declares, or warn of it.
+
+    Each node's ``unknown_parameters`` says which: 'error' (the default) or 'warn'.
+    """
+    from crossstrip_ros.nodes.parameter_names import describe, unknown_parameters
+
+    by_name = {node.get_name(): node for node in nodes}
+    modes = {}
+    for node in nodes:
+        mode = node.get_parameter('unknown_parameters').value \
+            if node.has_parameter('unknown_parameters') else 'error'
+        if mode not in ('error', 'warn'):
+            raise ValueError(f'parameter unknown_parameters of {node.get_name()} must be '
+                             f"'error' or 'warn', got {mode!r}")
+        modes[node.get_name()] = mode
+    declared = [(node.get_name(), node.get_fully_qualified_name(),
+                 set(node.list_parameters([], 0).names)) for node in nodes]
+    for unknown in unknown_parameters(argv, declared):
+        if modes[unknown[0]] == 'error':
+            raise ValueError(describe(unknown))
+        by_name[unknown[0]].get_logger().warning(describe(unknown))
 
 
 def hold_signals(name):

@@ -61,10 +61,17 @@ def accepted(logger, parameters, note=''):
     return SetParametersResult(successful=True)
 
 
+# Declared by every node (declare_all), listed by every --help.
+UNKNOWN_PARAMETERS = ParameterSpec(
+    'unknown_parameters', 'error', "a parameter given to the node (-p, or the node's own "
+    "section of a --params-file) that it does not declare: 'error' stops the node naming it, "
+    "'warn' logs it (files shared by several nodes)")
+
+
 def declare_all(node, specs):
-    """Declare every parameter on the node; return a dict name -> value."""
+    """Declare every parameter on the node (and unknown_parameters); return name -> value."""
     values = {}
-    for spec in specs:
+    for spec in tuple(specs) + (UNKNOWN_PARAMETERS,):
         values[spec.name] = node.declare_parameter(spec.name, spec.default,
                                                    spec.descriptor()).value
     return values

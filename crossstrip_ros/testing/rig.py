@@ -128,8 +128,10 @@ class Rig:
     # -- set-up ---------------------------------------------------------------------------
 
     def _start_master(self, master, axes, home_on_start, before_start):
+        # The master alone is stepped only while a test waits (until()): what a test does in
+        # between (sending a burst of frames) is no stalled cycle, so ours allows a second.
         self.config = MasterConfig(axes=axes or slide_axes(), can_channel=self.channel,
-                                   **dict(FAST_MASTER, **master))
+                                   **dict(FAST_MASTER, cycle_stall_timeout=1.0, **master))
         self._master_bus = can.Bus(interface='virtual', channel=self.channel)
         self.master = SlideMaster(self.config, bus=self._master_bus,
                                   home_on_start=home_on_start)
