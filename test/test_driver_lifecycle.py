@@ -33,10 +33,11 @@ def transition(rig, transition_id, timeout=30.0):
     return call(rig, ChangeState, '/crossstrip_driver/change_state', request, timeout).success
 
 
-def driver_state(rig, message):
-    """Wait for driver_state to say ``message``; return its values."""
+def driver_state(rig, message, reason=''):
+    """Wait for driver_state to say ``message`` (with a reason that starts so); its values."""
     states = rig.client.driver_states
-    assert rig.until(lambda: states and states[-1].message == message, 10.0), \
+    assert rig.until(lambda: states and states[-1].message == message and values(
+        states[-1])['reason'].startswith(reason), 10.0), \
         states[-1] if states else 'no driver_state'
     return values(states[-1])
 
@@ -115,8 +116,9 @@ def test_configure_fails_when_the_drives_do_not_boot(rig):
                                     'boot_retries': 0, 'boot_timeout': 0.3})
     assert not transition(run, Transition.TRANSITION_CONFIGURE)
     assert lifecycle_state(run).id == LifecycleState.PRIMARY_STATE_UNCONFIGURED
-    reason = driver_state(run, 'stopped')['reason']
-    assert reason.startswith('unconfigured (lifecycle): configure failed: ') and 'q1' in reason
+    reason = driver_state(run, 'stopped', 'unconfigured (lifecycle): configure failed: ')[
+        'reason']
+    assert 'q1' in reason, reason
 
 
 def test_autostart_configures_and_activates_by_itself(rig):
@@ -233,9 +235,10 @@ def test_an_unwritable_ros_home_fails_configure_with_the_reason(rig, tmp_path, m
     run = rig('driver', parameters={'autostart': False})
     assert not transition(run, Transition.TRANSITION_CONFIGURE)
     assert lifecycle_state(run).id == LifecycleState.PRIMARY_STATE_UNCONFIGURED
-    reason = driver_state(run, 'stopped')['reason']
-    assert reason.startswith('unconfigured (lifecycle): configure failed: ') and \
-        'not_a_directory' in reason, reason
+    # The state before the transition said 'stopped' too (configure the node): wait for this.
+    reason = driver_state(run, 'stopped', 'unconfigured (lifecycle): configure failed: ')[
+        'reason']
+    assert 'not_a_directory' in reason, reason
 
 
 def test_a_transition_that_raises_is_logged_and_leaves_the_drives_stopped(managed,

@@ -5,10 +5,12 @@ A thin shell around :class:`crossstrip_ros.driver.SlideMaster`: parameters in, j
 diagnostics and the driver's state out, commands and services passed on. The control cycle (the
 master's step, joint states, driver_state, diagnostics) runs on a thread of its own, outside the
 executor, so nothing a client asks for can delay it; our heartbeat is withheld when it stops.
-The services are coroutines: they wait for what they started (``recover`` answers when the
-drives are ready for motion) on a future the cycle resolves, holding no thread while they wait;
-beyond ``MAX_WAITING_CALLS`` at once they are refused as busy, except ``halt``, which never
-waits behind anything. Every call into the master holds one lock, briefly.
+A service waits for what it started (``recover`` answers when the drives are ready for
+motion) on an Answer the cycle gives; beyond ``MAX_WAITING_CALLS`` at once calls are refused as
+busy, and the executor has threads for the waiting ones, halt and the transitions besides
+(``EXECUTOR_THREADS``); ``halt`` never waits behind anything. Every call into the master holds
+one lock, briefly. (rclpy 7.1.6's coroutines would hold no thread, but lose resumptions of a
+future set from another thread: ros2/rclpy#1467.)
 
 A lifecycle node: configure opens the bus, boots and configures the drives (they stay
 disabled); activate enables them and homes when due; deactivate quick-stops and disables;
@@ -33,7 +35,7 @@ from crossstrip_ros.driver.state import DriverState
 from crossstrip_ros.nodes import qos
 from crossstrip_ros.nodes.discovery import announce_often
 from crossstrip_ros.nodes.lifecycle import run, StartupError
-from crossstrip_ros.nodes.logs import BACKGROUND
+from crossstrip_ros.nodes.logs import after_shutdown, BACKGROUND
 from crossstrip_ros.nodes.parameters import accepted, declare_all, ParameterSpec, proposed, \
     refused, settable
 from crossstrip_ros.nodes.transitions import guard_change_state, reported
@@ -41,8 +43,6 @@ from crossstrip_ros.resources import shared_file
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
-import rclpy.logging
-from rclpy.task import Future
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
@@ -116,6 +116,7 @@ PARAMETERS = (
 )
 _PROFILE = ('profile_velocity', 'profile_acceleration', 'profile_deceleration')
 MAX_WAITING_CALLS = 4     # enable, home and recover calls waiting at once; more are busy
+MAX_WAITING_HALTS = 2     # halt calls waiting for standstill at once; more answer at once
 STATE_REPUBLISH = 0.25    # s: driver_state again, unchanged, for subscribers that matched late
 _LEVELS = {DriverState.READY: DiagnosticStatus.OK, DriverState.STARTING: DiagnosticStatus.WARN,
            DriverState.HOMING: DiagnosticStatus.WARN, DriverState.HALTED: DiagnosticStatus.WARN,
@@ -172,6 +173,25 @@ def cycle_stall_timeout(values):
     return max(5.0 / values['state_rate'], 2.0 * values['heartbeat_period'])
 
 
+class Answer:
+    """A service call's (success, message), given by the control cycle, awaited by the call."""
+
+    def __init__(self):
+        self._given = threading.Event()
+        self._result = None
+
+    def give(self, result):
+        """Set the answer (the first one counts)."""
+        if not self._given.is_set():
+            self._result = result
+            self._given.set()
+
+    def wait(self):
+        """Wait for the answer (the cycle always gives one: at the latest at its deadline)."""
+        self._given.wait()
+        return self._result
+
+
 def _listed(verbs):
     """Return 'recover', 'recover and home', 'home, recover and home'."""
     return verbs[0] if len(verbs) == 1 else ', '.join(verbs[:-1]) + ' and ' + verbs[-1]
@@ -185,6 +205,9 @@ class DriverNode(LifecycleNode):
     """Node crossstrip_driver."""
 
     NEEDS_THREADS = True      # its transitions wait for the drives (see lifecycle.Spinner)
+    # Waiting calls hold an executor thread each, bounded: the waiting enable/home/recover and
+    # halt calls, a transition, autostart, and one for everything else (parameters, commands).
+    EXECUTOR_THREADS = MAX_WAITING_CALLS + MAX_WAITING_HALTS + 3
 
     def __init__(self, bus=None, **node_kwargs):
         super().__init__('crossstrip_driver', **node_kwargs)
@@ -209,8 +232,9 @@ class DriverNode(LifecycleNode):
         self._emcys_shown = ()
         self._rejections = 0
         self._last_rejection = ''
-        self._waiters = []                      # (done, deadline, verb, Future), the cycle's
+        self._waiters = []                      # (done, deadline, verb, timeout, Answer)
         self._calls = []                        # the verbs of the service calls waiting
+        self._halts_waiting = 0
         self._halt_at_start = False             # halt came while autostart was configuring
         self._halts = 0                         # halts done (one during activate is no failure)
         self.failure = None                     # what ends the process (raised by the Spinner)
@@ -394,6 +418,7 @@ class DriverNode(LifecycleNode):
     def destroy_node(self):
         """Stop the control cycle; destroy the node and its lifecycle state machine."""
         self._cycle.stop()
+        self.release_waiting()
         super().destroy_node()
         # rclpy's LifecycleNode leaves its state machine alive, and with it the rcl node and
         # the context's DDS participant, until the garbage collector frees it -- which after
@@ -616,12 +641,13 @@ class DriverNode(LifecycleNode):
             return None
         return True, f'{verb}: {self._said(states)} (stopped under control, then disabled)'
 
-    async def _run_service(self, verb, command):
+    def _run_service(self, verb, command):
         """
         Start ``command`` (after autostart) and wait until what it started is over.
 
-        A coroutine: it waits on futures the control cycle resolves, holding no thread. At
-        most MAX_WAITING_CALLS wait at once; more are refused at once as busy.
+        The wait is on an Answer the control cycle gives, in an executor thread: at most
+        MAX_WAITING_CALLS wait at once (more are refused at once as busy), and the executor
+        has threads for them and for halt and the transitions besides (EXECUTOR_THREADS).
         """
         timeout = self.values['service_timeout']
         with self._lock:
@@ -631,8 +657,8 @@ class DriverNode(LifecycleNode):
             self._calls.append(verb)
         try:
             if not self._started.is_set():
-                await self._until(verb, lambda: (True, '') if self._started.is_set() else None,
-                                  timeout)
+                self._until(verb, lambda: (True, '') if self._started.is_set() else None,
+                            timeout).wait()
             with self._lock:
                 refusal = self._refusal()
                 if refusal:
@@ -643,17 +669,22 @@ class DriverNode(LifecycleNode):
                 done = (lambda: self._disabled(verb)) if verb == 'disable' else \
                     (lambda: self._ready_for_motion(verb))
                 answer = self._until_locked(verb, done, timeout)
-            return await answer
+            success, said = answer.wait()
+            # What the start said beyond the verb (homing's frame shift) is in the answer too.
+            note = message.split('; ', 1)[1] if '; ' in message else ''
+            return success, f'{said} ({note})' if note and success else said
         finally:
             with self._lock:
                 self._calls.remove(verb)
 
-    async def _serve_halt(self):
+    def _serve_halt(self):
         """
         Quick-stop both axes now, whatever else runs or waits; answer at standstill.
 
         Never waits behind autostart or another call: while autostart configures, the drives
-        are disabled (nothing to stop), and autostart then leaves them so.
+        are disabled (nothing to stop), and autostart then leaves them so. While
+        MAX_WAITING_HALTS halts wait for standstill, one more answers at once that the quick
+        stop is under way (it holds no thread).
         """
         with self._lock:
             if self.master is None:
@@ -670,9 +701,17 @@ class DriverNode(LifecycleNode):
             if not accepted:
                 return False, message
             self._halts += 1
+            if self._halts_waiting >= MAX_WAITING_HALTS:
+                return True, (f'halt: quick stop commanded; {self._halts_waiting} other halt '
+                              f'calls wait for standstill')
+            self._halts_waiting += 1
             answer = self._until_locked('halt', lambda: self._halted('halt'),
                                         self.values['service_timeout'])
-        return await answer
+        try:
+            return answer.wait()
+        finally:
+            with self._lock:
+                self._halts_waiting -= 1
 
     def _home(self):
         """Home both axes; a call while homing runs waits for that homing (lock held)."""
@@ -681,21 +720,18 @@ class DriverNode(LifecycleNode):
         return self.master.home()
 
     def _until(self, verb, done, timeout):
-        """Return a future of ``done()``'s first (success, message), or of the timeout's."""
+        """Return the Answer of ``done()``'s first (success, message), or of the timeout's."""
         with self._lock:
             return self._until_locked(verb, done, timeout)
 
     def _until_locked(self, verb, done, timeout):
-        future = Future(executor=self.executor)
-        # A done callback makes the executor wake when the cycle's thread sets the result,
-        # and so resume the coroutine that awaits it.
-        future.add_done_callback(lambda _: None)
+        answer = Answer()
         result = done()
         if result is not None:
-            future.set_result(result)
+            answer.give(result)
         else:
-            self._waiters.append((done, time.monotonic() + timeout, verb, timeout, future))
-        return future
+            self._waiters.append((done, time.monotonic() + timeout, verb, timeout, answer))
+        return answer
 
     def _answer_waiters(self):
         """Resolve the waiting calls whose condition now holds or whose time is up (lock held)."""
@@ -704,7 +740,7 @@ class DriverNode(LifecycleNode):
         now = time.monotonic()
         waiting = []
         for waiter in self._waiters:
-            done, deadline, verb, timeout, future = waiter
+            done, deadline, verb, timeout, answer = waiter
             try:
                 result = done()
             except Exception as error:   # noqa: B902 - answered, logged, never lost
@@ -716,31 +752,38 @@ class DriverNode(LifecycleNode):
                 result = False, f'not done within service_timeout {timeout} s: {reason}'
             if result is None:
                 waiting.append(waiter)
-            elif not future.done():
-                future.set_result(result)
+            else:
+                answer.give(result)
         self._waiters = waiting
 
-    async def _on_enable(self, request, response):
+    def release_waiting(self):
+        """Answer every waiting call at once: the process stops (no wait for their timeouts)."""
+        with self._lock:
+            waiting, self._waiters = self._waiters, []
+        for _, _, verb, _, answer in waiting:
+            answer.give((False, f'{verb}: the driver is stopping'))
+
+    def _on_enable(self, request, response):
         verb = 'enable' if request.data else 'disable'
-        response.success, response.message = await self._answer(
-            verb, self._run_service(verb, lambda: self.master.enable(request.data)))
+        response.success, response.message = self._answer(
+            verb, lambda: self._run_service(verb, lambda: self.master.enable(request.data)))
         return response
 
-    async def _on_halt(self, request, response):
-        response.success, response.message = await self._answer('halt', self._serve_halt())
+    def _on_halt(self, request, response):
+        response.success, response.message = self._answer('halt', self._serve_halt)
         return response
 
     def _service(self, command, verb):
-        async def serve(request, response):
-            response.success, response.message = await self._answer(
-                verb, self._run_service(verb, command))
+        def serve(request, response):
+            response.success, response.message = self._answer(
+                verb, lambda: self._run_service(verb, command))
             return response
         return serve
 
-    async def _answer(self, verb, call):
-        """Await a service's call; log its answer; an error is an answer too, never lost."""
+    def _answer(self, verb, call):
+        """Run a service's call; log its answer; an error is an answer too, never lost."""
         try:
-            success, message = await call
+            success, message = call()
         except Exception as error:      # noqa: B902 - the client gets an answer, the log a trace
             self._log('error', f'{verb} failed (a bug: please report it): '
                                f'{traceback.format_exc().rstrip()}')
@@ -753,7 +796,7 @@ class DriverNode(LifecycleNode):
 
     def _log(self, level, text):
         """Log a line without waiting for rclpy's logger (see logs.py): any thread may."""
-        BACKGROUND.put(self.get_logger(), level, text)
+        BACKGROUND.put(self.get_logger(), level, text, self.context)
 
     # -- the cycle ------------------------------------------------------------------------
 
@@ -935,7 +978,9 @@ class DriverNode(LifecycleNode):
         where = ', '.join(f'{k} {v:.6f} m' for k, v in joints.items()) or 'no drive heard'
         BACKGROUND.flush()
         # A logger of its own: after a signal the node's rosout publisher is already gone.
-        rclpy.logging.get_logger(f'{self.get_name()}.shutdown').info(
+        # Not to rosout: after a signal the node's publisher is gone. Named by the node's full
+        # name, so two drivers in two namespaces stay apart in the log.
+        after_shutdown(self.get_logger()).info(
             f'stopped: drives quick-stopped, disabled at standstill and pre-operational '
             f'({where})')
 

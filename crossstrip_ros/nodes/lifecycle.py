@@ -120,14 +120,15 @@ class Spinner:
         self.context = context
         threaded = [n for n in nodes if getattr(n, 'NEEDS_THREADS', False)]
         single = [n for n in nodes if n not in threaded]
-        self.threaded = MultiThreadedExecutor(num_threads=3, context=context) \
+        threads = max([getattr(n, 'EXECUTOR_THREADS', 3) for n in threaded] or [3])
+        self.threaded = MultiThreadedExecutor(num_threads=threads, context=context) \
             if threaded else None
         self.single = SingleThreadedExecutor(context=context) if single else None
         for executor, group in ((self.threaded, threaded), (self.single, single)):
             for node in group:
                 executor.add_node(node)
         self._nodes = list(nodes)
-        self._thread = None
+        self._threads = []              # (executor, thread) spinning apart
         self._stopped = False
         self.error = None
 
@@ -135,22 +136,25 @@ class Spinner:
         """Return True once a node asked for the process to end (lifecycle shutdown)."""
         return any(getattr(node, 'finished', False) for node in self._nodes)
 
-    def _spin_threaded(self):
+    def _spin_apart(self, executor):
         try:
-            self.threaded.spin()
+            executor.spin()
         except Exception as error:      # noqa: B902 - handed to the main thread, raised there
             self.error = error
 
+    def _start_apart(self, executor):
+        import threading
+
+        thread = threading.Thread(target=self._spin_apart, args=(executor,), daemon=True)
+        self._threads.append((executor, thread))
+        thread.start()
+
     def start(self):
         """Start the multi-threaded executor's thread (when there is a single one as well)."""
-        if self.threaded is not None and self.single is not None and self._thread is None:
-            import threading
-            self._thread = threading.Thread(target=self._spin_threaded, daemon=True)
-            self._thread.start()
+        if self.threaded is not None and self.single is not None and not self._threads:
+            self._start_apart(self.threaded)
 
-    def spin_once(self, timeout_sec):
-        """Spin the single-threaded executor once (the other runs in its thread)."""
-        self.start()
+    def _raise_failures(self):
         if self.error is not None:
             raise self.error
         for node in self._nodes:
@@ -158,6 +162,11 @@ class Spinner:
             failure = getattr(node, 'failure', None)
             if failure is not None:
                 raise failure
+
+    def spin_once(self, timeout_sec):
+        """Spin the single-threaded executor once (the other runs in its thread)."""
+        self.start()
+        self._raise_failures()
         if self.single is not None:
             self.single.spin_once(timeout_sec=timeout_sec)
         else:
@@ -165,29 +174,36 @@ class Spinner:
 
     def spin(self):
         """
-        Spin until the context shuts down or a node has finished.
+        Spin every executor in a thread of its own until ROS shuts down or a node finished.
 
-        Re-raises what stopped the threaded executor.
+        The calling (main) thread only waits, in short sleeps that a signal interrupts at
+        once: each SIGINT or SIGTERM is handled as it comes (two Ctrl-C 20 ms apart are two,
+        not one). Re-raises what stopped an executor or a node's own thread.
         """
         import rclpy
 
-        self.start()
+        running = [executor for executor, _ in self._threads]
+        for executor in (self.threaded, self.single):
+            if executor is not None and executor not in running:
+                self._start_apart(executor)
         while rclpy.ok(context=self.context) and not self._stopped and not self.finished():
-            self.spin_once(0.1)
+            self._raise_failures()
+            time.sleep(0.02)
         if self.finished():
-            # Let the answer of the transition that finished the node go out.
-            deadline = time.monotonic() + 0.3
-            while rclpy.ok(context=self.context) and time.monotonic() < deadline:
-                self.spin_once(0.05)
+            time.sleep(0.3)             # the answer of the transition that finished it goes out
+        self._raise_failures()
 
     def shutdown(self):
-        """Shut both executors down and join the thread."""
+        """Shut the executors down (calls still waiting answered first); join the threads."""
         self._stopped = True
+        for node in self._nodes:
+            getattr(node, 'release_waiting', lambda: None)()
         for executor in (self.threaded, self.single):
             if executor is not None:
                 executor.shutdown()
-        if self._thread is not None:
-            self._thread.join(5.0)
+        for _, thread in self._threads:
+            if thread is not threading.current_thread():
+                thread.join(5.0)
 
 
 def run(node_factory, argv=None, name='node', summary='', specs=(), topics=()):
@@ -205,7 +221,14 @@ def run(node_factory, argv=None, name='node', summary='', specs=(), topics=()):
     if wants_help(argv):
         print_help(name, summary, specs, topics)
         return 0
-    rclpy.init(args=argv)
+    from rclpy.signals import SignalHandlerOptions
+
+    # Our own SIGINT/SIGTERM handling: rclpy's would shut the context down at the signal, so
+    # that every line of the controlled stop that follows (drives braking, disabled) failed to
+    # reach rosout ('publisher's context is invalid'). Ours ends the spin; the stop runs with
+    # ROS still up; the context is shut down last.
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    stop_on_signals(name)
     route_python_logging(name)
     node = spinner = None
     status = 0
@@ -268,6 +291,27 @@ def check_parameter_names(argv, nodes):
         if modes[unknown[0]] == 'error':
             raise ValueError(describe(unknown))
         by_name[unknown[0]].get_logger().warning(describe(unknown))
+
+
+def stop_on_signals(name):
+    """
+    Make the first SIGINT or SIGTERM end the spin (KeyboardInterrupt in the main thread).
+
+    Any later one is ignored, said once (as :func:`hold_signals` does): a second Ctrl-C coming
+    before the stop has begun must not interrupt it either.
+    """
+    received = []
+
+    def interrupt(signum, frame):
+        received.append(signum)
+        if len(received) == 1:
+            raise KeyboardInterrupt(signal.Signals(signum).name)
+        if len(received) == 2:
+            print(f'[{name}] {signal.Signals(signum).name} ignored: already stopping',
+                  file=sys.stderr)
+
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, interrupt)
 
 
 def hold_signals(name):

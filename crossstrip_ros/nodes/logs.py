@@ -24,8 +24,13 @@ class LogThread:
         self._written = threading.Condition()
         self._put = self._done = 0
 
-    def put(self, logger, level, text):
-        """Queue a line for an rclpy logger; ``level`` is one of LEVELS. Never blocks."""
+    def put(self, logger, level, text, context=None):
+        """
+        Queue a line for an rclpy logger; ``level`` is one of LEVELS. Never blocks.
+
+        With ``context`` (the node's), a line written once it has shut down goes to
+        :func:`after_shutdown` instead: the node's rosout publisher is gone by then.
+        """
         if level not in LEVELS:
             raise ValueError(f'log level must be one of {LEVELS}, got {level!r}')
         if self._thread is None:
@@ -36,7 +41,7 @@ class LogThread:
                     self._thread.start()
         with self._written:
             self._put += 1
-        self._queue.put((logger, level, text))
+        self._queue.put((logger, level, text, context))
 
     def flush(self, timeout=1.0):
         """Wait until every line queued so far is written; return False if time ran out."""
@@ -46,8 +51,10 @@ class LogThread:
 
     def _run(self):
         while True:
-            logger, level, text = self._queue.get()
+            logger, level, text, context = self._queue.get()
             try:
+                if context is not None and not context.ok():
+                    logger = after_shutdown(logger)
                 write(logger, level, text)
             except Exception:       # noqa: B902 - a logger gone at shutdown: nothing to say it on
                 pass
@@ -66,6 +73,19 @@ def write(logger, level, text):
         logger.info(text)
     else:
         logger.debug(text)
+
+
+def after_shutdown(logger):
+    """
+    Return the logger for a node's lines once its context has shut down (after a signal).
+
+    A child logger the node never made: it writes to the console and the log file but not to
+    rosout, whose publisher is gone (rcl would print 'Failed to publish log message to rosout'
+    for every such line).
+    """
+    import rclpy.logging
+
+    return rclpy.logging.get_logger(f'{logger.name}.shutdown')
 
 
 BACKGROUND = LogThread()
