@@ -50,16 +50,23 @@ class Stack:
         self.states += 1
 
     def wait_ready(self, timeout=20.0):
+        # The lifecycle driver has a master only from its configure on.
         deadline = time.monotonic() + timeout
-        while self.node.master.state is not DriverState.READY and time.monotonic() < deadline:
+        while not ready(self.node.master) and time.monotonic() < deadline:
             time.sleep(0.01)
-        if self.node.master.state is not DriverState.READY:
-            raise RuntimeError(self.node.master.reason)
+        if not ready(self.node.master):
+            master = self.node.master
+            raise RuntimeError(master.reason if master else 'the driver never configured')
 
     def close(self):
         self.rig.executor.shutdown()
         self._thread.join(5.0)
         self.rig.close()
+
+
+def ready(master):
+    """Return True once the driver's master exists and is ready for motion."""
+    return master is not None and master.state is DriverState.READY
 
 
 def percentiles(samples):

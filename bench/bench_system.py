@@ -76,7 +76,9 @@ def bench_goals(goals=8, seed=2015):
     ratios, actual_total, ideal_total = [], 0.0, 0.0
     try:
         deadline = time.monotonic() + 10.0
-        while testbed.driver.master.state is not DriverState.READY \
+        # The lifecycle driver has a master only from its configure on.
+        while (testbed.driver.master is None
+               or testbed.driver.master.state is not DriverState.READY) \
                 and time.monotonic() < deadline:
             time.sleep(0.01)
         for number in range(1, goals + 1):

@@ -5,11 +5,14 @@ Start crossstrip_ros: the hardware set-up, the simulated drives as processes, or
   ros2 launch crossstrip_ros crossstrip.launch.py params_file:=/path/lab.yaml
   ros2 launch crossstrip_ros crossstrip.launch.py sim:=true             # slide_sim + 3 nodes
   ros2 launch crossstrip_ros crossstrip.launch.py testbed:=true         # all in one process
+  ros2 launch crossstrip_ros crossstrip.launch.py testbed:=true namespace:=left frame_prefix:=left/
 
 ``sim:=true`` starts a python-can-remote hub on 127.0.0.1:``hub_port``, ``slide_sim`` on it
 and the driver, kinematics and trajectory nodes as separate processes, the driver on the hub
 (``can_interface: remote``). Logs carry no ANSI colour codes unless ``colorized_output:=1``
-(they are often redirected to files).
+(they are often redirected to files). ``namespace`` puts every node and topic of one robot
+under it, ``frame_prefix`` is put before ``crossstrip_base`` in every frame: two robots on one
+graph (README, *Two robots*).
 """
 
 import sys
@@ -31,6 +34,8 @@ def generate_launch_description():
     sim = LaunchConfiguration('sim')
     hub_port = LaunchConfiguration('hub_port')
     hub_url = ['ws://127.0.0.1:', hub_port, '/']
+    namespace = LaunchConfiguration('namespace')
+    frames = {'base_frame': [LaunchConfiguration('frame_prefix'), 'crossstrip_base']}
 
     def when(expression):
         return IfCondition(PythonExpression(expression))
@@ -40,13 +45,17 @@ def generate_launch_description():
     not_testbed = when(["'", testbed, "' != 'true'"])
     nodes = [
         Node(package=PACKAGE, executable='driver', name='crossstrip_driver',
-             parameters=[params_file], output='screen', condition=hardware),
+             namespace=namespace, parameters=[params_file], output='screen',
+             condition=hardware),
         Node(package=PACKAGE, executable='kinematics', name='crossstrip_kinematics',
-             parameters=[params_file], output='screen', condition=not_testbed),
+             namespace=namespace, parameters=[params_file, frames], output='screen',
+             condition=not_testbed),
         Node(package=PACKAGE, executable='trajectory', name='crossstrip_trajectory',
-             parameters=[params_file], output='screen', condition=not_testbed),
-        Node(package=PACKAGE, executable='testbed', parameters=[params_file],
-             output='screen', condition=IfCondition(testbed)),
+             namespace=namespace, parameters=[params_file, frames], output='screen',
+             condition=not_testbed),
+        Node(package=PACKAGE, executable='testbed', namespace=namespace,
+             parameters=[params_file, frames], output='screen',
+             condition=IfCondition(testbed)),
     ]
     hub = ExecuteProcess(
         cmd=[sys.executable, '-m', 'can_remote', '-i', 'virtual', '-c', 'crossstrip', '-H',
@@ -56,6 +65,7 @@ def generate_launch_description():
         Node(package=PACKAGE, executable='slide_sim', output='screen', condition=simulated,
              arguments=['--interface', 'remote', '--channel', hub_url]),
         Node(package=PACKAGE, executable='driver', name='crossstrip_driver', output='screen',
+             namespace=namespace,
              parameters=[params_file, {'can_interface': 'remote', 'can_channel': hub_url}],
              condition=simulated),
     ])
@@ -72,6 +82,11 @@ def generate_launch_description():
             description='true: slide_sim and the three nodes as processes on a loopback hub'),
         DeclareLaunchArgument('hub_port', default_value='29536',
                               description='port of the loopback CAN hub (sim:=true)'),
+        DeclareLaunchArgument('namespace', default_value='',
+                              description="one robot's namespace (nodes and topics), e.g. left"),
+        DeclareLaunchArgument('frame_prefix', default_value='',
+                              description='put before crossstrip_base in every frame, e.g. '
+                                          "'left/'"),
         DeclareLaunchArgument('colorized_output', default_value='0',
                               description="1: ANSI colours in the nodes' logs"),
         SetEnvironmentVariable('RCUTILS_COLORIZED_OUTPUT',

@@ -68,6 +68,21 @@ def test_closed_loop_converges_on_plants_it_was_not_tuned_for(plant):
     assert max(iterations) <= CLOSED.closed_loop_iterations
 
 
+def test_a_closed_loop_goal_says_its_phase_and_correction_number_while_executing():
+    bench = PlantLoop()                                   # closed loop, the physical plant
+    x, z = MODEL.tip(0.002, 0.03)
+    end = bench.run(x, z)
+    assert end.state is GoalState.SUCCEEDED and end.values['iterations'] >= 1
+    executing = [s.values for s in bench.statuses if s.state is GoalState.EXECUTING]
+    phases = [(v['phase'], v['dither_cycle'], v['iterations']) for v in executing]
+    # The approach, five dither cycles, then measuring and one correction after another.
+    assert phases[:7] == [('approaching', 0, 0)] + [('dithering', c, 0) for c in range(1, 6)] \
+        + [('measuring', 5, 0)]
+    after = phases[7:]
+    assert after == [step for n in range(1, end.values['iterations'] + 1)
+                     for step in (('correcting', 5, n), ('measuring', 5, n))]
+
+
 def test_open_loop_with_a_tracker_reports_the_measured_error():
     bench = PlantLoop(Settings())
     x, z = MODEL.tip(0.002, 0.03)

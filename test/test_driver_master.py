@@ -129,6 +129,20 @@ def test_a_fault_that_resets_do_not_clear_ends_the_recover_with_its_cause(rig):
     assert_recovers(setup)
 
 
+def test_homing_again_on_the_current_position_says_how_far_the_frame_shifts(rig):
+    setup = rig().ready()
+    assert setup.master.move({'q1': 0.002})[0]
+    assert setup.until(lambda: setup.drives[0].position_actual == 2000)
+    assert setup.until(lambda: setup.master.feedback()[0].position == 0.002)
+    accepted, message = setup.master.home()
+    shift = ('q1: homing method 35 makes zero where the slide stands: its joint frame shifts '
+             'by +2.000 mm (it reads 0.002000 m now, 0.000000 m after)')
+    assert accepted and message == f'homing; {shift}'        # q2 stands at zero: no shift
+    assert setup.master.axes[0].warnings[-1] == shift and not setup.master.axes[1].warnings
+    setup.ready()
+    assert setup.master.feedback()[0].position == 0.0           # the frame did move
+
+
 # (drive, fault switch, reason, detection bound s, command that makes it show)
 FAULT_SWITCHES = {
     'heartbeat loss': (0, 'silent_heartbeat', 'q1: heartbeat lost', 0.15 + 0.1, None),

@@ -62,3 +62,22 @@ def test_calibrated_straight_and_unreachable():
     samples = CALIBRATED.tip(q1[:, None], q2[None, :]).reshape(-1, 2)
     brute = np.hypot(samples[:, 0], samples[:, 1] - 0.09).min()
     assert not far.reachable and brute - 3e-6 <= far.tip_error <= brute + 1e-12
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.floats(-2.0, 2.0), st.floats(-0.002, 0.002), st.floats(-0.005, 0.005),
+       st.floats(-0.004, 0.004), st.floats(0.020, 0.050))
+def test_any_fitted_parameters_give_shapes_and_discs_at_every_joint_within_the_limits(
+        length_change, q1_offset, q2_offset, q1, q2):
+    # What calibrate and model_report may write, at any joint position the driver allows: the
+    # backbone and both discs exist, the tip disc at the tip, the crossover disc on the backbone.
+    from crossstrip_ros.kinematics.shapes import disc_poses
+    model = CrossStripModel(length_change=length_change, q1_offset=q1_offset,
+                            q2_offset=q2_offset)
+    backbone = model.backbone(q1, q2, 21)
+    crossover, tip_disc = disc_poses(model, q1, q2)
+    np.testing.assert_allclose(tip_disc, backbone[-1], atol=1e-12)
+    np.testing.assert_allclose(tip_disc[:2], model.tip(q1, q2), atol=1e-12)
+    s = np.linspace(0.0, float(model.centreline_length(q1)), 21)
+    assert s[0] <= q2 - q2_offset <= s[-1]
+    np.testing.assert_allclose(crossover, model.backbone_at(q1, q2, [q2 - q2_offset])[0])

@@ -37,7 +37,8 @@ def test_launch_file_parses_and_defines_the_entry_point():
 def test_every_node_is_an_installed_executable_with_the_params_file():
     tree = ast.parse(LAUNCH.read_text())
     arguments = [call.args[0].value for call in calls(tree, 'DeclareLaunchArgument')]
-    assert arguments == ['params_file', 'testbed', 'sim', 'hub_port', 'colorized_output']
+    assert arguments == ['params_file', 'testbed', 'sim', 'hub_port', 'namespace',
+                         'frame_prefix', 'colorized_output']
     nodes = calls(tree, 'Node')
     executables = [keyword(node, 'executable').value for node in nodes]
     assert sorted(executables) == ['driver', 'driver', 'kinematics', 'slide_sim', 'testbed',
@@ -50,6 +51,10 @@ def test_every_node_is_an_installed_executable_with_the_params_file():
         parameters = keyword(node, 'parameters')
         assert isinstance(parameters, ast.List)
         assert getattr(parameters.elts[0], 'id', None) == 'params_file'
+        # One robot's nodes in its namespace, its frames prefixed (two robots on one graph).
+        assert getattr(keyword(node, 'namespace'), 'id', None) == 'namespace'
+        if keyword(node, 'executable').value in ('kinematics', 'trajectory', 'testbed'):
+            assert [getattr(e, 'id', None) for e in parameters.elts] == ['params_file', 'frames']
     assigned = {t.id: n.value for n in ast.walk(tree) if isinstance(n, ast.Assign)
                 for t in n.targets if isinstance(t, ast.Name)}
     config = assigned['params_file']
@@ -72,3 +77,19 @@ def test_default_params_file_is_the_shipped_one():
     text = LAUNCH.read_text()
     assert "FindPackageShare(PACKAGE), 'config'" in text and "'crossstrip.yaml'" in text
     assert (ROOT / 'config' / 'crossstrip.yaml').is_file()
+
+
+def test_slide_sim_accepts_the_ros_arguments_launch_appends():
+    # launch_ros starts a Node action as `<executable> <arguments> --ros-args -r __node:=...`;
+    # slide_sim starts no node and ignores them (here it then fails on the missing interface).
+    import subprocess
+    import sys
+    from crossstrip_ros.testing.processes import environment
+    done = subprocess.run(
+        [sys.executable, '-m', 'crossstrip_ros.slide_sim.main', '--interface', 'socketcan',
+         '--channel', 'nosuchcan0', '--ros-args', '-r', '__node:=slide_sim', '--params-file',
+         str(ROOT / 'config' / 'crossstrip.yaml')],
+        env=environment(), capture_output=True, text=True, timeout=60)
+    assert 'unrecognized arguments' not in done.stderr
+    assert done.returncode == 1 and "cannot open CAN interface 'socketcan'" in done.stderr, \
+        done.stderr

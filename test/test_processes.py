@@ -167,7 +167,10 @@ def test_recover_answers_when_ready_and_home_logs_the_positions(lab):
     lab.client.send_joints(['q2'], [0.04])     # at once: accepted, not "enabling"
     assert lab.until(lambda: abs(lab.client.joint_states[-1].position[1] - 0.04) < 1e-9)
     answer = lab.call(Trigger, 'crossstrip_driver/home', Trigger.Request())
-    assert answer.success and answer.message == 'home: ready for motion'
+    # Homing again on the current position: the answer says how far q2's frame moved.
+    assert answer.success and answer.message == (
+        'home: ready for motion (q2: homing method 35 makes zero where the slide stands: its '
+        'joint frame shifts by +5.000 mm (it reads 0.040000 m now, 0.035000 m after))')
 
     def last_homing():
         return [values(s).get('last_homing', '') for a in list(lab.client.diagnostics)[-1:]

@@ -14,9 +14,10 @@ def test_a_goal_that_succeeds_prints_its_states_and_exits_0(rig, capsys):
         assert send_goal.main([str(x), str(z), '--timeout', '30']) == 0
     lines = capsys.readouterr().out.splitlines()
     assert lines[0].startswith('sent goal ') and lines[1].startswith('accepted: goal ')
-    cycles = [line for line in lines if line.startswith('executing (dither cycle')]
-    assert cycles[0] == 'executing (dither cycle 0)' and cycles[-1] == \
-        'executing (dither cycle 5)'
+    executing = [line for line in lines if line.startswith('executing (')]
+    assert executing == ['executing (approaching, dither cycle 0)'] + [
+        f'executing (dithering, dither cycle {cycle})' for cycle in range(1, 6)] + [
+        'executing (measuring, dither cycle 5)']
     assert lines[-1].startswith('succeeded (goal_x ') and 'measured_error' in lines[-1]
 
 

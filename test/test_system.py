@@ -32,9 +32,10 @@ def test_goal_succeeds_with_the_dither_on_the_bus(system):
     assert float(result['goal_x']) == pytest.approx(x) and result['reason'] == ''
     states = run.client.states(goal_id)
     assert states[:2] == ['accepted', 'executing'] and states.count('succeeded') == 1
-    cycles = [values(s)['dither_cycle'] for s in run.client.history(goal_id)
-              if s.message == 'executing']
-    assert cycles == ['0', '1', '2', '3', '4', '5']
+    phases = [(values(s)['phase'], values(s)['dither_cycle'])
+              for s in run.client.history(goal_id) if s.message == 'executing']
+    assert phases[:6] == [('approaching', '0')] + [('dithering', str(c)) for c in range(1, 6)]
+    assert set(phases[6:]) <= {('measuring', '5')}        # with the tracker: measured after
     # q1's set-points on the bus: the move, five +/-1 mm cycles, the set point (counts = um).
     q1 = round(float(result['q1']) * 1e6)
     assert set_points(run.recorder, 1) == [q1] + [q1 + 1000, q1 - 1000] * 5 + [q1]
@@ -130,3 +131,50 @@ def test_testbed_process_takes_goals_from_another_process():
         client.node.destroy_node()
         rclpy.try_shutdown(context=context)
     assert status == 0
+
+
+def test_two_testbeds_in_two_namespaces_each_take_their_own_goal():
+    """Two robots on one graph: namespaces and frame prefixes keep them apart."""
+    from crossstrip_ros.testing import Client
+    robots = ('left', 'right')
+    processes = [start_node('testbed', '-r', f'__ns:=/{robot}',
+                            '-p', f'base_frame:={robot}/crossstrip_base',
+                            '-p', 'profile_velocity:=[0.02, 0.02]',
+                            '-p', 'profile_acceleration:=[0.5, 0.5]', stderr=None)
+                 for robot in robots]
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    clients = {robot: Client(context, 'user', namespace=robot) for robot in robots}
+    executor = SingleThreadedExecutor(context=context)
+    for client in clients.values():
+        executor.add_node(client.node)
+    try:
+        for robot, client in clients.items():
+            assert spin_until(executor, lambda: client.driver_ready
+                              and client.goals.get_subscription_count() > 0, 60.0), robot
+        # Each robot to its own target, at once, in its own frame.
+        targets = {'left': (0.002, 0.03), 'right': (-0.002, 0.04)}
+        goals = {robot: client.send_goal(*MODEL.tip(*targets[robot]), stamp=7,
+                                         frame=f'{robot}/crossstrip_base')
+                 for robot, client in clients.items()}
+        for robot, client in clients.items():
+            assert spin_until(executor, lambda: client.terminal(goals[robot]) is not None,
+                              60.0), robot
+            end = values(client.terminal(goals[robot]))
+            assert client.terminal(goals[robot]).message == 'succeeded', (robot, end)
+            assert float(end['q1']) == pytest.approx(targets[robot][0], abs=2e-6)
+            # Each namespace saw one goal only: its own.
+            assert {s.hardware_id for s in client.statuses} == {goals[robot]}
+        # A goal in the other robot's frame is refused.
+        wrong = clients['left'].send_goal(*MODEL.tip(0.0, 0.03), stamp=8,
+                                          frame='right/crossstrip_base')
+        assert spin_until(executor, lambda: clients['left'].terminal(wrong) is not None, 30.0)
+        assert values(clients['left'].terminal(wrong))['reason'] == (
+            "frame 'right/crossstrip_base' is not 'left/crossstrip_base' (or empty)")
+    finally:
+        statuses = [stop(process) for process in processes]
+        executor.shutdown()
+        for client in clients.values():
+            client.node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    assert statuses == [0, 0]

@@ -39,10 +39,13 @@ def build_parser():
 
 
 def describe(status):
-    """Return one line for a goal_status: the state, the dither cycle or the values."""
+    """Return one line for a goal_status: the state, its phase and dither cycle, or values."""
     values = {kv.key: kv.value for kv in status.values}
     if status.message == 'executing':
-        return f'executing (dither cycle {values.get("dither_cycle", "-")})'
+        correction = f', correction {values["iterations"]}' \
+            if values.get('phase') == 'correcting' else ''
+        return (f'executing ({values.get("phase", "-")}{correction}, dither cycle '
+                f'{values.get("dither_cycle", "-")})')
     if status.message == 'accepted':
         return f'accepted: goal {status.hardware_id}, joints q1 {values.get("q1")} m, q2 ' \
                f'{values.get("q2")} m'

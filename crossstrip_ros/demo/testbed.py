@@ -7,8 +7,8 @@ for tip goals from other processes (``ros2 topic pub tip_goal ...``).
 """
 
 import sys
-import uuid
 
+from crossstrip_ros.driver.session import default_path, SessionRecord
 from crossstrip_ros.nodes import driver_node, kinematics_node, tracker_node, trajectory_node
 from crossstrip_ros.nodes.discovery import announce_often
 from crossstrip_ros.nodes.driver_node import DriverNode
@@ -34,7 +34,10 @@ class Testbed:
                  **node_kwargs):
         self._own_simulation = simulation is None
         if simulation is None:
-            simulation = VirtualDrives(channel or f'testbed-{uuid.uuid4().hex[:8]}', node_ids)
+            # One channel name for every run: the session record (keyed by node and bus) is
+            # then one file per testbed driver, not one more per run (virtual buses are
+            # per process: two testbed processes never meet on it).
+            simulation = VirtualDrives(channel or 'testbed', node_ids)
         self.simulation = simulation
         self.channel = simulation.channel
         self.drives, self.host = simulation.drives, simulation.host
@@ -47,6 +50,8 @@ class Testbed:
             Parameter('can_channel', value=self.channel)])
         try:
             self.driver = DriverNode(**driver_kwargs)
+            if self._own_simulation:
+                self._fresh_session()
             if with_tracker:
                 self.tracker = TrackerNode(self.drives, self.driver.values['counts_per_meter'],
                                            self.driver.values['offsets'], **node_kwargs)
@@ -56,6 +61,20 @@ class Testbed:
         except Exception:
             self.close()
             raise
+
+    def _fresh_session(self):
+        """
+        Record a clean stop for the driver: its simulated drives are born with this process.
+
+        Nothing can have moved them since a previous run, killed or not; without this, a
+        testbed killed once would not home at its next start (an unclean stop).
+        """
+        path = self.driver.values['session_file'] or default_path(
+            self.driver.get_fully_qualified_name(), 'virtual', self.channel)
+        try:
+            SessionRecord(path).mark_stopped({})
+        except OSError:
+            pass                # the driver's configure says why the record cannot be written
 
     @property
     def nodes(self):

@@ -365,11 +365,39 @@ class SlideMaster:
         if self._phase not in (_Phase.READY, _Phase.HALTED, _Phase.DISABLED, _Phase.CONFIGURED,
                                _Phase.ENABLING, _Phase.NOT_HOMED):
             return False, f'cannot home: {self.reason}'
+        shifts = self._zeroing_shifts()
         self._home_pending = True
         for axis in self.axes:
             axis.enable()
         self._phase = _Phase.ENABLING
-        return True, 'homing'
+        return True, '; '.join(['homing'] + shifts)
+
+    def _zeroing_shifts(self):
+        """
+        Warn of each homed axis that homing on the current position will move its frame.
+
+        Methods 35 and 37 make zero wherever the slide stands: on an axis already homed, the
+        joint frame shifts by where it stands now. Said at once (log and diagnostics), not
+        found out at the next goal.
+        """
+        shifts = []
+        for axis, feedback in zip(self.axes, self.feedback()):
+            if not axis.homed or axis.config.homing_method not in ZEROING_METHODS \
+                    or feedback.position is None:
+                continue
+            shift = feedback.position - axis.config.offset
+            if abs(shift) < 0.5 / axis.config.counts_per_meter:
+                continue
+            text = (f'{axis.config.joint}: homing method {axis.config.homing_method} makes zero '
+                    f'where the slide stands: its joint frame shifts by {shift * 1e3:+.3f} mm '
+                    f'(it reads {feedback.position:.6f} m now, {axis.config.offset:.6f} m after)')
+            # The latest shift only: diagnostics show what the last homing does.
+            axis.warnings[:] = [w for w in axis.warnings
+                                if not w.startswith(f'{axis.config.joint}: homing method')]
+            axis.warnings.append(text)
+            _LOG.warning('%s', text)
+            shifts.append(text)
+        return shifts
 
     def halt(self):
         """Quick stop both axes; they hold position (where they can) until enable or recover."""

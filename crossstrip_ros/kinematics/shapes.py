@@ -21,3 +21,13 @@ def poses(points):
     points = np.asarray(points, dtype=float)
     positions = np.stack((points[:, 0], np.zeros(len(points)), points[:, 1]), axis=-1)
     return positions, quaternion_about_y(points[:, 2])
+
+
+def disc_poses(model, q1, q2):
+    """
+    Return the (x, z, phi) of the crossover disc and of the tip disc, one row each.
+
+    The crossover disc sits at arc length q2 - q2_offset, the tip disc at the end of the
+    centreline, whose length a calibrated ``length_change`` makes depend on q1.
+    """
+    return model.backbone_at(q1, q2, [q2 - model.q2_offset, float(model.centreline_length(q1))])

@@ -7,9 +7,10 @@ Backbone, tip and RViz markers from the measured joints.
 import math
 import sys
 
-from crossstrip_ros.kinematics.shapes import poses, quaternion_about_y
+from crossstrip_ros.kinematics.shapes import disc_poses, poses, quaternion_about_y
 from crossstrip_ros.nodes import qos
 from crossstrip_ros.nodes.lifecycle import run
+from crossstrip_ros.nodes.logs import after_shutdown
 from crossstrip_ros.nodes.parameters import accepted, declare_all, model_from, \
     ParameterSpec, proposed, ROBOT_PARAMETERS, settable
 from crossstrip_ros.validation import is_finite_number
@@ -164,7 +165,7 @@ class KinematicsNode(Node):
         self._sheath.header.stamp = stamp
         for point, (x, _, z) in zip(self._sheath.points, positions.tolist()):
             point.x, point.z = x, z
-        ends = self.model.backbone_at(q1, q2, [q2, self.model.length])
+        ends = disc_poses(self.model, q1, q2)
         for disc, (x, z, phi), quaternion in zip(self._discs, ends.tolist(),
                                                  quaternion_about_y(ends[:, 2]).tolist()):
             disc.header.stamp = stamp
@@ -173,7 +174,7 @@ class KinematicsNode(Node):
 
     def close(self):
         """Say that the node stops (nothing to release)."""
-        self.get_logger().info('stopped')
+        after_shutdown(self.get_logger()).info('stopped')     # rosout may be gone (a signal)
 
 
 def main(argv=None):

@@ -27,6 +27,7 @@ PARAMETERS = (
     ParameterSpec('tracker_latency', 0.02, 'from a frame to its delivery (s)', 0.0, 1.0),
     ParameterSpec('tracker_seed', -1, 'seed of the tracker noise (-1: a new one each run)', -1,
                   2 ** 31 - 1),
+    ParameterSpec('base_frame', 'crossstrip_base', 'frame of tip_measured (the robot base)'),
 )
 TOPICS = (
     'publishes  tip_measured (geometry_msgs/PointStamped): the tip as the simulated tracker '
@@ -73,7 +74,7 @@ class TrackerNode(Node):
         for stamp, (x, y, z) in self.tracker.due(now * 1e-9):
             msg = PointStamped()
             msg.header.stamp = Time(nanoseconds=round(stamp * 1e9)).to_msg()
-            msg.header.frame_id = 'crossstrip_base'
+            msg.header.frame_id = self.values['base_frame']
             msg.point.x, msg.point.y, msg.point.z = float(x), float(y), float(z)
             self.tip_measured.publish(msg)
 

@@ -14,6 +14,7 @@ import sys
 import threading
 
 from crossstrip_ros.canbus import BusError, open_bus
+from crossstrip_ros.clients.ros import split_ros_args
 from crossstrip_ros.slide_sim.device import COAST_DECELERATION
 from crossstrip_ros.slide_sim.drive import DEFAULT_EDS, SimulatedDrive
 from crossstrip_ros.slide_sim.host import DriveHost
@@ -109,8 +110,14 @@ def _read_commands(host, drives, stop):
 
 
 def main(argv=None):
-    """Run the simulated drives; return the exit status."""
-    args = build_parser().parse_args(argv)
+    """
+    Run the simulated drives; return the exit status.
+
+    ROS arguments (``--ros-args ...``, which ``ros2 launch`` appends to every Node action) are
+    accepted and ignored: slide_sim starts no ROS node.
+    """
+    ours, _ = split_ros_args(argv)
+    args = build_parser().parse_args(ours)
     logging.basicConfig(level=logging.INFO, format='[slide_sim] %(message)s')
     positions = args.positions or [0] * len(args.node_ids)
     if len(positions) != len(args.node_ids):

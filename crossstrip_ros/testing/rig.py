@@ -271,7 +271,7 @@ class Client:
     diagnostics) keep their latest messages.
     """
 
-    def __init__(self, context, name='user_stack'):
+    def __init__(self, context, name='user_stack', namespace=''):
         import rclpy
         from crossstrip_ros.nodes import qos
         from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -281,7 +281,7 @@ class Client:
         from trajectory_msgs.msg import JointTrajectory
         from visualization_msgs.msg import MarkerArray
 
-        self.node = rclpy.create_node(name, context=context)
+        self.node = rclpy.create_node(name, context=context, namespace=namespace)
         self.statuses = []
         # The streams keep their latest messages only (a soak must not grow without bound).
         self.paths, self.tips, self.markers = (deque(maxlen=100) for _ in range(3))

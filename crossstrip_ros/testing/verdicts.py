@@ -17,8 +17,15 @@ def quiet_logs():
 
     Faults the benchmarks inject make the driver and canopen report what happened (an SDO
     abort, a closed bus); through the ROS logger these are one formatted line each, and
-    canopen's own records (what our reports already say) are debug.
+    canopen's own records (what our reports already say) are debug. The nodes log warnings
+    and errors only.
     """
     from crossstrip_ros.nodes.lifecycle import route_python_logging
+    import rclpy.logging
 
     route_python_logging('bench')
+    # The tables go to stdout; the nodes' info lines (each goal, each homing) would cut them
+    # up on a terminal. Warnings and errors still show.
+    for name in ('bench', 'crossstrip_driver', 'crossstrip_kinematics', 'crossstrip_trajectory',
+                 'crossstrip_tracker'):
+        rclpy.logging.set_logger_level(name, rclpy.logging.LoggingSeverity.WARN)

@@ -308,7 +308,8 @@ class GoalExecutor:
             return self._arrived(now)
         statuses = []
         cycle = self._dither_cycle(active.index)
-        if cycle != self._dither_cycle(active.index - 1):
+        # A new dither cycle is news; a correction's approach from below is no dither.
+        if not active.iterations and cycle != self._dither_cycle(active.index - 1):
             statuses.append(self._status(active.goal, EXECUTING, active.note,
                                          dither_cycle=cycle))
         return statuses, active.set_points[active.index]
@@ -399,7 +400,7 @@ class GoalExecutor:
             return [self._end(SUCCEEDED, active.note)], None
         active.measuring, active.measure_started = True, now
         self._averager.start(now)
-        return [], None
+        return [self._status(active.goal, EXECUTING, active.note)], None
 
     def _measured(self, tip, now):
         active, settings = self._active, self.settings
@@ -485,6 +486,19 @@ class GoalExecutor:
             return 'no current joint states from the driver'
         return ''
 
+    @staticmethod
+    def _phase(active):
+        """Return what the goal does now: approaching, dithering, measuring or correcting."""
+        if active.measuring:
+            return 'measuring'
+        if active.iterations:
+            return 'correcting'
+        return 'approaching' if active.index == 0 else 'dithering'
+
+    def _dithered(self):
+        """Return the dither cycles a goal has done once its dither is over."""
+        return self.settings.dither_cycles if self.settings.dither_enabled else 0
+
     def _dither_cycle(self, index):
         # Set-point 0 is the approach; 1, 2 are cycle 1 (+A, -A), 3, 4 cycle 2, ...; the last
         # (the return to the set point) still belongs to the last cycle.
@@ -508,6 +522,11 @@ class GoalExecutor:
                 values['out_of_plane'] = active.measured[1]
             if self.settings.closed_loop:
                 values['iterations'] = active.iterations
+        if state is EXECUTING and active is not None and active.goal is goal:
+            values['phase'] = self._phase(active)
+            if dither_cycle is None:
+                dither_cycle = self._dither_cycle(active.index) if values['phase'] in (
+                    'approaching', 'dithering') else self._dithered()
         if dither_cycle is not None:
             values['dither_cycle'] = dither_cycle
         if state in (REJECTED, ABORTED, PREEMPTED, CANCELED) and not reason:
