@@ -194,6 +194,9 @@ def test_root_polishing_agrees_with_brentq(q1, q2):
         ours = inverse._bracketed_root(f, grid[i], values[i], grid[i + 1], values[i + 1])
         theirs = brentq(f, grid[i], grid[i + 1], xtol=1e-15, rtol=4 * np.finfo(float).eps)
         # Where f is flat at its root (q1 = 0.0002, q2 = 48.4 mm: the two differ by 1.2e-12,
-        # ours 3e-14 from the exact k = 0.1) Brent stops on f's rounding first: there ours
-        # must be the better root.
-        assert ours == pytest.approx(theirs, abs=1e-12) or abs(f(ours)) <= abs(f(theirs))
+        # ours 3e-14 from the exact k = 0.1) both stop on f's rounding: there ours must be a
+        # root to that rounding (f's terms are of order 1: a few eps), as good as Brent's or
+        # within the noise floor (q1 = -1.1 mm, q2 = 48.7 mm: |f| 1.3e-17 against 6e-18).
+        floor = 8.0 * np.finfo(float).eps
+        assert ours == pytest.approx(theirs, abs=1e-12) or \
+            abs(f(ours)) <= max(abs(f(theirs)), floor)

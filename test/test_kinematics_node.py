@@ -33,15 +33,24 @@ def kinematics(rig):
 
 
 def stamps(paths):
-    return [(p.header.stamp.sec, p.header.stamp.nanosec) for p in paths]
+    # The tests' own stamps (seconds since 0); the fixture's warm-up states are stamped on
+    # receipt (the wall clock) and may still come in on a busy machine.
+    return [(p.header.stamp.sec, p.header.stamp.nanosec) for p in paths
+            if p.header.stamp.sec < 1_000_000]
 
 
 def test_backbone_tip_and_markers_of_one_joint_state(kinematics):
     run = kinematics(backbone_points=21)
     client = run.client
     client.publish_joint_state(['q2', 'q1'], [0.04, 0.003], sec=7, nanosec=5)
-    assert run.until(lambda: client.paths and client.tips and client.markers)
-    path, tip, markers = client.paths[-1], client.tips[-1], client.markers[-1]
+
+    def of_ours(messages):
+        # The fixture's own joint states (stamped on receipt) may still be on the way.
+        return [m for m in messages if (m.header.stamp.sec, m.header.stamp.nanosec) == (7, 5)]
+    assert run.until(lambda: of_ours(client.paths) and of_ours(client.tips) and [
+        m for m in client.markers if of_ours(m.markers)])
+    path, tip = of_ours(client.paths)[-1], of_ours(client.tips)[-1]
+    markers = [m for m in client.markers if of_ours(m.markers)][-1]
     assert path.header.frame_id == 'crossstrip_base'
     assert (path.header.stamp.sec, path.header.stamp.nanosec) == (7, 5)
     expected = MODEL.backbone(0.003, 0.04, 21)
@@ -81,7 +90,7 @@ def test_bad_joint_states_are_ignored(kinematics):
         run.client.publish_joint_state(names, positions, sec=2)
     # In order on one topic: once the good state's path is out, the bad ones made none.
     run.client.publish_joint_state(['q1', 'q2'], [0.001, 0.03], sec=3)
-    assert run.until(lambda: run.client.paths)
+    assert run.until(lambda: stamps(run.client.paths))
     assert stamps(run.client.paths) == [(3, 0)]
 
 

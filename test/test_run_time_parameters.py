@@ -239,9 +239,12 @@ def test_a_profile_that_one_drive_does_not_take_leaves_both_as_they_were(driver)
     assert list(driver.node.values['profile_velocity']) == before
     assert [axis.config.velocity for axis in driver.master.axes] == before
     assert driver.drives[0].value(od.PROFILE_VELOCITY) == round(before[0] * 1e6)
-    new_writes = [value for index, _, value in sdo_writes(driver.recorder, 1)
-                  if index == od.PROFILE_VELOCITY][-2:]
-    assert new_writes == [15000, round(before[0] * 1e6)]      # the new, then the old again
+
+    def last_two():
+        return [value for index, _, value in sdo_writes(driver.recorder, 1)
+                if index == od.PROFILE_VELOCITY][-2:]
+    # The new, then the old again (the recorder hears the frames on a thread of its own).
+    assert driver.until(lambda: last_two() == [15000, round(before[0] * 1e6)]), last_two()
 
 
 def test_a_profile_beyond_the_drives_maximum_stops_the_driver_at_start(rig):
