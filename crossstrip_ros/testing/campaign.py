@@ -147,7 +147,18 @@ def run_row(rig, kind):
     detect = master.tripped_at - start
     assert master.fault.startswith(text), master.fault
     where, timeout = ONSETS[kind]
-    onset = master.tripped_at - where(rig, start, master.tripped_at)
+
+    def first_sign():
+        # The recorder hears the bus on a thread of its own: on a busy machine it may have the
+        # fault's first frame only after the master has tripped on it.
+        try:
+            return where(rig, start, master.tripped_at)
+        except ValueError:
+            return None
+
+    assert rig.until(lambda: first_sign() is not None, 3.0), \
+        f"the fault's first sign on the bus never reached the recorder ({kind})"
+    onset = master.tripped_at - first_sign()
     timeout = timeout(master.config)
 
     def halted():
