@@ -9,7 +9,8 @@ Closed-loop tip control against open loop, on the testbed's physical plant and i
   the dither amplitude, then q: what the node does) against straight to the corrected joints.
 
 Random goals are tips of the physical robot at random joints inside the limits that the
-model's IK also reaches. Run: PYTHONPATH=. python bench/bench_closed_loop.py [--goals 100]
+model's IK also reaches.
+Run: PYTHONPATH=. python bench/bench_closed_loop.py [--goals 100] [--quick]
 """
 
 import argparse
@@ -23,7 +24,8 @@ from crossstrip_ros.demo.experiment import run_goals, testbed_client  # noqa: E4
 from crossstrip_ros.kinematics import CrossStripModel  # noqa: E402
 from crossstrip_ros.plant import PlantParameters  # noqa: E402
 from crossstrip_ros.testing.plant_loop import PlantLoop, reachable_goals  # noqa: E402
-from crossstrip_ros.testing.verdicts import quiet_logs, verdict  # noqa: E402
+from crossstrip_ros.testing.verdicts import (add_quick_option, detail, quiet_logs,  # noqa: E402
+                                             verdict)
 from crossstrip_ros.trajectory import closed_loop, executor  # noqa: E402
 import numpy as np  # noqa: E402
 
@@ -43,8 +45,8 @@ def testbed_rows(goal_sets, seed):
                 outcomes = list(run_goals(client, testbed, goals))
                 rows[name, loop] = outcomes
                 true = np.array([o.true_error for o in outcomes])
-                print(f'  {name}, {"closed" if loop else "open"} loop: mean '
-                      f'{true.mean() * 1e3:.3f} mm, worst {true.max() * 1e3:.3f} mm', flush=True)
+                detail(f'{name}, {"closed" if loop else "open"} loop: mean '
+                       f'{true.mean() * 1e3:.3f} mm, worst {true.max() * 1e3:.3f} mm')
     return rows
 
 
@@ -76,18 +78,27 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--goals', type=int, default=100, help='random goals (default 100)')
+    add_quick_option(parser)
     args = parser.parse_args()
+    if args.quick:
+        args.goals = 2
     quiet_logs()
     print('| correction approached | plant | succeeded | corrections (mean) | true error mean '
-          '| worst |')
-    print('|---|---|---|---|---|---|')
-    for variant, name, done, count, iterations, mean, worst in approach_rows(30):
+          '| worst | target mean 0.3 mm, worst 0.5 mm |')
+    print('|---|---|---|---|---|---|---|')
+    for variant, name, done, count, iterations, mean, worst in approach_rows(
+            2 if args.quick else 30):
+        # The straight approach is the baseline the node's way is measured against.
+        shown = verdict(done == count and mean <= 0.3e-3 and worst <= 0.5e-3) \
+            if variant.startswith('from below') else '(baseline)'
         print(f'| {variant} | {name} | {done}/{count} | {iterations:.1f} | {mean * 1e3:.3f} mm '
-              f'| {worst * 1e3:.3f} mm |')
+              f'| {worst * 1e3:.3f} mm | {shown} |')
     print(flush=True)
+    paper = [tuple(float(v) for v in MODEL.tip(q1, q2))
+             for q1, q2 in configurations(PAPER_Q1, PAPER_Q2)]
     goal_sets = {
-        "paper's 35 configurations": [tuple(float(v) for v in MODEL.tip(q1, q2))
-                                      for q1, q2 in configurations(PAPER_Q1, PAPER_Q2)],
+        "paper's 35 configurations" if not args.quick else "3 of the paper's configurations":
+            paper[:3] if args.quick else paper,
         f'{args.goals} random reachable goals': reachable_goals(args.goals, seed=2015)}
     rows = testbed_rows(goal_sets, 8)
     print()
@@ -107,7 +118,7 @@ def main():
             limited = [o.reason.startswith('the correction leaves the joint limits')
                        for o in outcomes]
             within = true[~np.array(limited)] if loop else true
-            shown = ''
+            shown = ' (baseline)'
             if loop:
                 shown = ' ' + verdict(within.mean() <= 0.3e-3 and within.max() <= 0.5e-3
                                       and seconds <= 2.0 * open_time)

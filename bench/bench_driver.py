@@ -1,5 +1,5 @@
 """
-Benchmarks of the CAN driver: prints figures, asserts nothing.
+Benchmarks of the CAN driver: prints figures with their targets.
 
 - joint_command -> RPDO frame latency (median, p99): a client node publishes set-points, a bus
   recorder timestamps the RPDO frames (in-process virtual bus, simulated drives);
@@ -8,9 +8,10 @@ Benchmarks of the CAN driver: prints figures, asserts nothing.
 - CPU per axis: the driver process at 100 Hz with the drives in a separate slide_sim process on
   a loopback python-can-remote hub (so the figure is the driver's own).
 
-Run: make bench
+Run: make bench (or PYTHONPATH=. python bench/bench_driver.py [--quick])
 """
 
+import argparse
 import os
 import threading
 import time
@@ -24,7 +25,8 @@ from crossstrip_ros.driver.state import DriverState  # noqa: E402
 from crossstrip_ros.nodes import qos  # noqa: E402
 from crossstrip_ros.testing import Rig, spin_until  # noqa: E402
 from crossstrip_ros.testing.processes import driver_on_hub, Hub, start_slide_sim, stop  # noqa
-from crossstrip_ros.testing.verdicts import quiet_logs, report  # noqa: E402
+from crossstrip_ros.testing.verdicts import (add_quick_option, detail, quiet_logs,  # noqa: E402
+                                             report)
 import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
@@ -163,24 +165,32 @@ def _cpu_seconds(pid):
 
 
 def main():
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_quick_option(parser)
+    quick = parser.parse_args().quick
     quiet_logs()
-    latencies, round_trips = bench_latency_and_sdo()
+    latencies, round_trips = bench_latency_and_sdo(20 if quick else 200)
     median, p99 = percentiles(latencies)
     report(f'joint_command -> RPDO latency: median {median * 1e3:.3f} ms, p99 {p99 * 1e3:.3f} '
            f'ms ({len(latencies)} set-points)', 'median <= 1 ms', median <= 1e-3)
     median, p99 = percentiles(round_trips)
-    print(f'SDO round trip (upload 0x1000 via the SDO worker): median {median * 1e3:.3f} ms, '
-          f'p99 {p99 * 1e3:.3f} ms')
-    sustained = 0.0
-    for rate, achieved, missed in bench_state_rate():
-        print(f'state_rate {rate:6.0f} Hz: {achieved:7.1f} joint_states/s received, '
-              f'{100.0 * max(missed, 0.0):5.2f} % missed')
+    report(f'SDO round trip (upload 0x1000 via the SDO worker): median {median * 1e3:.3f} ms, '
+           f'p99 {p99 * 1e3:.3f} ms', 'median <= 1 ms', median <= 1e-3)
+    sustained, rows = 0.0, []
+    rates = (100.0, 500.0) if quick else (100.0, 200.0, 500.0, 1000.0)
+    for rate, achieved, missed in bench_state_rate(rates, 0.5 if quick else 2.0):
+        rows.append(f'state_rate {rate:6.0f} Hz: {achieved:7.1f} joint_states/s received, '
+                    f'{100.0 * max(missed, 0.0):5.2f} % missed')
         if missed < 0.01:
             sustained = max(sustained, rate)
     report(f'highest state_rate sustained with < 1 % missed: {sustained:.0f} Hz', '>= 500 Hz',
            sustained >= 500.0)
-    print(f'driver CPU per axis at 100 Hz (drives in another process): {bench_cpu():.1f} % '
-          f'of one core')
+    for row in rows:
+        detail(row)
+    cpu = bench_cpu(1.0 if quick else 5.0)
+    report(f'driver CPU per axis at 100 Hz (drives in another process): {cpu:.1f} % of one core',
+           '<= 15 %', cpu <= 15.0)
 
 
 if __name__ == '__main__':

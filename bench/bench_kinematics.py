@@ -6,7 +6,7 @@ Benchmarks of the kinematic model: prints figures with their targets, asserts no
   10 000 reachable goals, against a baseline solved in the same process on the same goals:
   scipy.optimize.least_squares, bounded, multi-start from 4 seeds, with our analytic Jacobian.
 
-Run: make bench
+Run: make bench (or PYTHONPATH=. python bench/bench_kinematics.py [--quick])
 """
 
 import argparse
@@ -14,7 +14,7 @@ import math
 import time
 
 from crossstrip_ros.kinematics import CrossStripModel, REACHED_TOLERANCE
-from crossstrip_ros.testing.verdicts import report
+from crossstrip_ros.testing.verdicts import add_quick_option, detail, report
 import numpy as np
 from scipy.optimize import least_squares
 
@@ -75,13 +75,17 @@ def main():
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--goals', type=int, default=10_000)
     parser.add_argument('--seed', type=int, default=2015)
+    add_quick_option(parser)
     args = parser.parse_args()
+    if args.quick:
+        args.goals = 200
+    batch, repeats = (10_000, 2) if args.quick else (1_000_000, 5)
     rng = np.random.default_rng(args.seed)
     model = CrossStripModel()
 
-    rate = bench_forward(model, rng)
-    report(f'forward kinematics: {rate:.3g} tip evaluations/s (batch of 1e6, best of 5)',
-           '>= 5e6 /s', rate >= 5e6)
+    rate = bench_forward(model, rng, batch, repeats)
+    report(f'forward kinematics: {rate:.3g} tip evaluations/s (batch of {batch:.0e}, best of '
+           f'{repeats})', '>= 5e6 /s', rate >= 5e6)
 
     q1 = rng.uniform(*Q1_LIMITS, args.goals)
     q2 = rng.uniform(*Q2_LIMITS, args.goals)
@@ -93,10 +97,10 @@ def main():
            f'worst tip error {ours_e.max():.2e} m', 'median <= 100 us, success 100 %',
            np.median(ours_t) <= 100e-6 and ours_ok == args.goals)
     base_t, base_e, base_ok = solve_baseline(model, goals)
-    print(f'inverse kinematics, baseline (least_squares, 4 seeds), same goals: '
-          f'median {np.median(base_t) * 1e6:.1f} us, p99 {np.percentile(base_t, 99) * 1e6:.1f} us'
-          f' per goal; success {100.0 * base_ok / args.goals:.2f} %; '
-          f'worst tip error {base_e.max():.2e} m')
+    detail(f'baseline (least_squares, 4 seeds), same goals: '
+           f'median {np.median(base_t) * 1e6:.1f} us, p99 {np.percentile(base_t, 99) * 1e6:.1f} '
+           f'us per goal; success {100.0 * base_ok / args.goals:.2f} %; '
+           f'worst tip error {base_e.max():.2e} m')
     ratio = np.median(base_t) / np.median(ours_t)
     report(f'speed ratio baseline/ours: {ratio:.1f}x (median), '
            f'{base_t.sum() / ours_t.sum():.1f}x (total time)', '>= 20x', ratio >= 20.0)

@@ -13,7 +13,8 @@ For each load (0, 1, 2 and 4 busy processes by default):
   its supervision timeout + 50 ms.
 
 Prints markdown tables with PASS/MISS against the targets (0 false trips with 2 busy processes;
-detection within timeout + 50 ms). Run: python bench/bench_load.py [--goals 50] [--loads 0 2]
+detection within timeout + 50 ms).
+Run: python bench/bench_load.py [--goals 50] [--loads 0 2] [--quick]
 """
 
 import argparse
@@ -36,7 +37,8 @@ from crossstrip_ros.testing import call, campaign, Client, FAST_MOTION, Recorder
 from crossstrip_ros.testing.processes import driver_on_hub, Hub, ros_args, start_node, \
     start_slide_sim, stop  # noqa: E402
 from crossstrip_ros.testing.rig import TIGHT_SUPERVISION  # noqa: E402
-from crossstrip_ros.testing.verdicts import quiet_logs, verdict  # noqa: E402
+from crossstrip_ros.testing.verdicts import (add_quick_option, detail, quiet_logs,  # noqa: E402
+                                             verdict)
 import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
@@ -138,9 +140,9 @@ def _ready(executor, client):
             return
 
 
-def campaign_rows():
+def campaign_rows(kinds):
     rows = []
-    for kind in campaign.KINDS:
+    for kind in kinds:
         rig = Rig(f'load-faults-{uuid.uuid4().hex[:8]}', 'system',
                   parameters=TIGHT_SUPERVISION).ready(30.0)
         try:
@@ -156,7 +158,11 @@ def main():
     parser.add_argument('--goals', type=int, default=50, help='goals per set-up and load')
     parser.add_argument('--loads', type=int, nargs='+', default=[0, 1, 2, 4],
                         help='numbers of busy processes')
+    add_quick_option(parser)
     args = parser.parse_args()
+    kinds = list(campaign.KINDS)
+    if args.quick:
+        args.goals, args.loads, kinds = 2, [0], kinds[:2]
     quiet_logs()
     # A SIGTERM (a killed job) unwinds like Ctrl-C so that the busy processes are killed too.
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(1))
@@ -169,12 +175,12 @@ def main():
                                                            separate_goals)):
                 trips, failed, gap, cycle = run(goals)
                 trip_rows.append((name, load, len(goals), trips, failed, gap, cycle))
-                print(f'  {name}, {load} busy: {len(trips)} false trips, {failed} failed goals '
-                      f'of {len(goals)}; heartbeat gap {gap * 1e3:.0f} ms, cycle gap '
-                      f'{cycle * 1e3:.0f} ms', flush=True)
+                detail(f'{name}, {load} busy: {len(trips)} false trips, {failed} failed goals '
+                       f'of {len(goals)}; heartbeat gap {gap * 1e3:.0f} ms, cycle gap '
+                       f'{cycle * 1e3:.0f} ms')
                 for trip in trips:
-                    print(f'    trip: {trip}', flush=True)
-            fault_rows[load] = campaign_rows()
+                    detail(f'  trip: {trip}')
+            fault_rows[load] = campaign_rows(kinds)
         finally:
             for hog in hogs:
                 hog.kill()
@@ -193,7 +199,7 @@ def main():
     print('| fault (testbed, mid-goal) | timeout | ' + ' | '.join(
         f'detected, {load} busy' for load in loads) + ' | target timeout + 50 ms |')
     print('|---|---|' + '---|' * len(loads) + '---|')
-    for index, kind in enumerate(campaign.KINDS):
+    for index, kind in enumerate(kinds):
         rows = [fault_rows[load][index] for load in loads]
         timeout = rows[0].timeout
         shown = verdict(all(r.onset <= r.timeout + 0.05 for r in rows))

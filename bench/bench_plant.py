@@ -11,7 +11,7 @@ The physical plant and its tracker: their cost, the dither study, and the calibr
 - the calibrate run on the paper's grid: its time at the demo's and at the driver's default
   motion, and the calibrated open-loop in-plane error of random goals against the nominal.
 
-Run: PYTHONPATH=. python bench/bench_plant.py [--quick]
+Run: PYTHONPATH=. python bench/bench_plant.py [--no-dither-study] [--quick]
 """
 
 import argparse
@@ -33,7 +33,8 @@ from crossstrip_ros.kinematics import CrossStripModel  # noqa: E402
 from crossstrip_ros.nodes.parameters import model_from  # noqa: E402
 from crossstrip_ros.plant import IdealRobot, PhysicalRobot  # noqa: E402
 from crossstrip_ros.testing import Rig  # noqa: E402
-from crossstrip_ros.testing.verdicts import quiet_logs, verdict  # noqa: E402
+from crossstrip_ros.testing.verdicts import (add_quick_option, detail, quiet_logs,  # noqa: E402
+                                             report, verdict)
 import numpy as np  # noqa: E402
 import yaml  # noqa: E402
 
@@ -137,23 +138,26 @@ def calibrate_run(parameters, seed, goals):
 def main():
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument('--quick', action='store_true', help='skip the dither study')
+    parser.add_argument('--no-dither-study', action='store_true', help='skip the dither study')
+    add_quick_option(parser)
     args = parser.parse_args()
     quiet_logs()
     rows = list(plant_cost())
-    print('| plant | update per slide tick | tip |')
-    print('|---|---|---|')
-    for name, update, tip in rows:
-        print(f'| {name} | {update * 1e6:.1f} us | {tip * 1e6:.1f} us |')
-    print(f'physical / ideal: update x{rows[1][1] / rows[0][1]:.1f}, tip '
-          f'x{rows[1][2] / rows[0][2]:.1f}')
-    print()
-    cpu = testbed_cpu(20.0)
-    print('| testbed while joint moves run | CPU (cores) |')
-    print('|---|---|')
+    ideal, physical = rows
+    # The drives tick at 2 kHz: a plant update must stay a small part of that 500 us.
+    report(f'physical robot: {physical[1] * 1e6:.1f} us per slide update, tip '
+           f'{physical[2] * 1e6:.1f} us', 'update <= 50 us', physical[1] <= 50e-6)
+    detail(f'ideal model: {ideal[1] * 1e6:.1f} us per slide update, tip {ideal[2] * 1e6:.1f} us; '
+           f'physical / ideal: update x{physical[1] / ideal[1]:.1f}, tip '
+           f'x{physical[2] / ideal[2]:.1f}')
+    cpu = testbed_cpu(2.0 if args.quick else 20.0)
+    ratio = cpu[2][1] / cpu[0][1]
+    report(f'testbed CPU while joint moves run, tracker and physical robot / no tracker: '
+           f'x{ratio:.2f}', '<= 1.5', ratio <= 1.5)
     for name, load in cpu:
-        print(f'| {name} | {load:.2f} |')
-    print(f'tracker and physical robot / no tracker: x{cpu[2][1] / cpu[0][1]:.2f}')
+        detail(f'{name}: {load:.2f} cores')
+    if args.quick:
+        return
     print()
     rng = np.random.default_rng(5)
     goals = [tuple(MODEL.tip(rng.uniform(-0.0035, 0.0035), rng.uniform(0.023, 0.047)))
@@ -170,20 +174,22 @@ def main():
               f'{errors["calibrated"].mean() * 1e3:.2f} mm, worst '
               f'{errors["calibrated"].max() * 1e3:.2f} mm (target mean 1.0 mm: '
               f'{verdict(errors["calibrated"].mean() <= 1e-3)}) |', flush=True)
-    if args.quick:
+    if args.no_dither_study:
         return
     print()
     results = dither_study(2015)
     print('| dither | approach | mean tip error | worst | repeatability over the three '
-          'approaches: mean | worst |')
-    print('|---|---|---|---|---|---|')
+          'approaches: mean | worst | target: the dither repeats better |')
+    print('|---|---|---|---|---|---|---|')
+    with_dither, without = spread(results, True), spread(results, False)
     for dither in (True, False):
         mean_spread, worst_spread = spread(results, dither)
+        shown = verdict(with_dither[0] < without[0]) if dither else '(baseline)'
         for name in ('from the previous', 'from below', 'from above'):
             errors = results[dither, name][1]
             print(f'| {"+/-1 mm x 5" if dither else "none"} | {name} | '
                   f'{errors.mean() * 1e3:.2f} mm | {errors.max() * 1e3:.2f} mm | '
-                  f'{mean_spread * 1e3:.2f} mm | {worst_spread * 1e3:.2f} mm |')
+                  f'{mean_spread * 1e3:.2f} mm | {worst_spread * 1e3:.2f} mm | {shown} |')
 
 
 if __name__ == '__main__':

@@ -6,9 +6,11 @@ on a loopback hub, on the driver's defaults (10 mm/s, profile deceleration 0.1 m
 stop deceleration 0.5 m/s^2). For each path: the time from the request to standstill and the
 distance q2 travelled after it, beside what its ramp alone takes (v / a, v^2 / 2a); the
 target is the ramp plus 0.15 s at cruise speed, and no power stage cut under a moving slide.
-The same paths as test/test_stops.py (which asserts the behaviour). Run: make bench
+The same paths as test/test_stops.py (which asserts the behaviour).
+Run: make bench (or PYTHONPATH=. python bench/bench_stops.py [--quick])
 """
 
+import argparse
 import os
 import random
 import signal
@@ -20,7 +22,7 @@ os.environ.setdefault('ROS_DOMAIN_ID', str(random.randint(1, 100)))
 from crossstrip_ros.testing.processes import command, Hub  # noqa: E402
 from crossstrip_ros.testing.stop_lab import allowed, CRUISE, LATENCY, \
     PROFILE_DECELERATION, QUICK_STOP_DECELERATION, StopLab  # noqa: E402
-from crossstrip_ros.testing.verdicts import verdict  # noqa: E402
+from crossstrip_ros.testing.verdicts import add_quick_option, Table, verdict  # noqa: E402
 
 
 def _trigger(name):
@@ -86,18 +88,24 @@ PATHS = [
     ('SIGTERM', QUICK_STOP_DECELERATION, _signal(signal.SIGTERM), _restart, False),
     ('SIGINT', QUICK_STOP_DECELERATION, _signal(signal.SIGINT), _restart, False),
 ]
+QUICK_PATHS = ('cancel of a tip goal', 'halt')     # --quick: a ramp of each kind
 
 
 def main():
-    print('| stop path (mid-move at 10 mm/s) | ramp | request to standstill (signals: to the '
-          'exit) | ramp time | distance after the request | ramp distance | target (ramp + '
-          '0.15 s) | power cuts |')
-    print('|---|---|---|---|---|---|---|---|')
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_quick_option(parser)
+    quick = parser.parse_args().quick
+    table = Table('stop path (mid-move at 10 mm/s)', 'ramp',
+                  'request to standstill (signals: to the exit)', 'ramp time',
+                  'distance after the request', 'ramp distance', 'target (ramp + 0.15 s)',
+                  'power cuts')
+    paths = [path for path in PATHS if path[0] in QUICK_PATHS] if quick else PATHS
     with Hub() as hub:
         lab = StopLab(hub)
         try:
             lab.ready()
-            for name, deceleration, request, after, goal in PATHS:
+            for name, deceleration, request, after, goal in paths:
                 lab.ready()
                 lab.at_rest()
                 cuts_before = len(lab.power_cuts())
@@ -120,15 +128,15 @@ def main():
                     else 'quick stop'
                 ok = distance <= allowed(deceleration) and cuts == 0 and (
                     after is _restart or seconds <= CRUISE / deceleration + LATENCY + 0.1)
-                print(f'| {name} | {ramp} {deceleration} m/s² | {seconds * 1e3:.0f} ms | '
-                      f'{CRUISE / deceleration * 1e3:.0f} ms | {distance * 1e3:.3f} mm | '
-                      f'{CRUISE ** 2 / (2 * deceleration) * 1e3:.3f} mm | '
-                      f'{allowed(deceleration) * 1e3:.2f} mm: {verdict(ok)} | {cuts} |',
-                      flush=True)
+                table.add(name, f'{ramp} {deceleration} m/s²', f'{seconds * 1e3:.0f} ms',
+                          f'{CRUISE / deceleration * 1e3:.0f} ms', f'{distance * 1e3:.3f} mm',
+                          f'{CRUISE ** 2 / (2 * deceleration) * 1e3:.3f} mm',
+                          f'{allowed(deceleration) * 1e3:.2f} mm: {verdict(ok)}', cuts)
                 if after is not None:
                     after(lab)
         finally:
             lab.close()
+    table.print()
 
 
 if __name__ == '__main__':

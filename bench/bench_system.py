@@ -1,5 +1,5 @@
 """
-Benchmarks of the whole system on the testbed: prints figures, asserts nothing.
+Benchmarks of the whole system on the testbed: prints figures with their targets.
 
 - goal completion time / ideal motion time: tip goals (with the 5-cycle dither) against the
   time the same moves take on the trapezoidal profile at the configured velocity and
@@ -10,22 +10,25 @@ Benchmarks of the whole system on the testbed: prints figures, asserts nothing.
 - the highest backbone rate the kinematics node sustains: joint states published at rising
   rates, backbones counted.
 
-Run: make bench
+Run: make bench (or PYTHONPATH=. python bench/bench_system.py [--quick])
 """
 
+import argparse
+from contextlib import ExitStack
 import os
-import threading
 import time
 
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 import canopen  # noqa: E402
+from crossstrip_ros.clients import spinning  # noqa: E402
 from crossstrip_ros.demo.testbed import Testbed  # noqa: E402
 from crossstrip_ros.driver.state import DriverState  # noqa: E402
 from crossstrip_ros.kinematics import CrossStripModel  # noqa: E402
 from crossstrip_ros.nodes.kinematics_node import KinematicsNode  # noqa: E402
 from crossstrip_ros.slide_sim.motion import trapezoid_time  # noqa: E402
-from crossstrip_ros.testing.verdicts import quiet_logs, report  # noqa: E402
+from crossstrip_ros.testing.verdicts import (add_quick_option, detail, quiet_logs,  # noqa: E402
+                                             report)
 from crossstrip_ros.trajectory.dither import plan_dither  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticStatus  # noqa: E402
 from geometry_msgs.msg import PointStamped  # noqa: E402
@@ -70,8 +73,8 @@ def bench_goals(goals=8, seed=2015):
     executor = SingleThreadedExecutor(context=context)
     for node in testbed.nodes + [client]:
         executor.add_node(node)
-    spin = threading.Thread(target=executor.spin, daemon=True)
-    spin.start()
+    spin = ExitStack()
+    spin.enter_context(spinning(executor))
     rng = np.random.default_rng(seed)
     ratios, actual_total, ideal_total = [], 0.0, 0.0
     try:
@@ -103,8 +106,8 @@ def bench_goals(goals=8, seed=2015):
             actual_total += actual
             ideal_total += ideal
     finally:
+        spin.close()
         executor.shutdown()
-        spin.join(5.0)
         testbed.close()
         for node in testbed.nodes + [client]:
             node.destroy_node()
@@ -114,17 +117,19 @@ def bench_goals(goals=8, seed=2015):
 
 def spin_apart(context, *nodes):
     """Spin each node on its own executor and thread; return a function that stops them."""
-    executors = [SingleThreadedExecutor(context=context) for _ in nodes]
-    threads = []
-    for executor, node in zip(executors, nodes):
-        executor.add_node(node)
-        threads.append(threading.Thread(target=executor.spin, daemon=True))
-        threads[-1].start()
+    stack = ExitStack()
+    executors = []
+    for node in nodes:
+        executors.append(SingleThreadedExecutor(context=context))
+        executors[-1].add_node(node)
+        stack.enter_context(spinning(executors[-1]))
 
     def stop():
-        for executor, thread in zip(executors, threads):
+        # Threads first, then the executors: shutting an executor down while it spins races
+        # its guard condition's destruction (InvalidHandle in the spinning thread).
+        stack.close()
+        for executor in executors:
             executor.shutdown()
-            thread.join(5.0)
     return stop
 
 
@@ -194,28 +199,37 @@ def bench_backbone_rate(rates=(100, 500, 1000, 2000), seconds=2.0):
 
 
 def main():
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_quick_option(parser)
+    quick = parser.parse_args().quick
     quiet_logs()
-    ratios, actual, ideal, latencies = bench_goals()
+    ratios, actual, ideal, latencies = bench_goals(2 if quick else 8)
     report(f'goal completion / ideal motion time: {actual / ideal:.3f} overall '
            f'({actual:.1f} s for {ideal:.1f} s of moves; per goal '
            f'{min(ratios):.3f} ... {max(ratios):.3f}), {len(ratios)} goals with the dither',
            '<= 1.10', actual / ideal <= 1.10)
     median, p99 = np.median(latencies), np.percentile(latencies, 99)
-    print(f'joint_states -> backbone latency in the testbed (one executor for all three nodes): '
-          f'median {median * 1e3:.3f} ms, p99 {p99 * 1e3:.3f} ms')
-    alone = bench_node_latency()
+    report(f'joint_states -> backbone latency in the testbed (one executor for all three '
+           f'nodes): median {median * 1e3:.3f} ms, p99 {p99 * 1e3:.3f} ms', 'median <= 5 ms',
+           median <= 5e-3)
+    alone = bench_node_latency(seconds=1.0 if quick else 3.0)
     median, p99 = np.median(alone), np.percentile(alone, 99)
     report(f'joint_states -> backbone latency, kinematics node on its own executor: median '
            f'{median * 1e3:.3f} ms, p99 {p99 * 1e3:.3f} ms ({len(alone)} at 100 Hz)',
            'median <= 2 ms', median <= 2e-3)
-    sustained = 0
-    for rate, sent, received in bench_backbone_rate():
-        print(f'joint_states at {rate:5d} Hz (sent {sent:7.1f}/s): {received:7.1f} backbones/s '
-              f'({100.0 * received / sent:.1f} % of those sent)')
+    sustained, rows = 0, []
+    rates = (100, 500) if quick else (100, 500, 1000, 2000)
+    for rate, sent, received in bench_backbone_rate(rates, 0.5 if quick else 2.0):
+        rows.append(f'joint_states at {rate:5d} Hz (sent {sent:7.1f}/s): {received:7.1f} '
+                    f'backbones/s ({100.0 * received / sent:.1f} % of those sent)')
         if received >= 0.99 * sent:
             sustained = max(sustained, received)
-    print(f'highest backbone rate sustained (>= 99 % of the joint states sent): '
-          f'{sustained:.0f} Hz')
+    # Twice the default joint_states rate (100 Hz): the node keeps up with a faster driver.
+    report(f'highest backbone rate sustained (>= 99 % of the joint states sent): '
+           f'{sustained:.0f} Hz', '>= 200 Hz', sustained >= 200)
+    for row in rows:
+        detail(row)
 
 
 if __name__ == '__main__':

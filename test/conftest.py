@@ -2,6 +2,7 @@
 
 import faulthandler
 import os
+from pathlib import Path
 import random
 
 # Before anything imports rclpy: Fast DDS must never discover beyond loopback, and parallel
@@ -9,12 +10,15 @@ import random
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ['ROS_DOMAIN_ID'] = str(random.SystemRandom().randint(1, 100))
 
+import subprocess  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 import uuid  # noqa: E402
 
 import canopen  # noqa: E402
 import pytest  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
 
 # Every disconnect waits up to one notifier cycle; keep it short in tests.
 canopen.Network.NOTIFIER_CYCLE = 0.02
@@ -78,6 +82,18 @@ def rig(channel):
     yield make
     for each in reversed(made):
         each.close()
+
+
+@pytest.fixture(scope='session')
+def colcon_install(tmp_path_factory):
+    """Build the package with colcon into a fresh tree, once per run; return its install/."""
+    base = tmp_path_factory.mktemp('colcon')
+    colcon = Path(sys.executable).with_name('colcon')
+    subprocess.run(
+        [str(colcon), '--log-base', str(base / 'log'), 'build', '--base-paths', str(ROOT),
+         '--build-base', str(base / 'build'), '--install-base', str(base / 'install')],
+        check=True, cwd=base, capture_output=True, text=True, timeout=300)
+    return base / 'install'
 
 
 @pytest.fixture

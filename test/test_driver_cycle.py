@@ -79,18 +79,23 @@ def test_the_cycle_runs_at_its_period_on_its_own_thread_and_stops():
 def test_the_heartbeat_is_withheld_while_the_cycle_stalls_and_sent_again_after(caplog):
     network = Network()
     reasons = iter(['', 'the control cycle has not run for 0.200 s (limit 0.05 s)',
-                    'the control cycle has not run for 0.220 s (limit 0.05 s)', '', ''])
+                    'the control cycle has not run for 0.220 s (limit 0.05 s)', '', '',
+                    'the control cycle has not run for 0.060 s (limit 0.05 s)', ''])
     sender = PeriodicSender(network, 0x77F, b'\x05', 0.02, 'heartbeat',
                             withhold=lambda: next(reasons))
     with caplog.at_level(logging.WARNING, logger='crossstrip_ros.driver.heartbeat'):
-        for _ in range(5):
+        for _ in range(7):
             sender._send_one()
-    assert network.sent == [(0x77F, b'\x05')] * 3          # the 1st, 4th and 5th
-    assert sender.withheld == 2 and sender.withholding == ''
-    lines = [record.getMessage() for record in caplog.records]
-    assert lines == ['heartbeat withheld: the control cycle has not run for 0.200 s (limit '
-                     '0.05 s); the drives fault within their consumer time',
-                     'heartbeat sent again after 2 withheld frames']
+    assert network.sent == [(0x77F, b'\x05')] * 4          # the 1st, 4th, 5th and 7th
+    assert sender.withheld == 3 and sender.withholding == ''
+    lines = [(record.levelname, record.getMessage()) for record in caplog.records]
+    then = 'the drives fault if it lasts their consumer time'
+    assert lines == [('WARNING', 'heartbeat withheld: the control cycle has not run for 0.200 s '
+                                 f'(limit 0.05 s); {then}'),
+                     ('WARNING', 'heartbeat sent again after 2 withheld frames'),
+                     ('WARNING', 'heartbeat withheld: the control cycle has not run for 0.060 s '
+                                 f'(limit 0.05 s); {then}'),
+                     ('WARNING', 'heartbeat sent again after 1 withheld frames')]
 
 
 def test_a_stalled_cycle_stops_the_heartbeat_and_the_drives_fault(rig):

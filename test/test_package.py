@@ -30,23 +30,18 @@ def test_package_xml_is_format_3_and_parses():
 
 
 @pytest.fixture(scope='module')
-def installed(tmp_path_factory):
-    """Build the package with colcon into a fresh tree; return (prefix, environment)."""
-    base = tmp_path_factory.mktemp('colcon')
-    colcon = Path(sys.executable).with_name('colcon')
-    subprocess.run(
-        [str(colcon), '--log-base', str(base / 'log'), 'build', '--base-paths', str(ROOT),
-         '--build-base', str(base / 'build'), '--install-base', str(base / 'install')],
-        check=True, cwd=base, capture_output=True, text=True, timeout=300)
+def installed(colcon_install):
+    """Return (prefix, environment) of the package built into a fresh tree (conftest)."""
     env = dict(os.environ)
     # What `source install/setup.bash` does for this one package.
-    env['AMENT_PREFIX_PATH'] = str(base / 'install' / 'crossstrip_ros')
-    site = next((base / 'install').glob('crossstrip_ros/lib/python*/site-packages'))
+    env['AMENT_PREFIX_PATH'] = str(colcon_install / 'crossstrip_ros')
+    site = next(colcon_install.glob('crossstrip_ros/lib/python*/site-packages'))
     env['PYTHONPATH'] = str(site)
     prefix = subprocess.run(
         [sys.executable, '-c', 'from ament_index_python.packages import get_package_prefix; '
                                'print(get_package_prefix("crossstrip_ros"))'],
-        check=True, env=env, capture_output=True, text=True, cwd=base).stdout.strip()
+        check=True, env=env, capture_output=True, text=True,
+        cwd=colcon_install).stdout.strip()
     return Path(prefix), env
 
 

@@ -42,6 +42,7 @@ class PeriodicSender:
         self.crashed = ''              # why the thread ended, if it ended by itself
         self.withhold = withhold
         self.withheld = 0              # frames not sent because withhold() said why
+        self._withheld_now = 0         # ... in the present stall
         self.withholding = ''          # why frames are being withheld now ('' when sent)
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name=f'{name}-sender', daemon=True)
@@ -85,14 +86,19 @@ class PeriodicSender:
         why = self.withhold() if self.withhold is not None else ''
         if why:
             self.withheld += 1
+            self._withheld_now += 1
             if not self.withholding:
-                _LOG.error('%s withheld: %s; the drives fault within their consumer time',
-                           self.name, why)
+                # A warning: a frame or two withheld is within the drives' consumer time; if
+                # it lasts longer they fault, and that fault is reported as an error.
+                _LOG.warning('%s withheld: %s; the drives fault if it lasts their consumer '
+                             'time', self.name, why)
             self.withholding = why
             return
         if self.withholding:
-            _LOG.warning('%s sent again after %d withheld frames', self.name, self.withheld)
+            _LOG.warning('%s sent again after %d withheld frames', self.name,
+                         self._withheld_now)
             self.withholding = ''
+            self._withheld_now = 0
         try:
             self.network.send_message(self.can_id, self.data)
         except Exception as error:        # noqa: B902 - any interface's send error is counted
