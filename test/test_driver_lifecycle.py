@@ -292,3 +292,34 @@ def test_a_value_error_after_start_up_is_a_failure_exit_1_not_a_bad_parameter():
     assert 'ValueError: a bug after start-up' in done.stderr
     assert 'Traceback' in done.stderr                   # a bug shows where it is
     assert '[failing] error:' not in done.stderr        # not reported as a bad parameter
+
+
+def test_before_autostart_configures_the_driver_says_it_is_starting(context, channel):
+    # A goal or a client that comes while autostart has yet to configure hears that the driver
+    # is on its way, not that someone must configure it. The driver node is never spun here,
+    # so its autostart never runs; its control cycle publishes its state all the same.
+    from crossstrip_ros.nodes import qos
+    from crossstrip_ros.nodes.driver_node import DriverNode
+    from crossstrip_ros.testing import spin_until
+    from diagnostic_msgs.msg import DiagnosticStatus
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+
+    driver = DriverNode(context=context, parameter_overrides=[
+        Parameter('can_interface', value='virtual'), Parameter('can_channel', value=channel)])
+    client = rclpy.create_node('starting_client', context=context)
+    states = []
+    client.create_subscription(DiagnosticStatus, 'driver_state', states.append,
+                               qos.DRIVER_STATE)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(client)
+    try:
+        assert spin_until(executor, lambda: states, 10.0)
+        assert (states[-1].message, values(states[-1])['reason']) == \
+            ('starting', 'starting: configuring (autostart)')
+    finally:
+        executor.shutdown()
+        client.destroy_node()
+        driver.close()
+        driver.destroy_node()

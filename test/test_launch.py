@@ -1,13 +1,17 @@
 """
-The launch file, checked statically (launch and launch_ros do not install from PyPI).
+The launch file (launch and launch_ros do not install from PyPI): statically, and as it runs.
 
 It must parse, name only executables the package installs, hand every node the params file,
-and switch between the hardware set-up, the simulated drives as processes and the testbed.
+and switch between the hardware set-up, the simulated drives as processes and the testbed; the
+``sim:=true`` set-up, each process started with the command line launch_ros gives it, reaches
+a goal.
 """
 
 import ast
 from pathlib import Path
 import re
+
+import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 LAUNCH = ROOT / 'launch' / 'crossstrip.launch.py'
@@ -93,3 +97,93 @@ def test_slide_sim_accepts_the_ros_arguments_launch_appends():
     assert 'unrecognized arguments' not in done.stderr
     assert done.returncode == 1 and "cannot open CAN interface 'socketcan'" in done.stderr, \
         done.stderr
+
+
+def launch_commands(prefix, values, conditions):
+    """
+    Return the command lines launch_ros would run for the Node actions under ``conditions``.
+
+    launch_ros runs ``<prefix>/lib/<package>/<executable> <arguments> --ros-args -r
+    __node:=<name> -r __ns:=<namespace> --params-file <file> ...`` (a dict of parameters goes
+    in a file of its own; here as ``-p``). ``values`` gives what each name in the launch file
+    evaluates to.
+    """
+    tree = ast.parse(LAUNCH.read_text())
+    commands = []
+    for node in calls(tree, 'Node'):
+        condition = keyword(node, 'condition')
+        if getattr(condition, 'id', None) not in conditions:
+            continue
+        command = [str(prefix / 'lib' / 'crossstrip_ros' / keyword(node, 'executable').value)]
+        arguments = keyword(node, 'arguments')
+        for element in arguments.elts if arguments is not None else []:
+            command.append(element.value if isinstance(element, ast.Constant)
+                           else values[element.id])
+        command.append('--ros-args')
+        if keyword(node, 'name') is not None:
+            command += ['-r', f'__node:={keyword(node, "name").value}']
+        if keyword(node, 'namespace') is not None:
+            command += ['-r', f'__ns:=/{values[keyword(node, "namespace").id]}']
+        parameters = keyword(node, 'parameters')
+        for element in parameters.elts if parameters is not None else []:
+            if isinstance(element, ast.Name) and element.id == 'params_file':
+                command += ['--params-file', values['params_file']]
+            else:
+                given = values[element.id] if isinstance(element, ast.Name) else {
+                    k.value: values[v.id] for k, v in zip(element.keys, element.values)
+                    if isinstance(v, ast.Name)} | {
+                    k.value: v.value for k, v in zip(element.keys, element.values)
+                    if isinstance(v, ast.Constant)}
+                for name, value in given.items():
+                    command += ['-p', f'{name}:={value}']
+        commands.append(command)
+    return commands
+
+
+@pytest.mark.slow
+def test_sim_set_up_runs_as_launch_starts_it_and_reaches_a_goal(colcon_install, tmp_path):
+    # What `ros2 launch crossstrip_ros crossstrip.launch.py sim:=true namespace:=sim_robot
+    # frame_prefix:=sim_robot/` starts, each process with launch_ros' command line.
+    import os
+    import subprocess
+    import time
+    from crossstrip_ros.testing.processes import Hub, stop
+    env = dict(os.environ, AMENT_PREFIX_PATH=str(colcon_install / 'crossstrip_ros'),
+               PYTHONPATH=str(next(colcon_install.glob(
+                   'crossstrip_ros/lib/python*/site-packages'))),
+               RCUTILS_COLORIZED_OUTPUT='0')
+    prefix = colcon_install / 'crossstrip_ros'
+    processes, logs = [], []
+    with Hub() as hub:
+        values = {'hub_url': hub.url, 'namespace': 'sim_robot',
+                  'frames': {'base_frame': 'sim_robot/crossstrip_base'},
+                  'params_file': str(prefix / 'share' / 'crossstrip_ros' / 'config' /
+                                     'crossstrip.yaml')}
+        commands = launch_commands(prefix, values, {'simulated', 'not_testbed'})
+        assert sorted(Path(c[0]).name for c in commands) == ['driver', 'kinematics',
+                                                             'slide_sim', 'trajectory']
+        try:
+            for number, command in enumerate(commands):
+                logs.append(tmp_path / f'{number}-{Path(command[0]).name}.log')
+                with open(logs[-1], 'w') as log:
+                    processes.append(subprocess.Popen(command, env=env, cwd=tmp_path,
+                                                      stdout=log, stderr=subprocess.STDOUT))
+            # As a user does: goals once the driver says it is ready for motion.
+            driver_log = next(log for log in logs if log.name.endswith('-driver.log'))
+            deadline = time.monotonic() + 90.0
+            while 'activate: ready' not in driver_log.read_text():
+                assert time.monotonic() < deadline, [log.read_text() for log in logs]
+                time.sleep(0.1)
+            done = subprocess.run(
+                [str(prefix / 'lib' / 'crossstrip_ros' / 'send_goal'), '0.015', '0.076',
+                 '--frame', 'sim_robot/crossstrip_base', '--ros-args', '-r', '__ns:=/sim_robot'],
+                env=env, cwd=tmp_path, capture_output=True, text=True, timeout=180)
+            running = [p.poll() is None for p in processes]
+        finally:
+            for process in processes:
+                stop(process)
+    errors = [log.read_text() for log in logs]
+    assert 'unrecognized arguments' not in ''.join(errors)
+    assert all(running), errors
+    assert done.returncode == 0 and 'succeeded' in done.stdout, (done.stdout, done.stderr,
+                                                                 errors)

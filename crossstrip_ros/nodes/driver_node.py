@@ -862,6 +862,8 @@ class DriverNode(LifecycleNode):
         """Return the DriverState and its reason, the node's lifecycle state counted in."""
         refusal = self._refusal()
         if self.master is None:
+            if not self._started.is_set():         # autostart is about to configure
+                return DriverState.STARTING, 'starting: configuring (autostart)'
             return DriverState.STOPPED, refusal
         state = self.master.state
         if refusal and state not in (DriverState.STARTING, DriverState.FAULT):
