@@ -138,6 +138,6 @@ def test_a_stalled_cycle_stops_the_heartbeat_and_the_drives_fault(rig):
 @pytest.mark.parametrize('rate, period, stall', [(100.0, 0.02, 0.05), (1000.0, 0.02, 0.04),
                                                  (2.0, 0.02, 2.5)])
 def test_the_stall_limit_is_five_cycles_or_two_heartbeats(rate, period, stall):
-    from crossstrip_ros.nodes.driver_node import cycle_stall_timeout
+    from crossstrip_ros.nodes.driver_parameters import cycle_stall_timeout
     assert cycle_stall_timeout({'state_rate': rate, 'heartbeat_period': period}) == \
         pytest.approx(stall)
