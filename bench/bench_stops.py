@@ -19,10 +19,11 @@ import time
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 os.environ.setdefault('ROS_DOMAIN_ID', str(random.randint(1, 100)))
 
-from crossstrip_ros.testing.processes import command, Hub  # noqa: E402
-from crossstrip_ros.testing.stop_lab import allowed, CRUISE, LATENCY, \
+import _source_tree  # noqa: E402, F401 - the package and test/ on sys.path
+from crossstrip_testing.processes import command, Hub  # noqa: E402
+from crossstrip_testing.stop_lab import allowed, CRUISE, LATENCY, \
     PROFILE_DECELERATION, QUICK_STOP_DECELERATION, StopLab  # noqa: E402
-from crossstrip_ros.testing.verdicts import add_quick_option, Table, verdict  # noqa: E402
+from crossstrip_testing.verdicts import add_quick_option, Table, verdict  # noqa: E402
 
 
 def _trigger(name):
@@ -136,7 +137,7 @@ def main():
                     after(lab)
         finally:
             lab.close()
-    table.print()
+    table.show()
 
 
 if __name__ == '__main__':

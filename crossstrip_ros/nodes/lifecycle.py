@@ -12,6 +12,8 @@ import time
 
 from rclpy.exceptions import ParameterException
 
+SPIN_PERIOD = 0.05        # s: how soon an executor spun in a thread of its own sees a stop
+
 
 def wants_help(argv):
     """Return True if --help or -h comes before any --ros-args."""
@@ -137,10 +139,17 @@ class Spinner:
         return any(getattr(node, 'finished', False) for node in self._nodes)
 
     def _spin_apart(self, executor):
+        # spin_once in a loop, not spin(): shutdown() ends the loop and joins this thread
+        # before it shuts the executor down (an executor shut down while it spins can fail on
+        # its own guard condition, being destroyed: rclpy 7.1.6).
+        import rclpy
+
         try:
-            executor.spin()
+            while not self._stopped and rclpy.ok(context=self.context):
+                executor.spin_once(timeout_sec=SPIN_PERIOD)
         except Exception as error:      # noqa: B902 - handed to the main thread, raised there
-            self.error = error
+            if not self._stopped:
+                self.error = error
 
     def _start_apart(self, executor):
         import threading
@@ -198,12 +207,12 @@ class Spinner:
         self._stopped = True
         for node in self._nodes:
             getattr(node, 'release_waiting', lambda: None)()
-        for executor in (self.threaded, self.single):
-            if executor is not None:
-                executor.shutdown()
         for _, thread in self._threads:
             if thread is not threading.current_thread():
                 thread.join(5.0)
+        for executor in (self.threaded, self.single):
+            if executor is not None:
+                executor.shutdown()
 
 
 def run(node_factory, argv=None, name='node', summary='', specs=(), topics=()):
