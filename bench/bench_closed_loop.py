@@ -18,15 +18,16 @@ import os
 
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
+import _source_tree  # noqa: E402, F401 - the package and test/ on sys.path
 import canopen  # noqa: E402
 from crossstrip_ros.clients.grid import configurations, PAPER_Q1, PAPER_Q2  # noqa: E402
 from crossstrip_ros.demo.experiment import run_goals, testbed_client  # noqa: E402
 from crossstrip_ros.kinematics import CrossStripModel  # noqa: E402
 from crossstrip_ros.plant import PlantParameters  # noqa: E402
-from crossstrip_ros.testing.plant_loop import PlantLoop, reachable_goals  # noqa: E402
-from crossstrip_ros.testing.verdicts import (add_quick_option, detail, quiet_logs,  # noqa: E402
-                                             verdict)
 from crossstrip_ros.trajectory import closed_loop, executor  # noqa: E402
+from crossstrip_testing.plant_loop import PlantLoop, reachable_goals  # noqa: E402
+from crossstrip_testing.verdicts import (add_quick_option, detail, quiet_logs,  # noqa: E402
+                                         verdict)
 import numpy as np  # noqa: E402
 
 canopen.Network.NOTIFIER_CYCLE = 0.05

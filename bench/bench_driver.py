@@ -19,14 +19,15 @@ import uuid
 
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
+import _source_tree  # noqa: E402, F401 - the package and test/ on sys.path
 import can  # noqa: E402
 import canopen  # noqa: E402
 from crossstrip_ros.driver.state import DriverState  # noqa: E402
 from crossstrip_ros.nodes import qos  # noqa: E402
-from crossstrip_ros.testing import Rig, spin_until  # noqa: E402
-from crossstrip_ros.testing.processes import driver_on_hub, Hub, start_slide_sim, stop  # noqa
-from crossstrip_ros.testing.verdicts import (add_quick_option, detail, quiet_logs,  # noqa: E402
-                                             report)
+from crossstrip_testing import Rig, spin_until  # noqa: E402
+from crossstrip_testing.processes import driver_on_hub, Hub, start_slide_sim, stop  # noqa
+from crossstrip_testing.verdicts import (add_quick_option, detail, quiet_logs,  # noqa: E402
+                                         report)
 import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402

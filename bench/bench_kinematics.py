@@ -13,8 +13,9 @@ import argparse
 import math
 import time
 
+import _source_tree  # noqa: E402, F401 - the package and test/ on sys.path
 from crossstrip_ros.kinematics import CrossStripModel, REACHED_TOLERANCE
-from crossstrip_ros.testing.verdicts import add_quick_option, detail, report
+from crossstrip_testing.verdicts import add_quick_option, detail, report
 import numpy as np
 from scipy.optimize import least_squares
 

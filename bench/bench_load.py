@@ -28,17 +28,18 @@ import uuid
 
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
+import _source_tree  # noqa: E402, F401 - the package and test/ on sys.path
 import can  # noqa: E402
 import canopen  # noqa: E402
 from crossstrip_ros.driver.state import DriverState  # noqa: E402
 from crossstrip_ros.kinematics import CrossStripModel  # noqa: E402
-from crossstrip_ros.testing import call, campaign, Client, FAST_MOTION, Recorder, Rig, \
+from crossstrip_testing import call, campaign, Client, FAST_MOTION, Recorder, Rig, \
     spin_until, values, wait_terminal  # noqa: E402
-from crossstrip_ros.testing.processes import driver_on_hub, Hub, ros_args, start_node, \
+from crossstrip_testing.processes import driver_on_hub, Hub, ros_args, start_node, \
     start_slide_sim, stop  # noqa: E402
-from crossstrip_ros.testing.rig import TIGHT_SUPERVISION  # noqa: E402
-from crossstrip_ros.testing.verdicts import (add_quick_option, detail, quiet_logs,  # noqa: E402
-                                             verdict)
+from crossstrip_testing.rig import TIGHT_SUPERVISION  # noqa: E402
+from crossstrip_testing.verdicts import (add_quick_option, detail, quiet_logs,  # noqa: E402
+                                         verdict)
 import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402

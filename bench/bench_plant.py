@@ -25,6 +25,7 @@ import uuid
 
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
+import _source_tree  # noqa: E402, F401 - the package and test/ on sys.path
 import canopen  # noqa: E402
 from crossstrip_ros.clients import calibrate, in_plane_error, JointClient, spinning  # noqa: E402
 from crossstrip_ros.clients.grid import configurations, PAPER_Q1, PAPER_Q2  # noqa: E402
@@ -32,9 +33,9 @@ from crossstrip_ros.demo.experiment import DEMO_PARAMETERS, run_experiment  # no
 from crossstrip_ros.kinematics import CrossStripModel  # noqa: E402
 from crossstrip_ros.nodes.parameters import model_from  # noqa: E402
 from crossstrip_ros.plant import IdealRobot, PhysicalRobot  # noqa: E402
-from crossstrip_ros.testing import Rig  # noqa: E402
-from crossstrip_ros.testing.verdicts import (add_quick_option, detail, quiet_logs,  # noqa: E402
-                                             report, verdict)
+from crossstrip_testing import Rig  # noqa: E402
+from crossstrip_testing.verdicts import (add_quick_option, detail, quiet_logs,  # noqa: E402
+                                         report, verdict)
 import numpy as np  # noqa: E402
 import yaml  # noqa: E402
 

@@ -20,6 +20,7 @@ import time
 
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
+import _source_tree  # noqa: E402, F401 - the package and test/ on sys.path
 import canopen  # noqa: E402
 from crossstrip_ros.clients import spinning  # noqa: E402
 from crossstrip_ros.demo.testbed import Testbed  # noqa: E402
@@ -27,9 +28,9 @@ from crossstrip_ros.driver.state import DriverState  # noqa: E402
 from crossstrip_ros.kinematics import CrossStripModel  # noqa: E402
 from crossstrip_ros.nodes.kinematics_node import KinematicsNode  # noqa: E402
 from crossstrip_ros.slide_sim.motion import trapezoid_time  # noqa: E402
-from crossstrip_ros.testing.verdicts import (add_quick_option, detail, quiet_logs,  # noqa: E402
-                                             report)
 from crossstrip_ros.trajectory.dither import plan_dither  # noqa: E402
+from crossstrip_testing.verdicts import (add_quick_option, detail, quiet_logs,  # noqa: E402
+                                         report)
 from diagnostic_msgs.msg import DiagnosticStatus  # noqa: E402
 from geometry_msgs.msg import PointStamped  # noqa: E402
 from nav_msgs.msg import Path  # noqa: E402

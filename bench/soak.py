@@ -6,7 +6,7 @@ with more than one terminal state (must be 0), crashes (exceptions in any callba
 resident memory at start and end, and CAN frames per second. Exit status 1 if anything was lost
 or crashed.
 
-  python bench/soak.py --seconds 600     # the README's 10-minute run
+  python bench/soak.py --seconds 600     # the 10-minute run in doc/faults-and-load.md
   python bench/soak.py --quick           # 10 s (make test; test/test_soak.py soaks 60 s)
 """
 
@@ -15,12 +15,13 @@ import os
 
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
+import _source_tree  # noqa: E402, F401 - the package and test/ on sys.path
 import canopen  # noqa: E402
-from crossstrip_ros.testing.soak import soak  # noqa: E402
-from crossstrip_ros.testing.verdicts import add_quick_option, detail, report  # noqa: E402
+from crossstrip_testing.soak import soak  # noqa: E402
+from crossstrip_testing.verdicts import add_quick_option, detail, report  # noqa: E402
 
 canopen.Network.NOTIFIER_CYCLE = 0.05
-MEMORY_GROWTH = 10.0      # MB over a run: 10 minutes grew 1.6 MB (README)
+MEMORY_GROWTH = 10.0      # MB over a run: 10 minutes grew 1.6 MB (doc/faults-and-load.md)
 
 
 def main():

@@ -16,9 +16,16 @@ import time  # noqa: E402
 import uuid  # noqa: E402
 
 import canopen  # noqa: E402
+from hypothesis import settings  # noqa: E402
 import pytest  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
+
+# The property tests draw the same examples every run (a run that fails, fails again); the
+# cases that ever failed are kept as @example. HYPOTHESIS_PROFILE=explore draws afresh.
+settings.register_profile('deterministic', derandomize=True, print_blob=True)
+settings.register_profile('explore', derandomize=False, print_blob=True)
+settings.load_profile(os.environ.get('HYPOTHESIS_PROFILE', 'deterministic'))
 
 # Every disconnect waits up to one notifier cycle; keep it short in tests.
 canopen.Network.NOTIFIER_CYCLE = 0.02
@@ -72,7 +79,7 @@ def channel():
 @pytest.fixture
 def rig(channel):
     """Return a factory of Rigs on the test's channel (one at a time); close them after."""
-    from crossstrip_ros.testing import Rig
+    from crossstrip_testing import Rig
     made = []
 
     def make(stack='master', **kwargs):
@@ -99,6 +106,6 @@ def colcon_install(tmp_path_factory):
 @pytest.fixture
 def hub():
     """Start a python-can-remote hub on loopback; yield it (``.url``)."""
-    from crossstrip_ros.testing.processes import Hub
+    from crossstrip_testing.processes import Hub
     with Hub() as running:
         yield running

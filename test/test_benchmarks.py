@@ -4,7 +4,7 @@ Every benchmark runs to its end in its quick mode, and prints each figure with a
 The figures of a quick run mean nothing (a few samples on whatever the machine is doing), so
 nothing here compares them with their targets: this holds the benchmarks to running against
 the code as it is now, and to the form every benchmark's output takes
-(crossstrip_ros/testing/verdicts.py): a figure with its target and verdict, a detail under
+(test/crossstrip_testing/verdicts.py): a figure with its target and verdict, a detail under
 one (indented), a markdown table whose rows carry a verdict (or say they are the baseline),
 a heading, or a blank line.
 """
@@ -18,7 +18,8 @@ import sys
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-BENCHMARKS = sorted(path.name for path in (ROOT / 'bench').glob('*.py'))
+BENCHMARKS = sorted(path.name for path in (ROOT / 'bench').glob('*.py')
+                    if not path.name.startswith('_'))      # _source_tree: a helper
 VERDICT = re.compile(r'\b(PASS|MISS)\b')
 FIGURE = re.compile(r'\[target .+: (PASS|MISS)\]$')
 TABLE_RULE = re.compile(r'^\|(-+\|)+$')

@@ -21,9 +21,38 @@ def test_statusword_decoding(statusword, state):
     assert decode_state(statusword) is state
 
 
-def test_state_bits_decode_to_their_state():
+# CiA 402 (IEC 61800-7-201), the statusword's state coding, written out from the standard's
+# table: bits 0-3 (ready to switch on, switched on, operation enabled, fault), 5 (quick stop)
+# and 6 (switch on disabled); x = either. Low bit first is the rightmost character.
+STANDARD = {
+    State.NOT_READY_TO_SWITCH_ON: 'x0xx0000',
+    State.SWITCH_ON_DISABLED: 'x1xx0000',
+    State.READY_TO_SWITCH_ON: 'x01x0001',
+    State.SWITCHED_ON: 'x01x0011',
+    State.OPERATION_ENABLED: 'x01x0111',
+    State.QUICK_STOP_ACTIVE: 'x00x0111',
+    State.FAULT_REACTION_ACTIVE: 'x0xx1111',
+    State.FAULT: 'x0xx1000',
+}
+
+
+def standard_state(statusword):
+    """Return the state the standard's table gives a statusword (None: no state)."""
+    low = format(statusword & 0xFF, '08b')
+    matches = [state for state, pattern in STANDARD.items()
+               if all(p in ('x', b) for p, b in zip(pattern, low))]
+    assert len(matches) <= 1
+    return matches[0] if matches else None
+
+
+def test_every_statusword_decodes_as_the_standard_says():
+    # All 65 536 statuswords: bits 4 and 7-15 never change the state.
+    for statusword in range(0x10000):
+        expected = standard_state(statusword)
+        if expected is not None:
+            assert decode_state(statusword) is expected, hex(statusword)
     for state, bits in STATE_BITS.items():
-        assert decode_state(bits) is state
+        assert standard_state(bits) is state
 
 
 @pytest.mark.parametrize('state, controlword', [

@@ -3,7 +3,7 @@
 import signal
 import time
 
-from crossstrip_ros.testing.processes import driver_on_hub, start_node, start_slide_sim, stop
+from crossstrip_testing.processes import driver_on_hub, start_node, start_slide_sim, stop
 
 
 def wait_for_line(process, words, timeout=30.0):

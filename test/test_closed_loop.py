@@ -2,12 +2,12 @@
 
 from crossstrip_ros.kinematics import CrossStripModel
 from crossstrip_ros.plant import PlantParameters
-from crossstrip_ros.testing import values, wait_terminal
-from crossstrip_ros.testing.plant_loop import FRAME, PlantLoop, reachable_goals
 from crossstrip_ros.trajectory import Settings, TipGoal
 from crossstrip_ros.trajectory.closed_loop import approach_from_below, limit_step, retarget, \
     TipAverager
 from crossstrip_ros.trajectory.goals import GoalState
+from crossstrip_testing import values, wait_terminal
+from crossstrip_testing.plant_loop import FRAME, PlantLoop, reachable_goals
 import numpy as np
 import pytest
 

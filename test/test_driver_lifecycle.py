@@ -9,7 +9,7 @@ the bus closed; commands and services are refused, with the reason, unless activ
 import time
 
 from crossstrip_ros.cia402.statemachine import State
-from crossstrip_ros.testing import call, sdo_writes, set_points, values
+from crossstrip_testing import call, sdo_writes, set_points, values
 from lifecycle_msgs.msg import State as LifecycleState, Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 import pytest
@@ -285,7 +285,7 @@ sys.exit(run(Failing, sys.argv, 'failing'))
 def test_a_value_error_after_start_up_is_a_failure_exit_1_not_a_bad_parameter():
     import subprocess
     import sys
-    from crossstrip_ros.testing.processes import environment
+    from crossstrip_testing.processes import environment
     done = subprocess.run([sys.executable, '-c', NODE_THAT_FAILS_LATER], env=environment(),
                           capture_output=True, text=True, timeout=60)
     assert done.returncode == 1, done.stderr
@@ -300,7 +300,7 @@ def test_before_autostart_configures_the_driver_says_it_is_starting(context, cha
     # so its autostart never runs; its control cycle publishes its state all the same.
     from crossstrip_ros.nodes import qos
     from crossstrip_ros.nodes.driver_node import DriverNode
-    from crossstrip_ros.testing import spin_until
+    from crossstrip_testing import spin_until
     from diagnostic_msgs.msg import DiagnosticStatus
     import rclpy
     from rclpy.executors import SingleThreadedExecutor

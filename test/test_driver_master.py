@@ -9,7 +9,7 @@ from crossstrip_ros.cia402.statemachine import State
 from crossstrip_ros.driver import MasterConfig, SlideMaster
 from crossstrip_ros.driver.state import DriverState
 from crossstrip_ros.slide_sim import DEFAULT_EDS
-from crossstrip_ros.testing import FAST_MASTER, sdo_writes, slide_axes
+from crossstrip_testing import FAST_MASTER, sdo_writes, slide_axes
 import pytest
 
 FAULT, READY = DriverState.FAULT, DriverState.READY

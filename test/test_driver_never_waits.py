@@ -13,8 +13,8 @@ import time
 
 from crossstrip_ros.nodes.driver_node import MAX_WAITING_CALLS
 from crossstrip_ros.nodes.qos import DRIVER_STATE
-from crossstrip_ros.testing import Client, FAST_MOTION, spin_until, values
-from crossstrip_ros.testing.processes import command, driver_on_hub, ros_args, \
+from crossstrip_testing import Client, FAST_MOTION, spin_until, values
+from crossstrip_testing.processes import command, driver_on_hub, ros_args, \
     start_slide_sim, stop
 from diagnostic_msgs.msg import DiagnosticStatus
 import pytest
@@ -191,7 +191,7 @@ def test_a_subscriber_that_joins_late_hears_the_driver_state_within_a_second(lab
 
 def test_a_trajectory_node_started_late_takes_its_first_goal(lab):
     from crossstrip_ros.kinematics import CrossStripModel
-    from crossstrip_ros.testing.processes import start_node
+    from crossstrip_testing.processes import start_node
     lab.wait_state('ready')
     lab.until(lambda: False, 2.0)             # the driver's state is seconds old
     trajectory = start_node('trajectory', stderr=None)

@@ -5,8 +5,8 @@ import sys
 
 from crossstrip_ros.cia402.statemachine import State
 from crossstrip_ros.driver.state import DriverState
-from crossstrip_ros.testing import call, set_points, values
-from crossstrip_ros.testing.processes import environment
+from crossstrip_testing import call, set_points, values
+from crossstrip_testing.processes import environment
 from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
 import pytest

@@ -1,6 +1,6 @@
 """The fault campaign on the testbed: one test per fault kind, injected mid-goal."""
 
-from crossstrip_ros.testing import campaign
+from crossstrip_testing import campaign
 import pytest
 
 # Detected within its supervision timeout (0 for faults a frame announces) plus this, counted

@@ -1,7 +1,7 @@
 """The model with calibration parameters: length change and joint offsets."""
 
 from crossstrip_ros.kinematics import CrossStripModel, REACHED_TOLERANCE
-from crossstrip_ros.testing.numeric import numeric_jacobian
+from crossstrip_testing.numeric import numeric_jacobian
 from hypothesis import given, settings
 from hypothesis import strategies as st
 import numpy as np

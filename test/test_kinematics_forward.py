@@ -3,7 +3,7 @@
 import math
 
 from crossstrip_ros.kinematics import CrossStripModel
-from crossstrip_ros.testing.numeric import numeric_jacobian
+from crossstrip_testing.numeric import numeric_jacobian
 from hypothesis import given, settings
 from hypothesis import strategies as st
 import numpy as np

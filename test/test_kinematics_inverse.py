@@ -3,7 +3,7 @@
 import math
 
 from crossstrip_ros.kinematics import CrossStripModel, REACHED_TOLERANCE
-from hypothesis import assume, given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 import numpy as np
 import pytest
@@ -53,6 +53,7 @@ def test_round_trip_with_wide_limits(q1, q2):
 
 @settings(max_examples=200, deadline=None)
 @given(st.floats(*Q1_LIMITS).filter(lambda q1: abs(q1) > 2e-4), st.floats(0.0465, 0.0495))
+@example(0.000636, 0.0491)
 def test_both_solutions_near_the_fold_are_found(q1, q2):
     # For small curvature the map folds near q2 = 0.615 L = 48 mm: goals there have two
     # solutions with the same sign of q1, and their roots in kappa nearly coincide.
@@ -173,6 +174,10 @@ def test_bad_input_raises_value_error(kwargs):
 
 @settings(max_examples=200, deadline=None)
 @given(st.floats(-0.004, 0.004).filter(lambda v: abs(v) > 1e-5), st.floats(0.020, 0.050))
+# Cases that failed once, kept whatever the random draw: f flat at its root near the fold.
+@example(0.000636, 0.0491)
+@example(0.0002, 0.0484)
+@example(-0.0011, 0.0487)
 def test_root_polishing_agrees_with_brentq(q1, q2):
     # The IK's own Anderson-Bjorck regula falsi against scipy's Brent on the same bracket of f.
     from crossstrip_ros.kinematics import inverse

@@ -88,7 +88,7 @@ def test_slide_sim_accepts_the_ros_arguments_launch_appends():
     # slide_sim starts no node and ignores them (here it then fails on the missing interface).
     import subprocess
     import sys
-    from crossstrip_ros.testing.processes import environment
+    from crossstrip_testing.processes import environment
     done = subprocess.run(
         [sys.executable, '-m', 'crossstrip_ros.slide_sim.main', '--interface', 'socketcan',
          '--channel', 'nosuchcan0', '--ros-args', '-r', '__node:=slide_sim', '--params-file',
@@ -147,7 +147,7 @@ def test_sim_set_up_runs_as_launch_starts_it_and_reaches_a_goal(colcon_install, 
     import os
     import subprocess
     import time
-    from crossstrip_ros.testing.processes import Hub, stop
+    from crossstrip_testing.processes import Hub, stop
     env = dict(os.environ, AMENT_PREFIX_PATH=str(colcon_install / 'crossstrip_ros'),
                PYTHONPATH=str(next(colcon_install.glob(
                    'crossstrip_ros/lib/python*/site-packages'))),

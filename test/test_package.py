@@ -88,3 +88,41 @@ def test_installed_driver_finds_the_shipped_eds(installed):
                            '-p', 'can_interface:=socketcan', '-p', 'can_channel:=nosuchcan0'],
                           env=env, capture_output=True, text=True, timeout=60, cwd=prefix)
     assert done.returncode == 1 and "cannot open CAN interface 'socketcan'" in done.stderr
+
+
+# Python modules and the rosdep keys that provide them (the rest are ROS packages by name).
+ROSDEP_KEYS = {'numpy': 'python3-numpy', 'can': 'python3-can', 'canopen': 'python3-canopen',
+               'yaml': 'python3-yaml', 'scipy': 'python3-scipy',
+               'matplotlib': 'python3-matplotlib'}
+
+
+def imported_modules(folder):
+    """Return the top-level modules every .py file under ``folder`` imports (nested too)."""
+    import ast
+    found = set()
+    for path in folder.rglob('*.py'):
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.Import):
+                found |= {alias.name.split('.')[0] for alias in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.level == 0:
+                found.add(node.module.split('.')[0])
+    return found
+
+
+def test_every_runtime_import_is_declared_in_package_xml():
+    package = parse_package(str(ROOT / 'package.xml'))
+    declared = {dependency.name for dependency in package.exec_depends}
+    third_party = imported_modules(ROOT / 'crossstrip_ros') - set(sys.stdlib_module_names) - {
+        'crossstrip_ros'}
+    missing = {module for module in third_party
+               if ROSDEP_KEYS.get(module, module) not in declared}
+    assert missing == set()
+    launch = imported_modules(ROOT / 'launch') - set(sys.stdlib_module_names)
+    assert launch <= declared
+
+
+def test_test_support_is_not_part_of_the_installed_package():
+    from setuptools import find_packages
+    packages = find_packages(str(ROOT), exclude=['test', 'test.*'])
+    assert not any('testing' in package for package in packages), packages
+    assert 'crossstrip_testing' in imported_modules(ROOT / 'bench')

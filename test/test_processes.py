@@ -16,8 +16,8 @@ import signal
 import time
 
 from crossstrip_ros.kinematics import CrossStripModel
-from crossstrip_ros.testing import Client, FAST_MOTION, spin_until, values
-from crossstrip_ros.testing.processes import command, driver_on_hub, ros_args, start_node, \
+from crossstrip_testing import Client, FAST_MOTION, spin_until, values
+from crossstrip_testing.processes import command, driver_on_hub, ros_args, start_node, \
     start_slide_sim, stop
 import pytest
 import rclpy
@@ -261,7 +261,7 @@ def test_a_paused_driver_keeps_its_goals_and_still_sees_a_real_fault(lab):
         for pause in range(2):
             assert lab.until(lambda: lab.client.joint_states and abs(
                 lab.client.joint_states[-1].velocity[0]) + abs(
-                lab.client.joint_states[-1].velocity[1]) > 0.0, 10.0) or pause
+                lab.client.joint_states[-1].velocity[1]) > 0.0, 10.0), f'pause {pause}: at rest'
             lab.driver.send_signal(signal.SIGSTOP)
             time.sleep(0.15)          # the pause itself: what the test is about
             lab.driver.send_signal(signal.SIGCONT)

@@ -8,9 +8,9 @@ reason (leaving the old value); every other parameter is read-only.
 from crossstrip_ros.cia402 import objects as od
 from crossstrip_ros.kinematics import CrossStripModel
 from crossstrip_ros.nodes import driver_node, kinematics_node, trajectory_node
-from crossstrip_ros.testing import sdo_writes
 from crossstrip_ros.trajectory.executor import GoalExecutor, Settings
 from crossstrip_ros.trajectory.goals import TipGoal
+from crossstrip_testing import sdo_writes
 import pytest
 from rclpy.parameter import Parameter
 

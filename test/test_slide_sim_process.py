@@ -6,8 +6,8 @@ import time
 import can
 from crossstrip_ros.driver import MasterConfig, SlideMaster
 from crossstrip_ros.driver.state import DriverState
-from crossstrip_ros.testing import Client, Recorder, slide_axes
-from crossstrip_ros.testing.processes import driver_on_hub, start_slide_sim, stop
+from crossstrip_testing import Client, Recorder, slide_axes
+from crossstrip_testing.processes import driver_on_hub, start_slide_sim, stop
 from diagnostic_msgs.msg import DiagnosticStatus
 import pytest
 import rclpy

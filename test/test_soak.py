@@ -2,7 +2,7 @@
 
 import os
 
-from crossstrip_ros.testing.soak import soak
+from crossstrip_testing.soak import soak
 
 SECONDS = float(os.environ.get('CROSSSTRIP_SOAK_SECONDS', '60'))
 

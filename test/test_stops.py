@@ -17,9 +17,9 @@ import signal
 import time
 
 from crossstrip_ros.resources import shared_file
-from crossstrip_ros.testing import values
-from crossstrip_ros.testing.processes import command, Hub
-from crossstrip_ros.testing.stop_lab import allowed, MODEL, PROFILE_DECELERATION, \
+from crossstrip_testing import values
+from crossstrip_testing.processes import command, Hub
+from crossstrip_testing.stop_lab import allowed, MODEL, PROFILE_DECELERATION, \
     QUICK_STOP_DECELERATION, StopLab
 import pytest
 from std_srvs.srv import SetBool, Trigger

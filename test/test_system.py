@@ -3,8 +3,8 @@
 import math
 
 from crossstrip_ros.kinematics import CrossStripModel
-from crossstrip_ros.testing import call, set_points, spin_until, values, wait_terminal
-from crossstrip_ros.testing.processes import start_node, stop
+from crossstrip_testing import call, set_points, spin_until, values, wait_terminal
+from crossstrip_testing.processes import start_node, stop
 from diagnostic_msgs.msg import DiagnosticStatus
 import pytest
 import rclpy
@@ -102,7 +102,7 @@ def test_drive_fault_mid_goal_aborts(system):
 
 def test_testbed_process_takes_goals_from_another_process():
     """`ros2 run crossstrip_ros testbed` in its own process; the goal comes from this one."""
-    from crossstrip_ros.testing import Client
+    from crossstrip_testing import Client
     process = start_node('testbed', '-p', 'profile_velocity:=[0.02, 0.02]',
                          '-p', 'profile_acceleration:=[0.5, 0.5]',
                          '-p', 'profile_deceleration:=[0.5, 0.5]', stderr=None)
@@ -135,7 +135,7 @@ def test_testbed_process_takes_goals_from_another_process():
 
 def test_two_testbeds_in_two_namespaces_each_take_their_own_goal():
     """Two robots on one graph: namespaces and frame prefixes keep them apart."""
-    from crossstrip_ros.testing import Client
+    from crossstrip_testing import Client
     robots = ('left', 'right')
     processes = [start_node('testbed', '-r', f'__ns:=/{robot}',
                             '-p', f'base_frame:={robot}/crossstrip_base',

@@ -1,7 +1,7 @@
 """
 Two robots on one CAN bus: two drivers, distinct node ids and master node ids, two namespaces.
 
-The README's "Two robots" promises that one bus serves both when the node ids differ: each
+doc/driver.md's "Two robots" promises that one bus serves both when the node ids differ: each
 driver's commands reach its own drives only, and each driver's heartbeat is watched by its own
 drives only, so a driver that dies faults its robot and leaves the other running. slide_sim
 simulates four drives on one loopback hub; the drivers and a client here are processes and a
@@ -10,8 +10,8 @@ node of their own.
 
 import signal
 
-from crossstrip_ros.testing import Client, FAST_MOTION, spin_until, values
-from crossstrip_ros.testing.processes import driver_on_hub, ros_args, start_slide_sim, stop
+from crossstrip_testing import Client, FAST_MOTION, spin_until, values
+from crossstrip_testing.processes import driver_on_hub, ros_args, start_slide_sim, stop
 import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor

@@ -3,7 +3,7 @@
 from crossstrip_ros.cia402.statemachine import State
 from crossstrip_ros.driver.state import DriverState
 from crossstrip_ros.resources import shared_file
-from crossstrip_ros.testing import sdo_writes, slide_axes
+from crossstrip_testing import sdo_writes, slide_axes
 import pytest
 
 VENDOR_EDS = shared_file('config/joint_drive_absolute.eds')

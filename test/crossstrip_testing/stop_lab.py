@@ -15,9 +15,9 @@ import threading
 import time
 
 from crossstrip_ros.kinematics import CrossStripModel
-from crossstrip_ros.testing.processes import driver_on_hub, ros_args, start_node, \
+from crossstrip_testing.processes import driver_on_hub, ros_args, start_node, \
     start_slide_sim, stop
-from crossstrip_ros.testing.rig import call, Client, spin_until, values
+from crossstrip_testing.rig import call, Client, spin_until, values
 
 MODEL = CrossStripModel()
 CRUISE = 0.01                       # m/s, the driver's default profile velocity

@@ -24,8 +24,8 @@ import can
 from crossstrip_ros.driver import AxisConfig, MasterConfig, SlideMaster
 from crossstrip_ros.driver.state import DriverState
 from crossstrip_ros.slide_sim import DEFAULT_EDS, VirtualDrives
-from crossstrip_ros.testing.can_tools import close_recorder, open_recorder
 from crossstrip_ros.trajectory.goals import TERMINAL
+from crossstrip_testing.can_tools import close_recorder, open_recorder
 
 # Supervision and motion fast enough for tests, with the margins of a busy machine.
 FAST_MASTER = {'heartbeat_period': 0.02, 'heartbeat_timeout': 0.15, 'consumer_timeout': 0.3,

@@ -18,8 +18,8 @@ import can
 from crossstrip_ros.driver.state import DriverState
 from crossstrip_ros.kinematics import CrossStripModel
 from crossstrip_ros.nodes import qos
-from crossstrip_ros.testing.rig import FAST_MOTION, Rig
 from crossstrip_ros.trajectory.goals import TERMINAL
+from crossstrip_testing.rig import FAST_MOTION, Rig
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PointStamped
 from std_srvs.srv import Trigger

@@ -6,8 +6,8 @@ them; :mod:`.can_tools` records a channel; :mod:`.processes` starts the separate
 (a python-can-remote hub on loopback, ``slide_sim``, nodes).
 """
 
-from crossstrip_ros.testing.can_tools import Recorder, sdo_writes, set_points
-from crossstrip_ros.testing.rig import call, Client, FAST_MASTER, FAST_MOTION, FAST_NODES, Rig, \
+from crossstrip_testing.can_tools import Recorder, sdo_writes, set_points
+from crossstrip_testing.rig import call, Client, FAST_MASTER, FAST_MOTION, FAST_NODES, Rig, \
     slide_axes, spin_until, values, wait_terminal
 
 __all__ = ['Client', 'FAST_MASTER', 'FAST_MOTION', 'FAST_NODES', 'Recorder', 'Rig', 'call',

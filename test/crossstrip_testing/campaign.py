@@ -4,7 +4,7 @@ The fault campaign: each simulated fault injected while a goal executes on the t
 For every kind: how long until the driver reports the fault, both axes halted, the goal aborted
 with a reason, ERROR on diagnostics, new goals rejected, and after the cause is removed and
 ``recover`` called, the next goal succeeding. Used by test_fault_campaign.py (one test per row)
-and by bench/bench_faults.py (the table in the README).
+and by bench/bench_faults.py (the table in doc/faults-and-load.md).
 """
 
 from dataclasses import dataclass
@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from crossstrip_ros.cia402.statemachine import State
 from crossstrip_ros.driver.state import DriverState
 from crossstrip_ros.kinematics import CrossStripModel
-from crossstrip_ros.testing.rig import call, values, wait_terminal
+from crossstrip_testing.rig import call, values, wait_terminal
 from diagnostic_msgs.msg import DiagnosticStatus
 from std_srvs.srv import Trigger
 
