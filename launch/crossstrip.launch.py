@@ -12,7 +12,7 @@ and the driver, kinematics and trajectory nodes as separate processes, the drive
 (``can_interface: remote``). Logs carry no ANSI colour codes unless ``colorized_output:=1``
 (they are often redirected to files). ``namespace`` puts every node and topic of one robot
 under it, ``frame_prefix`` is put before ``crossstrip_base`` in every frame: two robots on one
-graph (README, *Two robots*).
+graph (doc/driver.md, *Two robots*).
 """
 
 import sys
