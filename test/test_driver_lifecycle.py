@@ -262,7 +262,7 @@ def test_a_transition_that_raises_is_logged_and_leaves_the_drives_stopped(manage
 
 NODE_THAT_FAILS_LATER = """
 import sys
-from crossstrip_ros.nodes.lifecycle import run
+from crossstrip_ros.nodes.process import run
 from rclpy.node import Node
 
 

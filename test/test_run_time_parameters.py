@@ -248,7 +248,7 @@ def test_a_profile_that_one_drive_does_not_take_leaves_both_as_they_were(driver)
 
 
 def test_a_profile_beyond_the_drives_maximum_stops_the_driver_at_start(rig):
-    from crossstrip_ros.nodes.lifecycle import StartupError
+    from crossstrip_ros.nodes.process import StartupError
     setup = rig('driver', parameters={'profile_velocity': [0.3, 0.01]})
     assert setup.until(lambda: setup.node.failure is not None, 10.0)
     assert isinstance(setup.node.failure, StartupError)

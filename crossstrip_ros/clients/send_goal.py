@@ -62,7 +62,7 @@ def main(argv=None):
     if not args.timeout > 0.0:
         parser.exit(EXIT_ARGUMENTS, f'send_goal: error: --timeout must be > 0, got '
                                     f'{args.timeout}\n')
-    from crossstrip_ros.clients.goals import GoalClient
+    from crossstrip_ros.clients.goal_client import GoalClient
 
     try:
         with client_node(NODE_NAME, ros_args) as node:

@@ -15,10 +15,10 @@ from dataclasses import dataclass
 import time
 
 from crossstrip_ros.clients import JointClient, spinning
-from crossstrip_ros.clients.goals import GoalClient, status_values
+from crossstrip_ros.clients.goal_client import GoalClient, status_values
 from crossstrip_ros.clients.grid import measure_poses
 from crossstrip_ros.measured.synthetic import PAPER_MARKS
-from crossstrip_ros.nodes.lifecycle import Spinner
+from crossstrip_ros.nodes.process import Spinner
 import numpy as np
 import rclpy
 from rclpy.parameter import Parameter

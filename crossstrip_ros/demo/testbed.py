@@ -13,7 +13,7 @@ from crossstrip_ros.nodes import driver_node, kinematics_node, tracker_node, tra
 from crossstrip_ros.nodes.discovery import announce_often
 from crossstrip_ros.nodes.driver_node import DriverNode
 from crossstrip_ros.nodes.kinematics_node import KinematicsNode
-from crossstrip_ros.nodes.lifecycle import run
+from crossstrip_ros.nodes.process import run
 from crossstrip_ros.nodes.tracker_node import TrackerNode
 from crossstrip_ros.nodes.trajectory_node import TrajectoryNode
 from crossstrip_ros.slide_sim import VirtualDrives

@@ -22,10 +22,10 @@ from crossstrip_ros.cia402 import objects as od
 from crossstrip_ros.cia402 import statemachine as sm
 from crossstrip_ros.cia402.codes import emcy_text
 from crossstrip_ros.cia402.statemachine import decode_state, next_controlword, State
+from crossstrip_ros.driver.boot import AxisError, DriveSetup, load_dictionary, \
+    NO_HOMING
 from crossstrip_ros.driver.callbacks import CallbackGuard
 from crossstrip_ros.driver.config import profile_excess
-from crossstrip_ros.driver.configuration import AxisError, DriveSetup, load_dictionary, \
-    NO_HOMING
 from crossstrip_ros.driver.state import Feedback, HomingPhase
 from crossstrip_ros.driver.stopping import After, Ramp, StandstillWatch, Stop, stop_time
 from crossstrip_ros.driver.supervision import frame_time, LinkMonitor, ProgressWatch

@@ -17,8 +17,8 @@ from crossstrip_ros.canbus import BusError, open_bus
 from crossstrip_ros.cia402 import objects as od
 from crossstrip_ros.cia402.statemachine import State
 from crossstrip_ros.driver.axis import Axis, AxisError, load_dictionary, SendError
+from crossstrip_ros.driver.boot import ConfigurationError, NO_HOMING, ZEROING_METHODS
 from crossstrip_ros.driver.commands import limit_violation
-from crossstrip_ros.driver.configuration import ConfigurationError, NO_HOMING, ZEROING_METHODS
 from crossstrip_ros.driver.heartbeat import PeriodicSender
 from crossstrip_ros.driver.state import DriverState
 from crossstrip_ros.driver.supervision import AwakeClock

@@ -33,9 +33,9 @@ from crossstrip_ros.nodes.driver_parameters import LiveParameters, master_config
     MAX_WAITING_CALLS, MAX_WAITING_HALTS, NAME, PARAMETERS, STATE_REPUBLISH, SUMMARY, TOPICS
 from crossstrip_ros.nodes.driver_reports import Reports
 from crossstrip_ros.nodes.driver_services import Services
-from crossstrip_ros.nodes.lifecycle import run, StartupError
 from crossstrip_ros.nodes.logs import after_shutdown, BACKGROUND
 from crossstrip_ros.nodes.parameters import declare_all
+from crossstrip_ros.nodes.process import run, StartupError
 from crossstrip_ros.nodes.transitions import guard_change_state, reported
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
@@ -54,7 +54,7 @@ class DriverNode(Commands, Services, Reports, LiveParameters, LifecycleNode):
     run-time parameters (driver_parameters).
     """
 
-    NEEDS_THREADS = True      # its transitions wait for the drives (see lifecycle.Spinner)
+    NEEDS_THREADS = True      # its transitions wait for the drives (see process.Spinner)
     # Waiting calls hold an executor thread each, bounded: the waiting enable/home/recover and
     # halt calls, a transition, autostart, and one for everything else (parameters, commands).
     EXECUTOR_THREADS = MAX_WAITING_CALLS + MAX_WAITING_HALTS + 3

@@ -9,10 +9,10 @@ import sys
 
 from crossstrip_ros.kinematics.shapes import disc_poses, poses, quaternion_about_y
 from crossstrip_ros.nodes import qos
-from crossstrip_ros.nodes.lifecycle import run
 from crossstrip_ros.nodes.logs import after_shutdown
 from crossstrip_ros.nodes.parameters import accepted, declare_all, model_from, \
     ParameterSpec, proposed, ROBOT_PARAMETERS, settable
+from crossstrip_ros.nodes.process import run
 from crossstrip_ros.validation import is_finite_number
 from geometry_msgs.msg import Point, PoseStamped
 from nav_msgs.msg import Path

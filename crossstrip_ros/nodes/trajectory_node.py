@@ -10,9 +10,9 @@ import time
 
 from crossstrip_ros.driver.state import DriverState
 from crossstrip_ros.nodes import qos
-from crossstrip_ros.nodes.lifecycle import run
 from crossstrip_ros.nodes.parameters import accepted, declare_all, model_from, \
     ParameterSpec, proposed, refused, ROBOT_PARAMETERS, settable
+from crossstrip_ros.nodes.process import run
 from crossstrip_ros.trajectory import goal_id_from_stamp, GoalExecutor, Settings, TipGoal
 from crossstrip_ros.trajectory.executor import STOP
 from crossstrip_ros.trajectory.goals import ERROR

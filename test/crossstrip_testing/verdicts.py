@@ -62,7 +62,7 @@ def quiet_logs():
     canopen's own records (what our reports already say) are debug. The nodes log warnings
     and errors only.
     """
-    from crossstrip_ros.nodes.lifecycle import route_python_logging
+    from crossstrip_ros.nodes.process import route_python_logging
     import rclpy.logging
 
     route_python_logging('bench')
