@@ -6,9 +6,7 @@ recover, move) return at once with (accepted, reason); the work happens in :meth
 the owner calls periodically (the driver node from a timer) and which never blocks.
 """
 
-import enum
 import logging
-import math
 import time
 
 import can
@@ -19,8 +17,9 @@ from crossstrip_ros.cia402.statemachine import State
 from crossstrip_ros.driver.axis import Axis, AxisError, load_dictionary, SendError
 from crossstrip_ros.driver.boot import ConfigurationError, NO_HOMING, ZEROING_METHODS
 from crossstrip_ros.driver.commands import limit_violation
-from crossstrip_ros.driver.heartbeat import PeriodicSender
-from crossstrip_ros.driver.state import DriverState
+from crossstrip_ros.driver.master_bus import BusWatch, MasterBus
+from crossstrip_ros.driver.master_faults import MasterFaults
+from crossstrip_ros.driver.state import DriverState, MasterPhase
 from crossstrip_ros.driver.supervision import AwakeClock
 
 _LOG = logging.getLogger(__name__)
@@ -28,53 +27,13 @@ _LOG = logging.getLogger(__name__)
 __all__ = ['BusError', 'BusWatch', 'SlideMaster', 'open_bus']
 
 
-class _Phase(enum.Enum):
-    """The master's own steps; :data:`_PUBLIC` says which DriverState each one shows."""
-
-    BOOTING = 'starting: booting and configuring the drives'
-    CONFIGURED = 'configured; the drives are disabled until enabled'
-    ENABLING = 'starting: enabling the drives'
-    HOMING = 'homing'
-    READY = 'ready'
-    DISABLED = 'disabled; call enable'
-    HALTED = 'halted; call enable or recover'
-    NOT_HOMED = 'not homed'
-    FAULT = 'fault'
-    STOPPING = 'stopping: bringing the drives to standstill, then disabling them'
-    STOPPED = 'stopped'
-
-
-_PUBLIC = {_Phase.BOOTING: DriverState.STARTING, _Phase.CONFIGURED: DriverState.HALTED,
-           _Phase.ENABLING: DriverState.STARTING,
-           _Phase.HOMING: DriverState.HOMING, _Phase.READY: DriverState.READY,
-           _Phase.DISABLED: DriverState.HALTED, _Phase.HALTED: DriverState.HALTED,
-           _Phase.NOT_HOMED: DriverState.HALTED,
-           _Phase.FAULT: DriverState.FAULT, _Phase.STOPPING: DriverState.HALTED,
-           _Phase.STOPPED: DriverState.STOPPED}
-
-
-class BusWatch(can.Listener):
-    """
-    Counts the CAN error frames the bus delivers, and keeps the error that ended reception.
-
-    When the interface fails, python-can's receive thread would end with a traceback on
-    stderr; the error is kept here instead (the master reports it as a fault), and the thread
-    waits quietly until the master stops it (a recover opens the interface again).
-    """
-
-    def __init__(self):
-        self.count = 0
-        self.error = None
-        self.notifier = None
-
-    def on_message_received(self, msg):
-        if msg.is_error_frame:
-            self.count += 1
-
-    def on_error(self, exc):
-        self.error = exc
-        while self.notifier is not None and not self.notifier.stopped:
-            time.sleep(0.05)
+_PUBLIC = {MasterPhase.BOOTING: DriverState.STARTING, MasterPhase.CONFIGURED: DriverState.HALTED,
+           MasterPhase.ENABLING: DriverState.STARTING,
+           MasterPhase.HOMING: DriverState.HOMING, MasterPhase.READY: DriverState.READY,
+           MasterPhase.DISABLED: DriverState.HALTED, MasterPhase.HALTED: DriverState.HALTED,
+           MasterPhase.NOT_HOMED: DriverState.HALTED,
+           MasterPhase.FAULT: DriverState.FAULT, MasterPhase.STOPPING: DriverState.HALTED,
+           MasterPhase.STOPPED: DriverState.STOPPED}
 
 
 def profile_errors(writes, timeout):
@@ -93,7 +52,7 @@ def profile_errors(writes, timeout):
     return errors
 
 
-class SlideMaster:
+class SlideMaster(MasterFaults, MasterBus):
     """
     Boot, configure, enable, home, move and supervise the slide drives.
 
@@ -135,7 +94,7 @@ class SlideMaster:
         except Exception:
             self._disconnect()
             raise
-        self._phase = _Phase.BOOTING
+        self._phase = MasterPhase.BOOTING
         self.fault = ''
         self.tripped_at = None
         self.fatal = ''                # a configuration that does not fit the drives
@@ -165,9 +124,9 @@ class SlideMaster:
     @property
     def reason(self):
         """Return why the driver is in its state, in words ('ready' when ready)."""
-        if self._phase is _Phase.FAULT:
+        if self._phase is MasterPhase.FAULT:
             return f'fault: {self.fault}; call recover'
-        if self._phase is _Phase.NOT_HOMED:
+        if self._phase is MasterPhase.NOT_HOMED:
             lost = '; '.join(f'{a.config.joint}: {a.unreferenced}' for a in self.axes
                              if a.unreferenced)
             return (f'not homed ({lost}); check where the slides stand, then call home '
@@ -192,62 +151,9 @@ class SlideMaster:
 
     # -- life cycle ---------------------------------------------------------------------------
 
-    def _connect(self):
-        self.bus_watch.error = None
-        self.network.connect()
-        self.bus_watch.notifier = self.network.notifier
-
-    def _bus_dead(self):
-        return self.network.bus is None or self.bus_watch.error is not None
-
-    def _reopen_bus(self):
-        """Open the CAN interface again (it failed or vanished), with new senders."""
-        self._stop_senders()
-        if self.network.notifier is not None:
-            self.network.notifier.stop(self.network.NOTIFIER_SHUTDOWN_TIMEOUT)
-        try:
-            self.network.bus.shutdown()
-        except Exception:       # noqa: B902 - the old bus is gone already; nothing to keep
-            pass
-        self.network.bus = open_bus(self.config.can_interface, self.config.can_channel,
-                                    self.config.can_bitrate)
-        self._connect()
-        self._start_senders()
-
-    def _start_senders(self):
-        self.heartbeat = PeriodicSender(self.network, od.HEARTBEAT_BASE
-                                        + self.config.master_node_id,
-                                        bytes([od.NMT_OPERATIONAL]),
-                                        self.config.heartbeat_period, 'heartbeat',
-                                        withhold=self.cycle_stalled).start()
-        if self.config.feedback_sync:
-            self.sync = PeriodicSender(self.network, od.SYNC_COB_ID, b'',
-                                       self.config.feedback_period, 'SYNC').start()
-
-    def cycle_stalled(self, now=None):
-        """
-        Return why our heartbeat must not go out ('' if it may): step() has not run lately.
-
-        A master whose cycle stopped (a hung thread, a deadlock) no longer supervises the
-        drives; withholding the heartbeat lets their consumers fault them, as for a dead process.
-        """
-        gap = (time.monotonic() if now is None else now) - self.stepped_at
-        limit = self.cycle_stall_timeout
-        if gap > limit:
-            return f'the control cycle has not run for {gap:.3f} s (limit {limit} s)'
-        return ''
-
-    def _stop_senders(self):
-        for sender in (self.heartbeat, self.sync):
-            if sender is not None:
-                sender.stop()
-
-    def _syncs_sent(self):
-        return 0 if self.sync is None else self.sync.sent
-
     def start(self):
         """Boot and configure every drive (the rest follows in step())."""
-        self._phase = _Phase.BOOTING
+        self._phase = MasterPhase.BOOTING
         self.fault = ''
         self.tripped_at = None
         self.fatal = ''                # a configuration that does not fit the drives
@@ -263,9 +169,9 @@ class SlideMaster:
         most each stop's own deadline (the ramp's time plus a margin), after which it disables
         anyway and says so. Meant for the end of the process, never for a callback.
         """
-        if self._phase is _Phase.STOPPED:
+        if self._phase is MasterPhase.STOPPED:
             return
-        self._phase = _Phase.STOPPING
+        self._phase = MasterPhase.STOPPING
         now = time.monotonic()
         for axis in self.axes:
             axis.stop_and_disable(now)
@@ -287,22 +193,8 @@ class SlideMaster:
                 axis.nmt_command(od.NMT_PRE_OPERATIONAL)
             except (can.CanError, OSError, RuntimeError) as error:
                 _LOG.error('%s: NMT pre-operational not sent: %s', axis.config.joint, error)
-        self._phase = _Phase.STOPPED
+        self._phase = MasterPhase.STOPPED
         self._disconnect()
-
-    def _disconnect(self):
-        self._stop_senders()
-        for axis in self.axes:
-            axis.close()
-        if self._own_bus:
-            try:
-                self.network.disconnect()
-            except (can.CanError, OSError) as error:  # the receive thread had died with it
-                _LOG.error('the CAN interface had failed: %s', error)
-        else:
-            # The bus belongs to the caller: stop our notifier and leave the bus open.
-            self.network.notifier.stop(self.network.NOTIFIER_SHUTDOWN_TIMEOUT)
-            self.network.bus = None
 
     # -- commands (return at once) ------------------------------------------------------------
 
@@ -314,10 +206,10 @@ class SlideMaster:
         fault stays so; the other is disabled all the same).
         """
         verb = 'enable' if on else 'disable'
-        if self._phase in (_Phase.STOPPED, _Phase.STOPPING) or (
-                on and self._phase is _Phase.FAULT):
+        if self._phase in (MasterPhase.STOPPED, MasterPhase.STOPPING) or (
+                on and self._phase is MasterPhase.FAULT):
             return False, f'cannot {verb}: {self.reason}'
-        if self._phase is _Phase.BOOTING:
+        if self._phase is MasterPhase.BOOTING:
             return False, f'cannot {verb} yet: {self.reason}'
         now = time.monotonic()
         for axis in self.axes:
@@ -325,8 +217,8 @@ class SlideMaster:
                 axis.enable()
             else:
                 axis.stop_and_disable(now)
-        if self._phase is not _Phase.FAULT:
-            self._phase = _Phase.ENABLING if on else _Phase.DISABLED
+        if self._phase is not MasterPhase.FAULT:
+            self._phase = MasterPhase.ENABLING if on else MasterPhase.DISABLED
         return True, 'enabling' if on else 'disabling at standstill'
 
     def stop_motion(self):
@@ -337,7 +229,7 @@ class SlideMaster:
         ready (the next command is judged from scratch). Answered at once; the hold follows at
         standstill in :meth:`step`.
         """
-        if self._phase is not _Phase.READY:
+        if self._phase is not MasterPhase.READY:
             return False, f'nothing to stop: {self.reason}'
         now = time.monotonic()
         try:
@@ -362,14 +254,15 @@ class SlideMaster:
         """Run the configured homing on both axes."""
         if not self._homes:
             return False, 'no homing configured (homing_method 0: absolute positions)'
-        if self._phase not in (_Phase.READY, _Phase.HALTED, _Phase.DISABLED, _Phase.CONFIGURED,
-                               _Phase.ENABLING, _Phase.NOT_HOMED):
+        if self._phase not in (MasterPhase.READY, MasterPhase.HALTED, MasterPhase.DISABLED,
+                               MasterPhase.CONFIGURED, MasterPhase.ENABLING,
+                               MasterPhase.NOT_HOMED):
             return False, f'cannot home: {self.reason}'
         shifts = self._zeroing_shifts()
         self._home_pending = True
         for axis in self.axes:
             axis.enable()
-        self._phase = _Phase.ENABLING
+        self._phase = MasterPhase.ENABLING
         return True, '; '.join(['homing'] + shifts)
 
     def _zeroing_shifts(self):
@@ -401,55 +294,14 @@ class SlideMaster:
 
     def halt(self):
         """Quick stop both axes; they hold position (where they can) until enable or recover."""
-        if self._phase in (_Phase.STOPPED, _Phase.STOPPING):
+        if self._phase in (MasterPhase.STOPPED, MasterPhase.STOPPING):
             return False, f'the driver is {self.reason}'
         now = time.monotonic()
         for axis in self.axes:
             axis.quick_stop(now)
-        if self._phase is not _Phase.FAULT:
-            self._phase = _Phase.HALTED
+        if self._phase is not MasterPhase.FAULT:
+            self._phase = MasterPhase.HALTED
         return True, 'quick stop on both axes'
-
-    def recover(self):
-        """Reset faults, reconfigure drives that lost their link, and re-enable."""
-        if self._phase is _Phase.STOPPED:
-            return False, 'the driver is stopped'
-        if self.fatal:
-            return False, (f'cannot recover: {self.fatal}; change the parameter (or the '
-                           f'dictionary) and start the driver again')
-        reopened = self._own_bus and self._bus_dead()
-        if reopened:
-            try:
-                self._reopen_bus()
-            except BusError as error:
-                return False, f'cannot recover: {error}'
-        bus_now = self.bus_now
-        for axis in self.axes:
-            # A drive keeps its configuration only if its link never broke: on a new interface,
-            # or with no frame from it lately, it is booted and configured again.
-            alive = not reopened and axis.link_alive(bus_now) and axis.heard_within(
-                self.config.heartbeat_timeout)
-            axis.forgive_faults()
-            if not alive or axis.busy:
-                axis.start_boot(keep_homing=True)
-            axis.enable()
-        # Silence is judged again from the first frame after the recover (the bus may have
-        # been gone, and the last frames heard are old).
-        self._watch_after = bus_now if bus_now is not None else -math.inf
-        self._quiet_since = self.awake.awake
-        self.fault = ''
-        # An axis that lost its reference (it restarted) is homed again by itself only with a
-        # method that finds a switch; one that zeroes the current position waits for home.
-        lost = [a for a in self.axes if not a.homed]
-        for axis in lost:
-            if axis.config.homing_method in ZEROING_METHODS and not axis.unreferenced:
-                axis.unreferenced = ('the drive restarted by itself (its position reference '
-                                     'is lost)')
-        self._home_pending = self._homes and (self._home_pending or any(
-            a.config.homing_method not in ZEROING_METHODS for a in lost))
-        self._phase = _Phase.BOOTING if any(axis.busy for axis in self.axes) \
-            else _Phase.ENABLING
-        return True, 'recovering'
 
     def set_profile(self, axes):
         """
@@ -484,7 +336,7 @@ class SlideMaster:
         Rejected, with the reason, unless the driver is ready and every value is finite and
         within its joint's limits; nothing is clamped.
         """
-        if self._phase is not _Phase.READY:
+        if self._phase is not MasterPhase.READY:
             return False, f'motion refused: {self.reason}'
         reason = self.check(positions)
         if reason:
@@ -502,7 +354,7 @@ class SlideMaster:
 
     def step(self, now=None):
         """Supervise and advance both axes; return the (level, message) events of this cycle."""
-        if self._phase is _Phase.STOPPED or self.network.bus is None:
+        if self._phase is MasterPhase.STOPPED or self.network.bus is None:
             return []
         now = time.monotonic() if now is None else now
         self.stepped_at = time.monotonic()
@@ -515,7 +367,7 @@ class SlideMaster:
             self._watch_after = None
         for axis in self.axes:
             emcy = axis.last_emcy
-            was_in_fault = self._phase is _Phase.FAULT
+            was_in_fault = self._phase is MasterPhase.FAULT
             reason = axis.supervise(bus_now, judge_silence=self._watch_after is None)
             if reason:
                 events += self._trip(reason)
@@ -535,8 +387,8 @@ class SlideMaster:
                     events.append(('fatal', self.fatal))
             except AxisError as error:
                 events += self._trip(str(error), isinstance(error, SendError))
-        if self._phase is _Phase.BOOTING and all(axis.operational and not axis.busy
-                                                 for axis in self.axes):
+        if self._phase is MasterPhase.BOOTING and all(axis.operational and not axis.busy
+                                                      for axis in self.axes):
             target = State.OPERATION_ENABLED if self.enable_after_boot else \
                 State.SWITCH_ON_DISABLED
             for axis in self.axes:
@@ -544,74 +396,25 @@ class SlideMaster:
                     axis.enable()
                 else:
                     axis.power_target = target
-            self._phase = _Phase.ENABLING if self.enable_after_boot else _Phase.CONFIGURED
+            self._phase = MasterPhase.ENABLING if self.enable_after_boot \
+                else MasterPhase.CONFIGURED
         # After a recover the drives' states count only once the bus has spoken again, and a
         # rebooted drive's only once its state after the reset was compared with the one before.
-        if self._phase is _Phase.ENABLING and self._watch_after is None and all(
+        if self._phase is MasterPhase.ENABLING and self._watch_after is None and all(
                 axis.state is State.OPERATION_ENABLED and not axis.restart_check_pending
                 for axis in self.axes):
             if self._home_pending:
                 self._home_pending = False
                 for axis in self.axes:
                     axis.start_homing(now)
-                self._phase = _Phase.HOMING
+                self._phase = MasterPhase.HOMING
             elif any(axis.unreferenced for axis in self.axes):
-                self._phase = _Phase.NOT_HOMED
+                self._phase = MasterPhase.NOT_HOMED
                 events.append(('warning', self.reason))
             else:
-                self._phase = _Phase.READY
+                self._phase = MasterPhase.READY
                 events.append(('info', 'drives enabled; ready for motion'))
-        if self._phase is _Phase.HOMING and not any(axis.homing for axis in self.axes):
-            self._phase = _Phase.READY
+        if self._phase is MasterPhase.HOMING and not any(axis.homing for axis in self.axes):
+            self._phase = MasterPhase.READY
             events.append(('info', 'homing done; ready for motion'))
         return events
-
-    def _reference_lost(self, axis, why):
-        """Handle an axis that lost its reference in a restart: home it, or wait for ``home``."""
-        if axis.config.homing_method in ZEROING_METHODS:
-            axis.unreferenced = why
-        else:
-            self._home_pending = True        # a switch finds the reference again by itself
-        return [('warning', f'{axis.config.joint}: {why}')]
-
-    def _supervise_bus(self):
-        """Trip when no drive was heard while the master itself ran for heartbeat_timeout."""
-        seen = tuple(axis.latest_frame for axis in self.axes)
-        if seen != self._frames_seen:
-            self._frames_seen = seen
-            self._quiet_since = self.awake.awake
-        quiet = self.awake.awake - self._quiet_since
-        if self._phase in (_Phase.BOOTING, _Phase.STOPPED, _Phase.STOPPING) or not all(
-                axis.operational for axis in self.axes):
-            return []
-        timeout = self.config.heartbeat_timeout
-        if quiet > timeout:
-            return self._trip(f'no frame from any drive for {quiet:.3f} s while the master '
-                              f'ran (timeout {timeout} s): the bus or the drives are silent')
-        heartbeat = self.heartbeat
-        if heartbeat is not None and not heartbeat.running:
-            return self._trip(f'our heartbeat stopped ({heartbeat.crashed or "stopped"}); '
-                              f'the drives fault within consumer_timeout')
-        # Sends failing (not a pause of the process: that the drives judge for themselves).
-        if heartbeat is not None and heartbeat.failing and heartbeat.age() > \
-                0.5 * self.config.consumer_timeout:
-            return self._trip(f'our heartbeat has not gone out for {heartbeat.age():.3f} s '
-                              f'({heartbeat.last_error}); the drives fault within '
-                              f'consumer_timeout')
-        return []
-
-    def _trip(self, reason, interface_failed=False):
-        if self._phase in (_Phase.FAULT, _Phase.STOPPING):
-            if self._phase is _Phase.STOPPING and not self.fault:
-                self.fault = reason           # shown; the stop under way goes on
-                return [('error', f'{reason} (while stopping)')]
-            return []
-        if interface_failed or (self._own_bus and self._bus_dead()):
-            reason = (f'the CAN interface {self.config.can_interface}:'
-                      f'{self.config.can_channel} failed ({reason})')
-        self._phase = _Phase.FAULT
-        self.fault = reason
-        self.tripped_at = time.time()      # on the bus's clock (python-can stamps frames so)
-        for axis in self.axes:
-            axis.quick_stop()
-        return [('error', f'{reason}; both axes quick-stopped, motion refused until recover')]

@@ -35,3 +35,19 @@ class Feedback(NamedTuple):
     velocity: Optional[float]          # m/s
     feedback_age: Optional[float]      # s since the last TPDO, by the bus's clock
     heartbeat_age: Optional[float]     # s since the last heartbeat, by the bus's clock
+
+
+class MasterPhase(enum.Enum):
+    """The master's own steps (each shows as a DriverState: master._PUBLIC says which)."""
+
+    BOOTING = 'starting: booting and configuring the drives'
+    CONFIGURED = 'configured; the drives are disabled until enabled'
+    ENABLING = 'starting: enabling the drives'
+    HOMING = 'homing'
+    READY = 'ready'
+    DISABLED = 'disabled; call enable'
+    HALTED = 'halted; call enable or recover'
+    NOT_HOMED = 'not homed'
+    FAULT = 'fault'
+    STOPPING = 'stopping: bringing the drives to standstill, then disabling them'
+    STOPPED = 'stopped'
