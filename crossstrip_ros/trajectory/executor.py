@@ -19,15 +19,13 @@ terminal state comes once the joint states show them at rest, saying where they 
 from dataclasses import dataclass
 import math
 
-from crossstrip_ros.trajectory.closed_loop import approach_from_below, CORRECTION_STEP, \
-    in_plane_error, jacobian_step, limit_step, retarget, TipAverager
+from crossstrip_ros.trajectory.closed_loop import TipAverager
+from crossstrip_ros.trajectory.correcting import Correcting
 from crossstrip_ros.trajectory.dither import plan_dither
-from crossstrip_ros.trajectory.goals import GoalState, GoalStatus, TipGoal
+from crossstrip_ros.trajectory.goals import ABORTED, ACCEPTED, CANCELED, EXECUTING, PREEMPTED, \
+    REJECTED, SUCCEEDED, TipGoal
+from crossstrip_ros.trajectory.status import StatusReports
 from crossstrip_ros.validation import is_finite_number
-
-ACCEPTED, EXECUTING, SUCCEEDED = GoalState.ACCEPTED, GoalState.EXECUTING, GoalState.SUCCEEDED
-REJECTED, ABORTED = GoalState.REJECTED, GoalState.ABORTED
-PREEMPTED, CANCELED = GoalState.PREEMPTED, GoalState.CANCELED
 
 STOP = 'stop'              # the set-point that asks the driver to brake to a hold
 STOP_TIMEOUT = 3.0         # s to see the slides at rest after a stop before ending anyway
@@ -87,7 +85,7 @@ class _Active:
     stopping: tuple = None         # (state, reason, since, last stop sent): ending at rest
 
 
-class GoalExecutor:
+class GoalExecutor(Correcting, StatusReports):
     """
     Run tip goals one at a time; every method returns (statuses, set-point or None).
 
@@ -385,82 +383,6 @@ class GoalExecutor:
                                        f'were told to stop')], STOP
         return [], None
 
-    # -- measuring and correcting -------------------------------------------------------------
-
-    def _tracker_fresh(self, now):
-        seen = self._tracker_seen
-        return seen is not None and now - seen <= self.settings.closed_loop_timeout
-
-    def _arrived(self, now):
-        """All set-points reached: measure the tip if there is a tracker, else succeed."""
-        active = self._active
-        if active.giving_up:
-            return [self._end(ABORTED, active.giving_up)], None
-        if not (self.settings.closed_loop or self._tracker_fresh(now)):
-            return [self._end(SUCCEEDED, active.note)], None
-        active.measuring, active.measure_started = True, now
-        self._averager.start(now)
-        return [self._status(active.goal, EXECUTING, active.note)], None
-
-    def _measured(self, tip, now):
-        active, settings = self._active, self.settings
-        active.measuring, active.measured = False, tip
-        goal = (active.goal.x, active.goal.z)
-        error = in_plane_error(goal, tip)
-        improved = active.best is None or error < active.best[0]
-        if improved:
-            active.best = (error, active.iterations, active.q1, active.q2, tip)
-        if not settings.closed_loop or error <= settings.closed_loop_tolerance:
-            return [self._end(SUCCEEDED, active.note)], None
-        if active.iterations >= settings.closed_loop_iterations:
-            return self._give_up(f'no convergence within {active.iterations} corrections')
-        if active.at_limit and not improved:
-            return self._give_up(active.at_limit)
-        # Where the model says the tip is, plus what the tracker says is missing.
-        active.virtual = retarget(tuple(self.model.tip(active.q1, active.q2)), goal, tip)
-        limits = (settings.q1_limits, settings.q2_limits)
-        try:
-            result = self.model.inverse(*active.virtual, *limits, current=(active.q1, active.q2))
-            if result.reachable:
-                q1, q2, clipped = result.q1, result.q2, False
-            else:
-                # Outside the model's workspace (whose edge is not the plant's): a Jacobian
-                # step from here instead, bounded by the joint limits.
-                q1, q2, clipped = jacobian_step(self.model, active.q1, active.q2, goal, tip,
-                                                limits)
-        except ValueError as failure:
-            return self._give_up(f'correction failed: {failure}')
-        q1, q2 = limit_step((active.q1, active.q2), (q1, q2), CORRECTION_STEP)
-        active.at_limit = (f'the correction leaves the joint limits (q1 '
-                           f'{list(settings.q1_limits)}, q2 {list(settings.q2_limits)} m)'
-                           if clipped else '')
-        if math.hypot(q1 - active.q1, q2 - active.q2) <= settings.position_tolerance:
-            return self._give_up(active.at_limit or 'no correction possible')
-        active.iterations += 1
-        return [self._status(active.goal, EXECUTING, active.note)], self._go_to(q1, q2)
-
-    def _go_to(self, q1, q2):
-        """Make (q1, q2), approached from below, the active goal's set-points; return the first."""
-        active, settings = self._active, self.settings
-        active.q1, active.q2 = q1, q2
-        active.set_points = approach_from_below(q1, q2, settings.dither_amplitude,
-                                                settings.q1_limits, settings.q2_limits)
-        active.index = 0
-        return active.set_points[0]
-
-    def _give_up(self, why):
-        """Abort the goal at its best pose: go back there first if the robot is elsewhere."""
-        active, settings = self._active, self.settings
-        error, iteration, q1, q2, tip = active.best
-        reason = (f'{why}; stopped at the best pose: measured error {error * 1e3:.3f} mm '
-                  f'(iteration {iteration}), tolerance {settings.closed_loop_tolerance * 1e3:.3f} '
-                  f'mm')
-        active.measured = tip
-        if math.hypot(q1 - active.q1, q2 - active.q2) <= settings.position_tolerance:
-            return [self._end(ABORTED, reason)], None
-        active.giving_up = reason
-        return [], self._go_to(q1, q2)
-
     # -- helpers ------------------------------------------------------------------------------
 
     def _invalid(self, goal, now):
@@ -485,65 +407,6 @@ class GoalExecutor:
         if not self.joints_current(now):
             return 'no current joint states from the driver'
         return ''
-
-    @staticmethod
-    def _phase(active):
-        """Return what the goal does now: approaching, dithering, measuring or correcting."""
-        if active.measuring:
-            return 'measuring'
-        if active.iterations:
-            return 'correcting'
-        return 'approaching' if active.index == 0 else 'dithering'
-
-    def _dithered(self):
-        """Return the dither cycles a goal has done once its dither is over."""
-        return self.settings.dither_cycles if self.settings.dither_enabled else 0
-
-    def _dither_cycle(self, index):
-        # Set-point 0 is the approach; 1, 2 are cycle 1 (+A, -A), 3, 4 cycle 2, ...; the last
-        # (the return to the set point) still belongs to the last cycle.
-        if index == 0:
-            return 0
-        return min((index + 1) // 2, self.settings.dither_cycles)
-
-    def _status(self, goal, state, reason='', dither_cycle=None):
-        values = {'goal_x': goal.x, 'goal_z': goal.z}
-        active = self._active
-        if active is not None and active.goal is goal:
-            values['q1'], values['q2'] = active.q1, active.q2          # the IK solution
-        elif self._joints is not None:
-            values['q1'], values['q2'] = self._joints[0], self._joints[1]   # measured
-        else:
-            values['q1'] = values['q2'] = math.nan
-        values['tip_error'] = self._tip_error(goal)
-        if active is not None and active.goal is goal:
-            if active.measured is not None and state.terminal:
-                values['measured_error'] = in_plane_error((goal.x, goal.z), active.measured)
-                values['out_of_plane'] = active.measured[1]
-            if self.settings.closed_loop:
-                values['iterations'] = active.iterations
-        if state is EXECUTING and active is not None and active.goal is goal:
-            values['phase'] = self._phase(active)
-            if dither_cycle is None:
-                dither_cycle = self._dither_cycle(active.index) if values['phase'] in (
-                    'approaching', 'dithering') else self._dithered()
-        if dither_cycle is not None:
-            values['dither_cycle'] = dither_cycle
-        if state in (REJECTED, ABORTED, PREEMPTED, CANCELED) and not reason:
-            reason = state
-        return GoalStatus(goal.goal_id, state, reason, values)
-
-    def _tip_error(self, goal):
-        if self._joints is None:
-            return math.nan
-        q1, q2 = self._joints[0], self._joints[1]
-        try:
-            x, z = self.model.tip(q1, q2)
-        except ValueError:
-            return math.nan
-        if not all(is_finite_number(v) for v in (goal.x, goal.z)):
-            return math.nan
-        return float(math.hypot(x - goal.x, z - goal.z))
 
     def _end(self, state, reason):
         # The terminal status carries the measurement; q1 and q2 are the measured joints.

@@ -29,6 +29,11 @@ class GoalState(str, enum.Enum):
         return _LEVELS[self]
 
 
+# The states by their short names (the executor and its parts speak of them all the time).
+ACCEPTED, EXECUTING, SUCCEEDED = GoalState.ACCEPTED, GoalState.EXECUTING, GoalState.SUCCEEDED
+REJECTED, ABORTED = GoalState.REJECTED, GoalState.ABORTED
+PREEMPTED, CANCELED = GoalState.PREEMPTED, GoalState.CANCELED
+
 TERMINAL = frozenset((GoalState.SUCCEEDED, GoalState.REJECTED, GoalState.ABORTED,
                       GoalState.PREEMPTED, GoalState.CANCELED))
 OK, WARN, ERROR = 0, 1, 2
