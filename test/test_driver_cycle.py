@@ -141,3 +141,29 @@ def test_the_stall_limit_is_five_cycles_or_two_heartbeats(rate, period, stall):
     from crossstrip_ros.nodes.driver_parameters import cycle_stall_timeout
     assert cycle_stall_timeout({'state_rate': rate, 'heartbeat_period': period}) == \
         pytest.approx(stall)
+
+
+def test_the_schedule_keeps_its_rate_and_shifts_after_a_late_call_instead_of_bursting():
+    from crossstrip_ros.driver.schedule import run_on_schedule
+
+    class Clock:
+        now = 0.0
+
+        def __call__(self):
+            return self.now
+
+    clock, calls = Clock(), []
+
+    class Stop:
+        def wait(self, timeout):            # waiting is time passing on the fake clock
+            clock.now += timeout
+            return len(calls) >= 6
+
+    def action():
+        calls.append(round(clock.now, 9))
+        clock.now += 0.25 if len(calls) == 3 else 0.01    # the third call runs late
+
+    run_on_schedule(Stop(), lambda: 0.1, action, clock)
+    # 0, 0.1, 0.2 on time; the third overran to 0.45, so the fourth comes one period after
+    # that (0.55), not at once to catch up 0.3 and 0.4 in a burst.
+    assert calls == [0.0, 0.1, 0.2, 0.55, 0.65, 0.75]

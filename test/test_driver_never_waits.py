@@ -13,7 +13,8 @@ import time
 
 from crossstrip_ros.nodes.driver_node import MAX_WAITING_CALLS
 from crossstrip_ros.nodes.qos import DRIVER_STATE
-from crossstrip_testing import Client, FAST_MOTION, spin_until, values
+from crossstrip_testing import FAST_MOTION, spin_until, values
+from crossstrip_testing.client_lab import ClientLab
 from crossstrip_testing.processes import command, driver_on_hub, ros_args, \
     start_slide_sim, stop
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -27,27 +28,16 @@ SLOW_HOMING = dict(FAST_MOTION, homing_method=17, homing_speed=0.01, home_on_sta
                    homing_timeout=30.0)
 
 
-class Lab:
+class Lab(ClientLab):
     """slide_sim and the driver as processes, and a client node here."""
 
     def __init__(self, hub, **parameters):
         self.sim = start_slide_sim(hub.url, commands=True, stderr=None)
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context)
-        self.client = Client(self.context, 'waiting_client')
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.client.node)
+        super().__init__('waiting_client')
         self.driver = driver_on_hub(hub.url, *ros_args(parameters), stderr=None)
 
-    def until(self, predicate, timeout=20.0):
-        return spin_until(self.executor, predicate, timeout)
-
-    def state(self):
-        states = self.client.driver_states
-        return (states[-1].message, values(states[-1])) if states else (None, {})
-
-    def wait_state(self, state, timeout=30.0):
-        assert self.until(lambda: self.state()[0] == state, timeout), self.state()
+    def processes(self):
+        return [self.sim, self.driver]
 
     def calls(self, name, count):
         """Send ``count`` Trigger calls at once; return their futures."""
@@ -78,13 +68,6 @@ class Lab:
                 if status.name == f'crossstrip_driver: {joint}':
                     return values(status)
         return {}
-
-    def close(self):
-        for process in (self.driver, self.sim):
-            stop(process)
-        self.executor.shutdown()
-        self.client.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
 
 
 @pytest.fixture

@@ -16,46 +16,34 @@ import signal
 import time
 
 from crossstrip_ros.kinematics import CrossStripModel
-from crossstrip_testing import Client, FAST_MOTION, spin_until, values
+from crossstrip_testing import FAST_MOTION, values
+from crossstrip_testing.client_lab import ClientLab
 from crossstrip_testing.processes import command, driver_on_hub, ros_args, start_node, \
     start_slide_sim, stop
 import pytest
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from std_srvs.srv import SetBool, Trigger
 
 MODEL = CrossStripModel()
 TRAJECTORY = {'goal_timeout': 30.0}
 
 
-class Lab:
+class Lab(ClientLab):
     """slide_sim, driver and trajectory processes on a hub, and a client node here."""
 
     def __init__(self, hub):
         self.hub = hub
         self.sim = start_slide_sim(hub.url, commands=True, stderr=None)
         self.driver = self.trajectory = None
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context)
-        self.client = Client(self.context, 'lab_client')
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.client.node)
+        super().__init__('lab_client')
         self.trajectory = start_node('trajectory', *ros_args(TRAJECTORY), stderr=None)
         self.start_driver()
+
+    def processes(self):
+        return [self.sim, self.trajectory, self.driver]
 
     def start_driver(self, **parameters):
         self.driver = driver_on_hub(self.hub.url, *ros_args(dict(FAST_MOTION, **parameters)),
                                     stderr=None)
-
-    def until(self, predicate, timeout=20.0):
-        return spin_until(self.executor, predicate, timeout)
-
-    def state(self):
-        states = self.client.driver_states
-        return (states[-1].message, values(states[-1])) if states else (None, {})
-
-    def wait_state(self, state, timeout=30.0):
-        assert self.until(lambda: self.state()[0] == state, timeout), self.state()
 
     def ready(self):
         self.wait_state('ready')
@@ -107,14 +95,6 @@ class Lab:
         """Return the values of the driver's bus status in the latest diagnostics."""
         return self.client.bus_status()
 
-    def close(self):
-        for process in (self.driver, self.trajectory, self.sim):
-            if process is not None:
-                stop(process)
-        self.executor.shutdown()
-        self.client.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
-
 
 @pytest.fixture
 def lab(hub):
@@ -125,7 +105,8 @@ def lab(hub):
 
 def test_the_driver_state_ends_goals_at_once(lab):
     lab.ready()
-    assert lab.state()[1]['q1_homed'] == 'true' and lab.state()[1]['q2_homed'] == 'true'
+    homed = lab.driver_state()[1]
+    assert homed['q1_homed'] == 'true' and homed['q2_homed'] == 'true'
     # Halted: a goal is rejected at once, with the driver's reason.
     answer = lab.call(Trigger, 'crossstrip_driver/halt', Trigger.Request())
     assert answer.success and answer.message == 'halt: both drives quick stop active'
@@ -159,7 +140,7 @@ def test_recover_answers_when_ready_and_home_logs_the_positions(lab):
     lab.ready()
     command(lab.sim, 'fault 2 0x4310')
     lab.wait_state('fault')
-    assert 'q2: drive reported EMCY 0x4310' in lab.state()[1]['reason']
+    assert 'q2: drive reported EMCY 0x4310' in lab.driver_state()[1]['reason']
     rejected = lab.terminal(lab.goal(0.001, 0.03))
     assert values(rejected)['reason'].startswith('driver not ready: fault: q2: drive reported')
     answer = lab.call(Trigger, 'crossstrip_driver/recover', Trigger.Request())
@@ -219,7 +200,7 @@ def test_a_dead_driver_aborts_the_goal_within_1_s_and_its_successor_does_not_hom
     answer = lab.call(Trigger, 'crossstrip_driver/recover', Trigger.Request())
     assert not answer.success and 'not homed (q1: the previous driver (pid' in answer.message
     assert 'did not stop cleanly' in answer.message
-    state, said = lab.state()
+    state, said = lab.driver_state()
     assert state == 'halted' and said['q1_homed'] == 'false' and said['q2_homed'] == 'false'
     # Still where they stopped, not re-zeroed to the home values (0, 35 mm).
     position = lab.client.joint_states[-1].position
@@ -267,11 +248,11 @@ def test_a_paused_driver_keeps_its_goals_and_still_sees_a_real_fault(lab):
             lab.driver.send_signal(signal.SIGCONT)
         done = lab.terminal(goal)
         assert done.message == 'succeeded', values(done)
-    assert lab.state()[0] == 'ready'
+    assert lab.driver_state()[0] == 'ready'
     assert float(lab.bus()['longest_cycle_gap']) >= 0.15
     # A real fault right after is still detected within its timeout plus a margin.
     command(lab.sim, 'freeze 1')
     sent = time.monotonic()
     lab.wait_state('fault', 5.0)
     assert time.monotonic() - sent < 0.1 + 0.4     # stale timeout + hub and process margins
-    assert 'q1: feedback stale' in lab.state()[1]['reason']
+    assert 'q1: feedback stale' in lab.driver_state()[1]['reason']

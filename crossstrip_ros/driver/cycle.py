@@ -16,6 +16,8 @@ import threading
 import time
 import traceback
 
+from crossstrip_ros.driver.schedule import run_on_schedule
+
 _LOG = logging.getLogger(__name__)
 
 REPEAT_EVERY = 5.0      # s between log lines of a step that keeps failing
@@ -60,13 +62,7 @@ class CycleThread:
         return self._thread.is_alive() and not self._stop.is_set()
 
     def _run(self):
-        deadline = self._clock()
-        while not self._stop.wait(max(0.0, deadline - self._clock())):
-            self.run_once()
-            deadline += self.period
-            now = self._clock()
-            if deadline < now:
-                deadline = now + self.period      # late: no catching up in a burst
+        run_on_schedule(self._stop, lambda: self.period, self.run_once, self._clock)
 
     def run_once(self):
         """Run one step, reporting what it raises."""

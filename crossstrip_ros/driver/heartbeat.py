@@ -17,6 +17,8 @@ import logging
 import threading
 import time
 
+from crossstrip_ros.driver.schedule import run_on_schedule
+
 _LOG = logging.getLogger(__name__)
 
 
@@ -71,13 +73,7 @@ class PeriodicSender:
 
     def _run(self):
         try:
-            deadline = time.monotonic()
-            while not self._stop.wait(max(0.0, deadline - time.monotonic())):
-                self._send_one()
-                deadline += self.period
-                now = time.monotonic()
-                if deadline < now:
-                    deadline = now + self.period      # late: no catching up in a burst
+            run_on_schedule(self._stop, lambda: self.period, self._send_one)
         except BaseException as error:    # noqa: B902 - the thread must never end unseen
             self.crashed = f'{type(error).__name__}: {error}'
             _LOG.error('%s sender stopped: %s', self.name, self.crashed)

@@ -7,6 +7,7 @@ with a reason, ERROR on diagnostics, new goals rejected, and after the cause is 
 and by bench/bench_faults.py (the table in doc/faults-and-load.md).
 """
 
+from collections import namedtuple
 from dataclasses import dataclass
 
 from crossstrip_ros.cia402.statemachine import State
@@ -100,27 +101,38 @@ def _last(rig, can_ids, before):
                if stamp < before)
 
 
-def _first(rig, can_id, after, data=None):
-    """Return the bus timestamp of the first frame of ``can_id`` (with ``data``) after a time."""
-    # The drives stamp a frame with the tick it went out on, which may be the one just before
-    # the injection (a host catching up): a tick of slack.
-    return min(stamp for stamp, payload in rig.recorder.stamped(can_id)
-               if stamp >= after - 0.01 and (data is None or payload.startswith(data)))
+def _first(rig, can_id, heard_before, data=None):
+    """
+    Return the bus timestamp of the first frame of ``can_id`` (with ``data``) heard since.
+
+    Since the injection: after the ``heard_before[can_id]`` frames the recorder had by then. By
+    arrival, not by stamp: a drive stamps a frame with the tick it goes out on, and a host
+    catching up on a busy machine sends the injected fault's frame on a tick from before the
+    injection -- by tens of milliseconds.
+    """
+    frames = rig.recorder.stamped(can_id)[heard_before.get(can_id, 0):]
+    return min(stamp for stamp, payload in frames if data is None or payload.startswith(data))
 
 
-# kind: (where on the bus the fault shows first, the supervision timeout that applies)
+# The moment of an injection: its time on the drives' clock, and how many frames of each id
+# the recorder had heard by then.
+Injected = namedtuple('Injected', 'time heard')
+FIRST_SIGN_IDS = (0x81, 0x82, 0x701)
+
+# kind: (where on the bus the fault shows first (rig, Injected, trip time), the supervision
+# timeout that applies)
 ONSETS = {
-    'EMCY fault q1': (lambda rig, t0, t1: _first(rig, 0x81, t0, b'\x10\x23'), lambda c: 0.0),
-    'EMCY fault q2': (lambda rig, t0, t1: _first(rig, 0x82, t0, b'\x10\x43'), lambda c: 0.0),
+    'EMCY fault q1': (lambda rig, t0, t1: _first(rig, 0x81, t0.heard, b'\x10\x23'), lambda c: 0.0),
+    'EMCY fault q2': (lambda rig, t0, t1: _first(rig, 0x82, t0.heard, b'\x10\x43'), lambda c: 0.0),
     'heartbeat loss': (lambda rig, t0, t1: _last(rig, [0x701], t1),
                        lambda c: c.heartbeat_timeout),
     'stale feedback': (lambda rig, t0, t1: _last(rig, [0x182], t1), lambda c: c.stale_timeout),
-    'following error': (lambda rig, t0, t1: _first(rig, 0x82, t0, b'\x11\x86'),
+    'following error': (lambda rig, t0, t1: _first(rig, 0x82, t0.heard, b'\x11\x86'),
                         lambda c: 0.0),
     'boot failure': (lambda rig, t0, t1: _last(rig, [0x182, 0x702], t1),
                      lambda c: min(c.stale_timeout, c.heartbeat_timeout)),
-    'SDO timeout': (lambda rig, t0, t1: _first(rig, 0x701, t0, b'\x00'), lambda c: 0.0),
-    'CAN interface gone': (lambda rig, t0, t1: t0, lambda c: c.heartbeat_timeout),
+    'SDO timeout': (lambda rig, t0, t1: _first(rig, 0x701, t0.heard, b'\x00'), lambda c: 0.0),
+    'CAN interface gone': (lambda rig, t0, t1: t0.time, lambda c: c.heartbeat_timeout),
 }
 
 
@@ -141,6 +153,7 @@ def run_row(rig, kind):
     assert rig.until(executing, 5.0)
     if kind != 'following error':       # a stall shows only on a move longer than the window
         assert rig.until(lambda: any(abs(d.velocity_actual) > 0 for d in rig.drives), 2.0)
+    heard = {can_id: len(rig.recorder.stamped(can_id)) for can_id in FIRST_SIGN_IDS}
     start = rig.simulation.now()
     inject(rig)
     assert rig.until(lambda: master.state is DriverState.FAULT, 3.0), master.reason
@@ -152,7 +165,7 @@ def run_row(rig, kind):
         # The recorder hears the bus on a thread of its own: on a busy machine it may have the
         # fault's first frame only after the master has tripped on it.
         try:
-            return where(rig, start, master.tripped_at)
+            return where(rig, Injected(start, heard), master.tripped_at)
         except ValueError:
             return None
 

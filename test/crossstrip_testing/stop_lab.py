@@ -15,9 +15,10 @@ import threading
 import time
 
 from crossstrip_ros.kinematics import CrossStripModel
+from crossstrip_testing.client_lab import ClientLab
 from crossstrip_testing.processes import driver_on_hub, ros_args, start_node, \
-    start_slide_sim, stop
-from crossstrip_testing.rig import call, Client, spin_until, values
+    start_slide_sim
+from crossstrip_testing.rig import call, values
 
 MODEL = CrossStripModel()
 CRUISE = 0.01                       # m/s, the driver's default profile velocity
@@ -32,7 +33,7 @@ def allowed(deceleration, speed=CRUISE):
     return speed * speed / (2.0 * deceleration) + LATENCY * speed
 
 
-class StopLab:
+class StopLab(ClientLab):
     """slide_sim (its log kept), driver and trajectory processes, and a client here."""
 
     def __init__(self, hub, eds=None, ros_home=None, domain=None):
@@ -44,14 +45,7 @@ class StopLab:
         self.sim = start_slide_sim(hub.url, *(['--eds', eds] if eds else []), commands=True)
         self.sim_log = []
         threading.Thread(target=self._read_sim_log, daemon=True).start()
-        import rclpy
-        from rclpy.executors import SingleThreadedExecutor
-
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=domain)
-        self.client = Client(self.context, 'stop_client')
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.client.node)
+        super().__init__('stop_client', domain)
         self.trajectory = start_node('trajectory', *ros_args(TRAJECTORY), stderr=None,
                                      env=self.env)
         self.driver = None
@@ -83,9 +77,6 @@ class StopLab:
             if found:
                 return [float(found.group(1)), float(found.group(2))]
         return None
-
-    def until(self, predicate, timeout=20.0):
-        return spin_until(self.executor, predicate, timeout)
 
     def power_cuts(self):
         self.until(lambda: False, 0.2)       # the log line of a late cut, if any
@@ -204,12 +195,5 @@ class StopLab:
                 return states
         return states
 
-    def close(self):
-        for process in (self.driver, self.trajectory, self.sim):
-            if process is not None:
-                stop(process)
-        import rclpy
-
-        self.executor.shutdown()
-        self.client.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
+    def processes(self):
+        return [self.sim, self.trajectory, self.driver]
