@@ -21,12 +21,13 @@ from crossstrip_ros.cia402.statemachine import decode_state, next_controlword, S
 from crossstrip_ros.driver.axis_homing import AxisHoming
 from crossstrip_ros.driver.axis_stops import AxisStops
 from crossstrip_ros.driver.axis_supervision import AxisSupervision
-from crossstrip_ros.driver.axis_words import _HOLD_SET_POINT, _LOG, _RESEND_AFTER, _SET_POINT, \
+from crossstrip_ros.driver.axis_words import _HOLD_SET_POINT, _LOG, _RESEND_AFTER, \
     _VELOCITY_WINDOW, FAULT_RESET_PATIENCE
 from crossstrip_ros.driver.boot import AxisError, DriveSetup, load_dictionary, NO_HOMING
 from crossstrip_ros.driver.callbacks import CallbackGuard
 from crossstrip_ros.driver.config import profile_excess
-from crossstrip_ros.driver.state import Feedback, HomingPhase
+from crossstrip_ros.driver.handshakes import SetPointHandshake
+from crossstrip_ros.driver.state import Feedback
 from crossstrip_ros.driver.stopping import After, StandstillWatch
 from crossstrip_ros.driver.supervision import frame_time, LinkMonitor
 
@@ -42,7 +43,8 @@ class Axis(AxisStops, AxisHoming, AxisSupervision):
     The master's view of one CiA 402 slide drive.
 
     Its parts, each a module of its own: the stops (axis_stops), the homing (axis_homing) and
-    the supervision (axis_supervision); the controlwords and times all share (axis_words).
+    the supervision (axis_supervision); the controlwords and times all share (axis_words);
+    the set-point handshake and the homing procedure, as state machines (handshakes).
 
     Parameters
     ----------
@@ -108,10 +110,8 @@ class Axis(AxisStops, AxisHoming, AxisSupervision):
         self._controlword = None
         self._controlword_time = 0.0
         self._target = None            # counts of the last set-point sent
-        self._pending_target = None    # counts waiting for the handshake
-        self._awaiting_ack = False
-        self._homing = None            # a HomingPhase while homing
-        self._homing_deadline = 0.0
+        self._set_point = SetPointHandshake()
+        self._homing = None            # the HomingProcedure under way
         self._homing_from = None
         self._faulted = False
         self._resetting_since = None   # when fault resets began on a drive still in fault
@@ -245,7 +245,7 @@ class Axis(AxisStops, AxisHoming, AxisSupervision):
             self.homed and keep_homing and not self._restarted)
         self._restarted = False
         self._controlword = None
-        self._awaiting_ack = False
+        self._set_point.clear()
         self._homing = None
         self._stop = None
         setup = self._setup = DriveSetup(self.node, self.config, self.master, self._bootup,
@@ -322,13 +322,17 @@ class Axis(AxisStops, AxisHoming, AxisSupervision):
         counts = self.scaling.to_counts(position)
         if self._stop is not None and self._stop.after is After.HOLD:
             # A new set-point ends the braking: it goes out with the halt bit cleared.
-            self._stop, self._awaiting_ack, self._pending_target = None, False, None
-        if self._awaiting_ack:
-            self._pending_target = counts
-        else:
-            self._awaiting_ack = True
-            self._watch(counts)
-            self._send(_SET_POINT, counts)
+            self._stop = None
+            self._set_point.clear()
+        self._follow(self._set_point.offer(counts))
+
+    def _follow(self, send, now=None):
+        # Send what the set-point handshake asks for (nothing when it says None).
+        if send is None:
+            return
+        if send.new_set_point:
+            self._watch(send.target)
+        self._send(send.controlword, send.target, now)
 
     def _watch(self, counts):
         # Watched from when it goes out: a set-point queued behind the handshake of the one
@@ -382,9 +386,7 @@ class Axis(AxisStops, AxisHoming, AxisSupervision):
                 self._restart_check = True
                 events.append(('info', f'{self.config.joint}: drive node '
                                        f'{self.config.node_id} configured and started'))
-            elif self._homing is HomingPhase.SET_MODE:
-                self._homing = HomingPhase.START
-            elif self._homing is HomingPhase.RESTORE_MODE:
+            elif self._homing is not None and self._homing.mode_taken():
                 self._homing = None
                 self.homed = True
                 self.unreferenced = ''
@@ -395,8 +397,8 @@ class Axis(AxisStops, AxisHoming, AxisSupervision):
         self._compare_states_across_boot()
         state = self.state
         statusword = self.statusword or 0
-        if self._homing in (HomingPhase.START, HomingPhase.RUNNING):
-            events += self._step_homing(now, state, statusword)
+        if self._homing is not None and self._homing.in_homing_mode:
+            self._step_homing(now, state, statusword)
         elif self.power_target is not None:
             if self._stop is not None:
                 events += self._step_stop(now, state)
@@ -421,18 +423,8 @@ class Axis(AxisStops, AxisHoming, AxisSupervision):
             self._send(controlword, now=now)
 
     def _step_set_point(self, now, statusword):
-        acknowledged = statusword & sm.SW_SET_POINT_ACKNOWLEDGE
-        if self._awaiting_ack and self._controlword == _SET_POINT and acknowledged:
-            self._send(_HOLD_SET_POINT, now=now)
-        elif self._awaiting_ack and self._controlword == _HOLD_SET_POINT and not acknowledged:
-            self._awaiting_ack = False
-            if self._pending_target is not None:
-                target, self._pending_target = self._pending_target, None
-                self._awaiting_ack = True
-                self._watch(target)
-                self._send(_SET_POINT, target, now)
-        elif self._awaiting_ack and now - self._controlword_time > _RESEND_AFTER:
-            self._send(self._controlword, now=now)
+        acknowledged = bool(statusword & sm.SW_SET_POINT_ACKNOWLEDGE)
+        self._follow(self._set_point.step(acknowledged, now - self._controlword_time), now)
 
     def close(self):
         """Stop the SDO worker (after the owner stopped the drive)."""

@@ -8,7 +8,7 @@ import time
 
 from crossstrip_ros.cia402 import statemachine as sm
 from crossstrip_ros.cia402.statemachine import decode_state, State
-from crossstrip_ros.driver.axis_words import _HALT, _LOG, _RESEND_AFTER, _SET_POINT
+from crossstrip_ros.driver.axis_words import _HALT, _LOG, _RESEND_AFTER
 from crossstrip_ros.driver.boot import AxisError
 from crossstrip_ros.driver.stopping import After, Ramp, Stop, stop_time
 
@@ -20,8 +20,7 @@ class AxisStops:
         """Every stop: no set-point is watched or pending, so the next is judged afresh."""
         with self._lock:
             self.progress.clear()
-        self._pending_target = None
-        self._awaiting_ack = False
+        self._set_point.clear()
 
     def _new_stop(self, ramp, after, now):
         config = self.config
@@ -148,11 +147,13 @@ class AxisStops:
             with self._lock:
                 counts = self._position
             if counts is not None:
-                # Released from the halt on a set-point where the slide stands: it holds there.
+                # Released from the halt on a set-point where the slide stands: it holds there,
+                # and progress is not watched (nothing is to move).
                 with self._lock:
                     self.progress.clear()
-                self._awaiting_ack = True
-                self._send(_SET_POINT, counts, now)
+                self._set_point.clear()
+                send = self._set_point.offer(counts)
+                self._send(send.controlword, send.target, now)
             events.append(('info', f'{joint}: braked on the {stop.ramp.value}{travelled}; '
                                    f'holding'))
         else:
