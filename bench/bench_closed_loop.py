@@ -26,7 +26,7 @@ from crossstrip_ros.kinematics import CrossStripModel  # noqa: E402
 from crossstrip_ros.plant import PlantParameters  # noqa: E402
 from crossstrip_ros.trajectory import closed_loop, executor  # noqa: E402
 from crossstrip_testing.plant_loop import PlantLoop, reachable_goals  # noqa: E402
-from crossstrip_testing.verdicts import (add_quick_option, detail, quiet_logs,  # noqa: E402
+from crossstrip_testing.verdicts import (add_quick_option, detail, quiet_logs, Table,  # noqa: E402
                                          verdict)
 import numpy as np  # noqa: E402
 
@@ -84,16 +84,16 @@ def main():
     if args.quick:
         args.goals = 2
     quiet_logs()
-    print('| correction approached | plant | succeeded | corrections (mean) | true error mean '
-          '| worst | target mean 0.3 mm, worst 0.5 mm |')
-    print('|---|---|---|---|---|---|---|')
+    approaches = Table('correction approached', 'plant', 'succeeded', 'corrections (mean)',
+                       'true error mean', 'worst', 'target mean 0.3 mm, worst 0.5 mm')
     for variant, name, done, count, iterations, mean, worst in approach_rows(
             2 if args.quick else 30):
         # The straight approach is the baseline the node's way is measured against.
         shown = verdict(done == count and mean <= 0.3e-3 and worst <= 0.5e-3) \
             if variant.startswith('from below') else '(baseline)'
-        print(f'| {variant} | {name} | {done}/{count} | {iterations:.1f} | {mean * 1e3:.3f} mm '
-              f'| {worst * 1e3:.3f} mm | {shown} |')
+        approaches.add(variant, name, f'{done}/{count}', f'{iterations:.1f}',
+                       f'{mean * 1e3:.3f} mm', f'{worst * 1e3:.3f} mm', shown)
+    approaches.show()
     print(flush=True)
     paper = [tuple(float(v) for v in MODEL.tip(q1, q2))
              for q1, q2 in configurations(PAPER_Q1, PAPER_Q2)]
@@ -102,11 +102,9 @@ def main():
             paper[:3] if args.quick else paper,
         f'{args.goals} random reachable goals': reachable_goals(args.goals, seed=2015)}
     rows = testbed_rows(goal_sets, 8)
-    print()
-    print('| goals | loop | succeeded | stopped at the joint limits | true in-plane error mean '
-          '| worst | of the goals within reach: mean | worst | corrections (mean) | goal time '
-          '(mean) | closed / open time |')
-    print('|---|---|---|---|---|---|---|---|---|---|---|')
+    table = Table('goals', 'loop', 'succeeded', 'stopped at the joint limits',
+                  'true in-plane error mean', 'worst', 'of the goals within reach: mean',
+                  'worst', 'corrections (mean)', 'goal time (mean)', 'closed / open time')
     for name in goal_sets:
         open_time = np.mean([o.seconds for o in rows[name, False]])
         for loop in (False, True):
@@ -123,12 +121,14 @@ def main():
             if loop:
                 shown = ' ' + verdict(within.mean() <= 0.3e-3 and within.max() <= 0.5e-3
                                       and seconds <= 2.0 * open_time)
-            print(f'| {name} | {"closed" if loop else "open"} | {done}/{len(outcomes)} | '
-                  f'{sum(limited) if loop else "-"} | {true.mean() * 1e3:.3f} mm | '
-                  f'{true.max() * 1e3:.3f} mm | {within.mean() * 1e3:.3f} mm | '
-                  f'{within.max() * 1e3:.3f} mm | '
-                  f'{np.mean([o.iterations for o in outcomes]):.1f} | {seconds:.2f} s | '
-                  f'{seconds / open_time:.2f}{shown} |')
+            table.add(name, 'closed' if loop else 'open', f'{done}/{len(outcomes)}',
+                      sum(limited) if loop else '-', f'{true.mean() * 1e3:.3f} mm',
+                      f'{true.max() * 1e3:.3f} mm', f'{within.mean() * 1e3:.3f} mm',
+                      f'{within.max() * 1e3:.3f} mm',
+                      f'{np.mean([o.iterations for o in outcomes]):.1f}', f'{seconds:.2f} s',
+                      f'{seconds / open_time:.2f}{shown}')
+    print()
+    table.show()
 
 
 if __name__ == '__main__':

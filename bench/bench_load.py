@@ -38,7 +38,7 @@ from crossstrip_testing import call, campaign, Client, FAST_MOTION, Recorder, Ri
 from crossstrip_testing.processes import driver_on_hub, Hub, ros_args, start_node, \
     start_slide_sim, stop  # noqa: E402
 from crossstrip_testing.rig import TIGHT_SUPERVISION  # noqa: E402
-from crossstrip_testing.verdicts import (add_quick_option, detail, quiet_logs,  # noqa: E402
+from crossstrip_testing.verdicts import (add_quick_option, detail, quiet_logs, Table,  # noqa: E402
                                          verdict)
 import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
@@ -186,26 +186,28 @@ def main():
             for hog in hogs:
                 hog.kill()
                 hog.wait()
-    print()
-    print('| set-up | busy processes | goals | false trips per 100 goals | goals not succeeded '
-          '| longest heartbeat gap | longest cycle gap | target |')
-    print('|---|---|---|---|---|---|---|---|')
+    trips_table = Table('set-up', 'busy processes', 'goals', 'false trips per 100 goals',
+                        'goals not succeeded', 'longest heartbeat gap', 'longest cycle gap',
+                        'target')
     for name, load, count, trips, failed, gap, cycle in trip_rows:
         per_100 = 100.0 * len(trips) / count
         shown = verdict(not trips) if load <= 2 else '(no target)'
-        print(f'| {name} | {load} | {count} | {per_100:.0f} | {failed} | {gap * 1e3:.0f} ms '
-              f'| {cycle * 1e3:.0f} ms | 0 with 2 busy: {shown} |')
+        trips_table.add(name, load, count, f'{per_100:.0f}', failed, f'{gap * 1e3:.0f} ms',
+                        f'{cycle * 1e3:.0f} ms', f'0 with 2 busy: {shown}')
     print()
+    trips_table.show()
     loads = list(fault_rows)
-    print('| fault (testbed, mid-goal) | timeout | ' + ' | '.join(
-        f'detected, {load} busy' for load in loads) + ' | target timeout + 50 ms |')
-    print('|---|---|' + '---|' * len(loads) + '---|')
+    faults_table = Table('fault (testbed, mid-goal)', 'timeout',
+                         *(f'detected, {load} busy' for load in loads),
+                         'target timeout + 50 ms')
     for index, kind in enumerate(kinds):
         rows = [fault_rows[load][index] for load in loads]
         timeout = rows[0].timeout
         shown = verdict(all(r.onset <= r.timeout + 0.05 for r in rows))
-        print(f'| {kind} | {timeout * 1e3:.0f} ms | ' + ' | '.join(
-            f'{r.onset * 1e3:.0f} ms' for r in rows) + f' | {shown} |')
+        faults_table.add(kind, f'{timeout * 1e3:.0f} ms',
+                         *(f'{r.onset * 1e3:.0f} ms' for r in rows), shown)
+    print()
+    faults_table.show()
 
 
 if __name__ == '__main__':

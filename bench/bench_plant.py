@@ -35,7 +35,7 @@ from crossstrip_ros.nodes.parameters import model_from  # noqa: E402
 from crossstrip_ros.plant import IdealRobot, PhysicalRobot  # noqa: E402
 from crossstrip_testing import Rig  # noqa: E402
 from crossstrip_testing.verdicts import (add_quick_option, detail, quiet_logs,  # noqa: E402
-                                         report, verdict)
+                                         report, Table, verdict)
 import numpy as np  # noqa: E402
 import yaml  # noqa: E402
 
@@ -163,34 +163,35 @@ def main():
     rng = np.random.default_rng(5)
     goals = [tuple(MODEL.tip(rng.uniform(-0.0035, 0.0035), rng.uniform(0.023, 0.047)))
              for _ in range(24)]
-    print('| calibrate, paper grid | time | open-loop in-plane error of random goals: '
-          'nominal | calibrated |')
-    print('|---|---|---|---|')
+    table = Table('calibrate, paper grid', 'time',
+                  'open-loop in-plane error of random goals: nominal', 'calibrated')
     for name, parameters in (('demo motion (0.02 m/s, 0.5 m/s^2)', DEMO_PARAMETERS),
                              ("driver's default motion (0.01 m/s, 0.1 m/s^2)", {})):
         status, seconds, errors = calibrate_run(parameters, 11, goals)
-        print(f'| {name} | {seconds:.0f} s (target 180 s: '
-              f'{verdict(status == 0 and seconds <= 180.0)}) | mean '
-              f'{errors["nominal"].mean() * 1e3:.2f} mm | mean '
-              f'{errors["calibrated"].mean() * 1e3:.2f} mm, worst '
-              f'{errors["calibrated"].max() * 1e3:.2f} mm (target mean 1.0 mm: '
-              f'{verdict(errors["calibrated"].mean() <= 1e-3)}) |', flush=True)
+        table.add(name, f'{seconds:.0f} s (target 180 s: '
+                        f'{verdict(status == 0 and seconds <= 180.0)})',
+                  f'mean {errors["nominal"].mean() * 1e3:.2f} mm',
+                  f'mean {errors["calibrated"].mean() * 1e3:.2f} mm, worst '
+                  f'{errors["calibrated"].max() * 1e3:.2f} mm (target mean 1.0 mm: '
+                  f'{verdict(errors["calibrated"].mean() <= 1e-3)})')
+    table.show()
     if args.no_dither_study:
         return
     print()
     results = dither_study(2015)
-    print('| dither | approach | mean tip error | worst | repeatability over the three '
-          'approaches: mean | worst | target: the dither repeats better |')
-    print('|---|---|---|---|---|---|---|')
+    table = Table('dither', 'approach', 'mean tip error', 'worst',
+                  'repeatability over the three approaches: mean', 'worst',
+                  'target: the dither repeats better')
     with_dither, without = spread(results, True), spread(results, False)
     for dither in (True, False):
         mean_spread, worst_spread = spread(results, dither)
         shown = verdict(with_dither[0] < without[0]) if dither else '(baseline)'
         for name in ('from the previous', 'from below', 'from above'):
             errors = results[dither, name][1]
-            print(f'| {"+/-1 mm x 5" if dither else "none"} | {name} | '
-                  f'{errors.mean() * 1e3:.2f} mm | {errors.max() * 1e3:.2f} mm | '
-                  f'{mean_spread * 1e3:.2f} mm | {worst_spread * 1e3:.2f} mm | {shown} |')
+            table.add('+/-1 mm x 5' if dither else 'none', name, f'{errors.mean() * 1e3:.2f} mm',
+                      f'{errors.max() * 1e3:.2f} mm', f'{mean_spread * 1e3:.2f} mm',
+                      f'{worst_spread * 1e3:.2f} mm', shown)
+    table.show()
 
 
 if __name__ == '__main__':
