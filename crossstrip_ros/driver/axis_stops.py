@@ -149,9 +149,7 @@ class AxisStops:
             if counts is not None:
                 # Released from the halt on a set-point where the slide stands: it holds there,
                 # and progress is not watched (nothing is to move).
-                with self._lock:
-                    self.progress.clear()
-                self._set_point.clear()
+                self._forget_motion()
                 send = self._set_point.offer(counts)
                 self._send(send.controlword, send.target, now)
             events.append(('info', f'{joint}: braked on the {stop.ramp.value}{travelled}; '
