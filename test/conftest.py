@@ -1,6 +1,5 @@
 """Test-session set-up: DDS on loopback and on a domain of its own; rigs that always close."""
 
-import faulthandler
 import os
 from pathlib import Path
 import random
@@ -29,19 +28,6 @@ settings.load_profile(os.environ.get('HYPOTHESIS_PROFILE', 'deterministic'))
 
 # Every disconnect waits up to one notifier cycle; keep it short in tests.
 canopen.Network.NOTIFIER_CYCLE = 0.02
-
-
-# The slowest test takes about 3 minutes on a busy machine; one that hangs ends the run here,
-# with every thread's stack, instead of holding CI for its 90 minutes.
-TEST_WATCHDOG = 900.0
-
-
-@pytest.fixture(autouse=True)
-def watchdog():
-    """Dump every thread's stack and exit if a test runs longer than TEST_WATCHDOG."""
-    faulthandler.dump_traceback_later(TEST_WATCHDOG, exit=True, file=sys.stderr)
-    yield
-    faulthandler.cancel_dump_traceback_later()
 
 
 @pytest.fixture(autouse=True)

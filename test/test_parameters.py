@@ -39,3 +39,21 @@ def test_bad_parameter_is_one_clear_error(context, node_name, name, value, kind)
         node.destroy_node()
     text = str(error.value)
     assert name in text and '\n' not in text.strip()
+
+
+@pytest.mark.parametrize('node_name', sorted(NODES))
+def test_a_node_refused_for_a_bad_parameter_is_destroyed_at_once(context, node_name):
+    # Left to the garbage collector, a half-built node once hung the run for 15 minutes (a
+    # collection in the middle of a later test's set-up); it must be destroyed where it fails.
+    factory, specs = NODES[node_name]
+    made = []
+
+    class Recorded(factory):
+        def __init__(self, **kwargs):
+            made.append(self)
+            super().__init__(**kwargs)
+
+    with pytest.raises((ParameterException, ValueError)):
+        Recorded(context=context, parameter_overrides=[Parameter(specs[0].name, value=wrong_type(specs[0].default))])
+    assert len(made) == 1
+    assert list(made[0].publishers) == [] and list(made[0].timers) == []

@@ -27,6 +27,7 @@ from crossstrip_ros.driver.cycle import CycleThread
 from crossstrip_ros.driver.session import default_path, SessionRecord
 from crossstrip_ros.driver.state import DriverState
 from crossstrip_ros.nodes import qos
+from crossstrip_ros.nodes.construction import destroyed_if_it_fails
 from crossstrip_ros.nodes.discovery import announce_often
 from crossstrip_ros.nodes.driver_commands import Commands
 from crossstrip_ros.nodes.driver_parameters import LiveParameters, master_config, \
@@ -61,63 +62,66 @@ class DriverNode(Commands, Services, Reports, LiveParameters, LifecycleNode):
 
     def __init__(self, bus=None, **node_kwargs):
         super().__init__('crossstrip_driver', **node_kwargs)
-        self.values = declare_all(self, PARAMETERS)
-        master_config(self.values)              # bad parameters stop the node here, not later
-        self._bus = bus
-        self.master = None                      # from configure to cleanup
-        self.session = None
-        self._active = False
-        self._not_configured = 'unconfigured (lifecycle): configure the node'
-        self._setup_error = ''                  # why the last configure could not open the bus
-        self._autostarting = False
-        self.transition_error = 'a transition failed'    # what the last one raised
-        self.finished = False                   # lifecycle shutdown: the process may end
+        # What destroy_node needs, before anything can fail.
         self._lock = threading.Lock()
-        self._stepped = threading.Condition(self._lock)    # notified after every step
-        self._trajectory = None
-        self._published_state = None
-        self._asserted = -float('inf')
-        self._state_sent = -float('inf')
-        self._diagnosed = -float('inf')
-        self._emcys_shown = ()
-        self._rejections = 0
-        self._last_rejection = ''
         self._waiters = []                      # (done, deadline, verb, timeout, Answer)
-        self._calls = []                        # the verbs of the service calls waiting
-        self._halts_waiting = 0
-        self._halt_at_start = False             # halt came while autostart was configuring
-        self._halts = 0                         # halts done (one during activate is no failure)
-        self.failure = None                     # what ends the process (raised by the Spinner)
-        services = ReentrantCallbackGroup()
-        self.joint_states = self.create_publisher(JointState, 'joint_states', qos.JOINT_STATES)
-        self.driver_state = self.create_publisher(DiagnosticStatus, 'driver_state',
-                                                  qos.DRIVER_STATE)
-        self.diagnostics = self.create_publisher(DiagnosticArray, 'diagnostics',
-                                                 qos.DIAGNOSTICS)
-        self.create_subscription(JointState, 'joint_command', self._on_joint_command,
-                                 qos.COMMANDS)
-        self.create_subscription(JointTrajectory, 'joint_trajectory', self._on_trajectory,
-                                 qos.COMMANDS)
-        self.create_service(SetBool, '~/enable', self._on_enable, callback_group=services)
-        self.create_service(Trigger, '~/home', self._service(self._home, 'home'),
-                            callback_group=services)
-        self.create_service(Trigger, '~/halt', self._on_halt, callback_group=services)
-        self.create_service(Trigger, '~/recover',
-                            self._service(lambda: self.master.recover(), 'recover'),
-                            callback_group=services)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
-        # The transitions wait on the control cycle: run them once the node is spun.
-        self._autostart = self.create_timer(
-            0.0, self._on_autostart, callback_group=MutuallyExclusiveCallbackGroup()) \
-            if self.values['autostart'] else None
-        # Until autostart has configured and activated (or failed), services wait for it:
-        # a client that sees the driver come up must not be told it is inactive.
-        self._started = threading.Event()
-        if self._autostart is None:
-            self._started.set()
-        guard_change_state(self, self._transition_busy)
-        self._cycle = CycleThread(self._on_cycle, 1.0 / self.values['state_rate'],
-                                  name=f'{self.get_name()}-cycle').start()
+        self._cycle = None                      # started last
+        with destroyed_if_it_fails(self):
+            self.values = declare_all(self, PARAMETERS)
+            master_config(self.values)              # bad parameters stop the node here, not later
+            self._bus = bus
+            self.master = None                      # from configure to cleanup
+            self.session = None
+            self._active = False
+            self._not_configured = 'unconfigured (lifecycle): configure the node'
+            self._setup_error = ''                  # why the last configure could not open the bus
+            self._autostarting = False
+            self.transition_error = 'a transition failed'    # what the last one raised
+            self.finished = False                   # lifecycle shutdown: the process may end
+            self._stepped = threading.Condition(self._lock)    # notified after every step
+            self._trajectory = None
+            self._published_state = None
+            self._asserted = -float('inf')
+            self._state_sent = -float('inf')
+            self._diagnosed = -float('inf')
+            self._emcys_shown = ()
+            self._rejections = 0
+            self._last_rejection = ''
+            self._calls = []                        # the verbs of the service calls waiting
+            self._halts_waiting = 0
+            self._halt_at_start = False             # halt came while autostart was configuring
+            self._halts = 0                         # halts done (one in activate: no failure)
+            self.failure = None                     # what ends the process (raised by the Spinner)
+            services = ReentrantCallbackGroup()
+            self.joint_states = self.create_publisher(JointState, 'joint_states', qos.JOINT_STATES)
+            self.driver_state = self.create_publisher(DiagnosticStatus, 'driver_state',
+                                                      qos.DRIVER_STATE)
+            self.diagnostics = self.create_publisher(DiagnosticArray, 'diagnostics',
+                                                     qos.DIAGNOSTICS)
+            self.create_subscription(JointState, 'joint_command', self._on_joint_command,
+                                     qos.COMMANDS)
+            self.create_subscription(JointTrajectory, 'joint_trajectory', self._on_trajectory,
+                                     qos.COMMANDS)
+            self.create_service(SetBool, '~/enable', self._on_enable, callback_group=services)
+            self.create_service(Trigger, '~/home', self._service(self._home, 'home'),
+                                callback_group=services)
+            self.create_service(Trigger, '~/halt', self._on_halt, callback_group=services)
+            self.create_service(Trigger, '~/recover',
+                                self._service(lambda: self.master.recover(), 'recover'),
+                                callback_group=services)
+            self.add_on_set_parameters_callback(self._on_set_parameters)
+            # The transitions wait on the control cycle: run them once the node is spun.
+            self._autostart = self.create_timer(
+                0.0, self._on_autostart, callback_group=MutuallyExclusiveCallbackGroup()) \
+                if self.values['autostart'] else None
+            # Until autostart has configured and activated (or failed), services wait for it:
+            # a client that sees the driver come up must not be told it is inactive.
+            self._started = threading.Event()
+            if self._autostart is None:
+                self._started.set()
+            guard_change_state(self, self._transition_busy)
+            self._cycle = CycleThread(self._on_cycle, 1.0 / self.values['state_rate'],
+                                      name=f'{self.get_name()}-cycle').start()
 
     def _transition_busy(self):
         """Return why a ChangeState request must wait ('' if it need not): autostart runs."""
@@ -267,7 +271,8 @@ class DriverNode(Commands, Services, Reports, LiveParameters, LifecycleNode):
 
     def destroy_node(self):
         """Stop the control cycle; destroy the node and its lifecycle state machine."""
-        self._cycle.stop()
+        if self._cycle is not None:
+            self._cycle.stop()
         self.release_waiting()
         super().destroy_node()
         # rclpy's LifecycleNode leaves its state machine alive, and with it the rcl node and

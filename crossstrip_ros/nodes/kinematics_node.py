@@ -9,6 +9,7 @@ import sys
 
 from crossstrip_ros.kinematics.shapes import disc_poses, poses, quaternion_about_y
 from crossstrip_ros.nodes import qos
+from crossstrip_ros.nodes.construction import destroyed_if_it_fails
 from crossstrip_ros.nodes.logs import after_shutdown
 from crossstrip_ros.nodes.parameters import accepted, declare_all, model_from, \
     ParameterSpec, proposed, ROBOT_PARAMETERS, settable
@@ -58,29 +59,30 @@ class KinematicsNode(Node):
 
     def __init__(self, **node_kwargs):
         super().__init__('crossstrip_kinematics', **node_kwargs)
-        self.values = declare_all(self, PARAMETERS)
-        self.model = model_from(self.values)
-        self.joint_names = list(self.values['joint_names'])
-        if len(self.joint_names) != 2:
-            raise ValueError(f'parameter joint_names must name q1 and q2, got '
-                             f'{self.joint_names}')
-        self._min_period = 1.0 / self.values['max_rate']
-        self._last = -math.inf
-        self.backbone = self.create_publisher(Path, 'backbone', qos.LATCHED)
-        self.tip_pose = self.create_publisher(PoseStamped, 'tip_pose', qos.LATCHED)
-        self.markers = self.create_publisher(MarkerArray, 'backbone_markers', qos.LATCHED)
-        self._build_messages()
-        self.create_subscription(JointState, 'joint_states', self._on_joint_state,
-                                 qos.SENSOR_STREAM)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
-        m = self.model
-        self.get_logger().info(
-            f"publishing backbone ({self.values['backbone_points']} poses), tip_pose and "
-            f"backbone_markers in {self.values['base_frame']} from joint_states "
-            f"({', '.join(self.joint_names)}), at most {self.values['max_rate']:g} Hz; model "
-            f'L {m.length} m, d {m.sheath_inner_diameter} m, length_change {m.length_change}, '
-            f'q1_offset {m.q1_offset} m, q2_offset {m.q2_offset} m, base_rotation '
-            f'{m.base_rotation} rad')
+        with destroyed_if_it_fails(self):
+            self.values = declare_all(self, PARAMETERS)
+            self.model = model_from(self.values)
+            self.joint_names = list(self.values['joint_names'])
+            if len(self.joint_names) != 2:
+                raise ValueError(f'parameter joint_names must name q1 and q2, got '
+                                 f'{self.joint_names}')
+            self._min_period = 1.0 / self.values['max_rate']
+            self._last = -math.inf
+            self.backbone = self.create_publisher(Path, 'backbone', qos.LATCHED)
+            self.tip_pose = self.create_publisher(PoseStamped, 'tip_pose', qos.LATCHED)
+            self.markers = self.create_publisher(MarkerArray, 'backbone_markers', qos.LATCHED)
+            self._build_messages()
+            self.create_subscription(JointState, 'joint_states', self._on_joint_state,
+                                     qos.SENSOR_STREAM)
+            self.add_on_set_parameters_callback(self._on_set_parameters)
+            m = self.model
+            self.get_logger().info(
+                f"publishing backbone ({self.values['backbone_points']} poses), tip_pose and "
+                f"backbone_markers in {self.values['base_frame']} from joint_states "
+                f"({', '.join(self.joint_names)}), at most {self.values['max_rate']:g} Hz; model "
+                f'L {m.length} m, d {m.sheath_inner_diameter} m, length_change {m.length_change}, '
+                f'q1_offset {m.q1_offset} m, q2_offset {m.q2_offset} m, base_rotation '
+                f'{m.base_rotation} rad')
 
     def _on_set_parameters(self, parameters):
         """Apply a new rate or number of backbone poses (ranges checked by their descriptors)."""

@@ -9,6 +9,7 @@ each point stamped with the time it was taken, in ``crossstrip_base``. Runs insi
 """
 
 from crossstrip_ros.nodes import qos
+from crossstrip_ros.nodes.construction import destroyed_if_it_fails
 from crossstrip_ros.nodes.parameters import declare_all, ParameterSpec
 from crossstrip_ros.plant import IdealRobot, PhysicalRobot, PlantParameters
 from crossstrip_ros.plant.tracker import SlideLink, Tracker
@@ -54,19 +55,20 @@ class TrackerNode(Node):
 
     def __init__(self, drives, counts_per_meter, offsets, **node_kwargs):
         super().__init__('crossstrip_tracker', **node_kwargs)
-        self.values = declare_all(self, PARAMETERS)
-        self.link = SlideLink(build_plant(self.values), drives, counts_per_meter, offsets)
-        seed = self.values['tracker_seed']
-        self.tracker = Tracker(self.link.tip, self.values['tracker_rate'],
-                               self.values['tracker_noise'], self.values['tracker_latency'],
-                               None if seed < 0 else seed)
-        self.tip_measured = self.create_publisher(PointStamped, 'tip_measured',
-                                                  qos.JOINT_STATES)
-        self.timer = self.create_timer(1.0 / self.values['tracker_rate'], self._on_frame)
-        self.get_logger().info(
-            f"simulated tracker on the {self.values['plant']} robot: tip_measured at "
-            f"{self.values['tracker_rate']:g} Hz, {self.values['tracker_noise'] * 1e3:g} mm "
-            f"RMS, {self.values['tracker_latency'] * 1e3:g} ms latency")
+        with destroyed_if_it_fails(self):
+            self.values = declare_all(self, PARAMETERS)
+            self.link = SlideLink(build_plant(self.values), drives, counts_per_meter, offsets)
+            seed = self.values['tracker_seed']
+            self.tracker = Tracker(self.link.tip, self.values['tracker_rate'],
+                                   self.values['tracker_noise'], self.values['tracker_latency'],
+                                   None if seed < 0 else seed)
+            self.tip_measured = self.create_publisher(PointStamped, 'tip_measured',
+                                                      qos.JOINT_STATES)
+            self.timer = self.create_timer(1.0 / self.values['tracker_rate'], self._on_frame)
+            self.get_logger().info(
+                f"simulated tracker on the {self.values['plant']} robot: tip_measured at "
+                f"{self.values['tracker_rate']:g} Hz, {self.values['tracker_noise'] * 1e3:g} mm "
+                f"RMS, {self.values['tracker_latency'] * 1e3:g} ms latency")
 
     def _on_frame(self):
         now = self.get_clock().now().nanoseconds

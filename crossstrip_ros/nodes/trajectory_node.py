@@ -10,6 +10,7 @@ import time
 
 from crossstrip_ros.driver.state import DriverState
 from crossstrip_ros.nodes import qos
+from crossstrip_ros.nodes.construction import destroyed_if_it_fails
 from crossstrip_ros.nodes.parameters import accepted, declare_all, model_from, \
     ParameterSpec, proposed, refused, ROBOT_PARAMETERS, settable
 from crossstrip_ros.nodes.process import run
@@ -110,46 +111,48 @@ class TrajectoryNode(Node):
 
     def __init__(self, **node_kwargs):
         super().__init__('crossstrip_trajectory', **node_kwargs)
-        v = self.values = declare_all(self, PARAMETERS)
-        self.joint_names = list(v['joint_names'])
-        if len(self.joint_names) != 2:
-            raise ValueError(f'parameter joint_names must name q1 and q2, got '
-                             f'{self.joint_names}')
-        for name in ('q1_limits', 'q2_limits'):
-            if len(v[name]) != 2 or not v[name][0] < v[name][1]:
-                raise ValueError(f'parameter {name} must be [lower, upper], got '
-                                 f'{list(v[name])}')
-        if v['q2_limits'][0] < v['q2_offset'] or v['q2_limits'][1] > v['q2_offset'] + v['length']:
-            raise ValueError(f'parameter q2_limits must lie within [q2_offset, q2_offset + '
-                             f'length], got {list(v["q2_limits"])}')
-        model = model_from(v)
-        settings = settings_from(v)
-        self.goals = GoalExecutor(model, settings)
-        self.goal_status = self.create_publisher(DiagnosticStatus, 'goal_status',
-                                                 qos.GOAL_STATUS)
-        self.joint_command = self.create_publisher(JointState, 'joint_command', qos.COMMANDS)
-        self.joint_trajectory = self.create_publisher(JointTrajectory, 'joint_trajectory',
-                                                      qos.COMMANDS)
-        self.create_subscription(PointStamped, 'tip_goal', self._on_goal, qos.COMMANDS)
-        self.create_subscription(JointState, 'joint_states', self._on_joint_state,
-                                 qos.SENSOR_STREAM)
-        self.create_subscription(PointStamped, 'tip_measured', self._on_tip_measured,
-                                 qos.SENSOR_STREAM)
-        self.create_subscription(
-            DiagnosticStatus, 'driver_state', self._on_driver_state, qos.DRIVER_STATE,
-            event_callbacks=SubscriptionEventCallbacks(liveliness=self._on_driver_liveliness))
-        self.create_service(Trigger, '~/cancel', self._on_cancel)
-        self.create_timer(0.02, self._on_tick)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
-        dither = (f"dither q1 +/-{v['dither_amplitude']} m x {v['dither_cycles']}"
-                  if v['dither_enabled'] and v['dither_cycles'] > 0 else 'no dither')
-        loop = (f"closed loop on tip_measured to {v['closed_loop_tolerance']} m (at most "
-                f"{v['closed_loop_iterations']} corrections)" if v['closed_loop']
-                else 'open loop')
-        self.get_logger().info(
-            f"tip goals in {v['base_frame']}: IK within q1 {list(v['q1_limits'])} m, q2 "
-            f"{list(v['q2_limits'])} m, {dither}, {loop}, unreachable: "
-            f"{v['unreachable_policy']}; waiting for the driver (driver_state)")
+        with destroyed_if_it_fails(self):
+            v = self.values = declare_all(self, PARAMETERS)
+            self.joint_names = list(v['joint_names'])
+            if len(self.joint_names) != 2:
+                raise ValueError(f'parameter joint_names must name q1 and q2, got '
+                                 f'{self.joint_names}')
+            for name in ('q1_limits', 'q2_limits'):
+                if len(v[name]) != 2 or not v[name][0] < v[name][1]:
+                    raise ValueError(f'parameter {name} must be [lower, upper], got '
+                                     f'{list(v[name])}')
+            q2_lower, q2_upper = v['q2_limits']
+            if q2_lower < v['q2_offset'] or q2_upper > v['q2_offset'] + v['length']:
+                raise ValueError(f'parameter q2_limits must lie within [q2_offset, q2_offset + '
+                                 f'length], got {list(v["q2_limits"])}')
+            model = model_from(v)
+            settings = settings_from(v)
+            self.goals = GoalExecutor(model, settings)
+            self.goal_status = self.create_publisher(DiagnosticStatus, 'goal_status',
+                                                     qos.GOAL_STATUS)
+            self.joint_command = self.create_publisher(JointState, 'joint_command', qos.COMMANDS)
+            self.joint_trajectory = self.create_publisher(JointTrajectory, 'joint_trajectory',
+                                                          qos.COMMANDS)
+            self.create_subscription(PointStamped, 'tip_goal', self._on_goal, qos.COMMANDS)
+            self.create_subscription(JointState, 'joint_states', self._on_joint_state,
+                                     qos.SENSOR_STREAM)
+            self.create_subscription(PointStamped, 'tip_measured', self._on_tip_measured,
+                                     qos.SENSOR_STREAM)
+            self.create_subscription(
+                DiagnosticStatus, 'driver_state', self._on_driver_state, qos.DRIVER_STATE,
+                event_callbacks=SubscriptionEventCallbacks(liveliness=self._on_driver_liveliness))
+            self.create_service(Trigger, '~/cancel', self._on_cancel)
+            self.create_timer(0.02, self._on_tick)
+            self.add_on_set_parameters_callback(self._on_set_parameters)
+            dither = (f"dither q1 +/-{v['dither_amplitude']} m x {v['dither_cycles']}"
+                      if v['dither_enabled'] and v['dither_cycles'] > 0 else 'no dither')
+            loop = (f"closed loop on tip_measured to {v['closed_loop_tolerance']} m (at most "
+                    f"{v['closed_loop_iterations']} corrections)" if v['closed_loop']
+                    else 'open loop')
+            self.get_logger().info(
+                f"tip goals in {v['base_frame']}: IK within q1 {list(v['q1_limits'])} m, q2 "
+                f"{list(v['q2_limits'])} m, {dither}, {loop}, unreachable: "
+                f"{v['unreachable_policy']}; waiting for the driver (driver_state)")
 
     def _on_set_parameters(self, parameters):
         """Check run-time changes by the start-up rules; they apply from the next goal on."""
