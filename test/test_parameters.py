@@ -53,7 +53,8 @@ def test_a_node_refused_for_a_bad_parameter_is_destroyed_at_once(context, node_n
             made.append(self)
             super().__init__(**kwargs)
 
+    bad = Parameter(specs[0].name, value=wrong_type(specs[0].default))
     with pytest.raises((ParameterException, ValueError)):
-        Recorded(context=context, parameter_overrides=[Parameter(specs[0].name, value=wrong_type(specs[0].default))])
+        Recorded(context=context, parameter_overrides=[bad])
     assert len(made) == 1
     assert list(made[0].publishers) == [] and list(made[0].timers) == []
