@@ -8,14 +8,25 @@ VENV := .venv
 BIN := $(VENV)/bin
 VENV_STAMP := $(VENV)/.requirements-installed
 BUILD_STAMP := install/.crossstrip_ros-built
+INTERFACES_STAMP := install/.crossstrip_interfaces-built
 PACKAGE_SOURCES := package.xml setup.py setup.cfg resource/crossstrip_ros \
 	$(shell find crossstrip_ros config -type f -not -name '*.pyc' 2>/dev/null)
+INTERFACE_SOURCES := $(shell find crossstrip_interfaces -type f 2>/dev/null)
+# crossstrip_interfaces (ament_cmake) builds against the ROS wheels in the venv: their merged
+# prefix is the venv, and CMake takes the venv's interpreter (for numpy's headers).
+# colcon does not look inside a folder that is itself a package: both are named.
+COLCON_BUILD := AMENT_PREFIX_PATH=$(CURDIR)/$(VENV)$${AMENT_PREFIX_PATH:+:$$AMENT_PREFIX_PATH} \
+	CMAKE_PREFIX_PATH=$(CURDIR)/$(VENV)$${CMAKE_PREFIX_PATH:+:$$CMAKE_PREFIX_PATH} \
+	$(BIN)/colcon --log-base log build --base-paths . crossstrip_interfaces \
+	--build-base build --install-base install --event-handlers console_cohesion- summary-
+CMAKE_ARGS := --cmake-args -DPython3_EXECUTABLE=$(CURDIR)/$(BIN)/python -DBUILD_TESTING=OFF
+INTERFACES_ENV := install/crossstrip_interfaces/share/crossstrip_interfaces/package.bash
 
 # DDS never leaves loopback; a fresh domain per run keeps parallel runs apart.
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export ROS_DOMAIN_ID ?= $(shell shuf -i 1-100 -n 1)
 
-.PHONY: venv build demo test bench lint clean
+.PHONY: venv build interfaces demo test bench lint clean
 
 venv: $(VENV_STAMP)
 
@@ -26,9 +37,15 @@ $(VENV_STAMP): requirements.txt
 
 build: $(BUILD_STAMP)
 
-$(BUILD_STAMP): $(VENV_STAMP) $(PACKAGE_SOURCES)
-	$(BIN)/colcon --log-base log build --base-paths . --build-base build --install-base install \
-		--event-handlers console_cohesion- summary-
+$(BUILD_STAMP): $(VENV_STAMP) $(PACKAGE_SOURCES) $(INTERFACE_SOURCES)
+	$(COLCON_BUILD) $(CMAKE_ARGS)
+	@touch $@ $(INTERFACES_STAMP)
+
+# The interfaces alone: what the tests need (they run crossstrip_ros from this source tree).
+interfaces: $(INTERFACES_STAMP)
+
+$(INTERFACES_STAMP): $(VENV_STAMP) $(INTERFACE_SOURCES)
+	$(COLCON_BUILD) --packages-select crossstrip_interfaces $(CMAKE_ARGS)
 	@touch $@
 
 # What `ros2 run crossstrip_ros paper_experiment` does: look the package prefix up in the ament
@@ -38,18 +55,19 @@ demo: build
 	prefix=$$($(BIN)/python -c "from ament_index_python.packages import get_package_prefix; print(get_package_prefix('crossstrip_ros'))") && \
 	"$$prefix/lib/crossstrip_ros/paper_experiment"
 
-test: $(VENV_STAMP)
-	$(BIN)/python -m pytest -q
+test: $(INTERFACES_STAMP)
+	source $(INTERFACES_ENV) && $(BIN)/python -m pytest -q
 
-bench: $(VENV_STAMP)
-	PYTHONPATH=$(CURDIR) $(BIN)/python bench/bench_kinematics.py
-	PYTHONPATH=$(CURDIR) $(BIN)/python bench/bench_driver.py
-	PYTHONPATH=$(CURDIR) $(BIN)/python bench/bench_system.py
-	PYTHONPATH=$(CURDIR) $(BIN)/python bench/bench_faults.py
-	PYTHONPATH=$(CURDIR) $(BIN)/python bench/bench_stops.py
+bench: $(INTERFACES_STAMP)
+	source $(INTERFACES_ENV) && export PYTHONPATH=$(CURDIR)$${PYTHONPATH:+:$$PYTHONPATH} && \
+	$(BIN)/python bench/bench_kinematics.py && \
+	$(BIN)/python bench/bench_driver.py && \
+	$(BIN)/python bench/bench_system.py && \
+	$(BIN)/python bench/bench_faults.py && \
+	$(BIN)/python bench/bench_stops.py
 
-lint: $(VENV_STAMP)
-	$(BIN)/python -m pytest -q -m linter
+lint: $(INTERFACES_STAMP)
+	source $(INTERFACES_ENV) && $(BIN)/python -m pytest -q -m linter
 
 clean:
 	rm -rf build install log

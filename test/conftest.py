@@ -20,6 +20,14 @@ import pytest  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
+try:
+    # The name alone would import: the source folder crossstrip_interfaces/ is a namespace.
+    from crossstrip_interfaces.action import MoveTip  # noqa: E402, F401
+except ImportError as missing:
+    pytest.exit(f'crossstrip_interfaces is not on the path ({missing}): run `make test`, or '
+                f'`make interfaces && source install/crossstrip_interfaces/share/'
+                f'crossstrip_interfaces/package.bash` before pytest', returncode=4)
+
 # The property tests draw the same examples every run (a run that fails, fails again); the
 # cases that ever failed are kept as @example. HYPOTHESIS_PROFILE=explore draws afresh.
 settings.register_profile('deterministic', derandomize=True, print_blob=True)
@@ -82,10 +90,18 @@ def colcon_install(tmp_path_factory):
     """Build the package with colcon into a fresh tree, once per run; return its install/."""
     base = tmp_path_factory.mktemp('colcon')
     colcon = Path(sys.executable).with_name('colcon')
-    subprocess.run(
-        [str(colcon), '--log-base', str(base / 'log'), 'build', '--base-paths', str(ROOT),
-         '--build-base', str(base / 'build'), '--install-base', str(base / 'install')],
-        check=True, cwd=base, capture_output=True, text=True, timeout=300)
+    # As the Makefile builds: both packages, against the ROS wheels in this venv.
+    venv = str(Path(sys.executable).parent.parent)
+    env = dict(os.environ)
+    for name in ('AMENT_PREFIX_PATH', 'CMAKE_PREFIX_PATH'):
+        env[name] = os.pathsep.join(p for p in (venv, env.get(name, '')) if p)
+    built = subprocess.run(
+        [str(colcon), '--log-base', str(base / 'log'), 'build',
+         '--base-paths', str(ROOT), str(ROOT / 'crossstrip_interfaces'),
+         '--build-base', str(base / 'build'), '--install-base', str(base / 'install'),
+         '--cmake-args', f'-DPython3_EXECUTABLE={sys.executable}', '-DBUILD_TESTING=OFF'],
+        cwd=base, capture_output=True, text=True, timeout=900, env=env)
+    assert built.returncode == 0, built.stdout + built.stderr
     return base / 'install'
 
 

@@ -144,14 +144,10 @@ def launch_commands(prefix, values, conditions):
 def test_sim_set_up_runs_as_launch_starts_it_and_reaches_a_goal(colcon_install, tmp_path):
     # What `ros2 launch crossstrip_ros crossstrip.launch.py sim:=true namespace:=sim_robot
     # frame_prefix:=sim_robot/` starts, each process with launch_ros' command line.
-    import os
     import subprocess
     import time
-    from crossstrip_testing.processes import Hub, stop
-    env = dict(os.environ, AMENT_PREFIX_PATH=str(colcon_install / 'crossstrip_ros'),
-               PYTHONPATH=str(next(colcon_install.glob(
-                   'crossstrip_ros/lib/python*/site-packages'))),
-               RCUTILS_COLORIZED_OUTPUT='0')
+    from crossstrip_testing.processes import Hub, sourced, stop
+    env = dict(sourced(colcon_install), RCUTILS_COLORIZED_OUTPUT='0')
     prefix = colcon_install / 'crossstrip_ros'
     processes, logs = [], []
     with Hub() as hub:

@@ -5,12 +5,12 @@ The package as ROS sees it: a colcon build, the ament index, and what `ros2 run`
 <prefix>/lib/crossstrip_ros/EXE; this test does exactly that after a real colcon build.
 """
 
-import os
 from pathlib import Path
 import subprocess
 import sys
 
 from catkin_pkg.package import parse_package
+from crossstrip_testing.processes import sourced
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -32,11 +32,7 @@ def test_package_xml_is_format_3_and_parses():
 @pytest.fixture(scope='module')
 def installed(colcon_install):
     """Return (prefix, environment) of the package built into a fresh tree (conftest)."""
-    env = dict(os.environ)
-    # What `source install/setup.bash` does for this one package.
-    env['AMENT_PREFIX_PATH'] = str(colcon_install / 'crossstrip_ros')
-    site = next(colcon_install.glob('crossstrip_ros/lib/python*/site-packages'))
-    env['PYTHONPATH'] = str(site)
+    env = sourced(colcon_install)
     prefix = subprocess.run(
         [sys.executable, '-c', 'from ament_index_python.packages import get_package_prefix; '
                                'print(get_package_prefix("crossstrip_ros"))'],

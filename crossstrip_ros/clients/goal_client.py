@@ -16,15 +16,20 @@ from geometry_msgs.msg import PointStamped
 
 
 class GoalClient:
-    """Send tip goals on ``tip_goal``; follow each goal's states on ``goal_status``."""
+    """
+    Send tip goals on ``tip_goal``; follow each goal's states on ``goal_status``.
 
-    def __init__(self, node, frame='crossstrip_base'):
+    With ``publish`` false it only listens (the goals go through the ``move_tip`` action).
+    """
+
+    def __init__(self, node, frame='crossstrip_base', publish=True):
         self.node = node
         self.frame = frame
         self._changed = threading.Condition()
         self._history = {}           # goal id -> [DiagnosticStatus]
         self._counter = itertools.count(1)
-        self.goals = node.create_publisher(PointStamped, 'tip_goal', qos.COMMANDS)
+        self.goals = node.create_publisher(PointStamped, 'tip_goal', qos.COMMANDS) \
+            if publish else None
         node.create_subscription(DiagnosticStatus, 'goal_status', self._on_status,
                                  qos.GOAL_STATUS)
 
@@ -33,8 +38,8 @@ class GoalClient:
             self._history.setdefault(msg.hardware_id, []).append(msg)
             self._changed.notify_all()
 
-    def send(self, x, z, y=0.0):
-        """Publish a goal stamped now (unique per client); return its goal id."""
+    def target(self, x, z, y=0.0):
+        """Return a goal stamped now (unique per client) and its goal id."""
         msg = PointStamped()
         stamp = self.node.get_clock().now()
         # Nanoseconds made unique per goal, should two goals share a clock tick.
@@ -42,8 +47,13 @@ class GoalClient:
         msg.header.stamp.sec, msg.header.stamp.nanosec = int(sec), int(nanosec)
         msg.header.frame_id = self.frame
         msg.point.x, msg.point.y, msg.point.z = float(x), float(y), float(z)
+        return msg, goal_id_from_stamp(int(sec), int(nanosec))
+
+    def send(self, x, z, y=0.0):
+        """Publish a goal stamped now (unique per client); return its goal id."""
+        msg, goal_id = self.target(x, z, y)
         self.goals.publish(msg)
-        return goal_id_from_stamp(int(sec), int(nanosec))
+        return goal_id
 
     def history(self, goal_id):
         """Return the goal's statuses so far."""

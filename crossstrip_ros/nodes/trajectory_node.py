@@ -11,6 +11,7 @@ import time
 from crossstrip_ros.driver.state import DriverState
 from crossstrip_ros.nodes import qos
 from crossstrip_ros.nodes.construction import destroyed_if_it_fails
+from crossstrip_ros.nodes.move_tip_server import MoveTipServer
 from crossstrip_ros.nodes.parameters import accepted, declare_all, model_from, \
     ParameterSpec, proposed, refused, ROBOT_PARAMETERS, settable
 from crossstrip_ros.nodes.process import run
@@ -44,6 +45,8 @@ TOPICS = (
     'publishes  goal_status (diagnostic_msgs/DiagnosticStatus): accepted, executing, succeeded, '
     'rejected, aborted, preempted, canceled; reliable, transient local',
     'service    ~/cancel (std_srvs/Trigger): cancel the active goal',
+    'action     move_tip (crossstrip_interfaces/action/MoveTip): a tip goal with feedback, '
+    'cancel and a result; one goal at a time with tip_goal',
 )
 PARAMETERS = ROBOT_PARAMETERS + (
     ParameterSpec('base_frame', 'crossstrip_base', 'the frame tip goals must be in (or empty)'),
@@ -142,6 +145,7 @@ class TrajectoryNode(Node):
                 DiagnosticStatus, 'driver_state', self._on_driver_state, qos.DRIVER_STATE,
                 event_callbacks=SubscriptionEventCallbacks(liveliness=self._on_driver_liveliness))
             self.create_service(Trigger, '~/cancel', self._on_cancel)
+            self.move_tip = MoveTipServer(self)
             self.create_timer(0.02, self._on_tick)
             self.add_on_set_parameters_callback(self._on_set_parameters)
             dither = (f"dither q1 +/-{v['dither_amplitude']} m x {v['dither_cycles']}"
@@ -173,6 +177,7 @@ class TrajectoryNode(Node):
             values = dict(status.values, reason=status.reason)
             msg.values = [KeyValue(key=k, value=_text(val)) for k, val in values.items()]
             self.goal_status.publish(msg)
+            self.move_tip.on_status(status)
             if status.level == ERROR:
                 self.get_logger().warning(f'goal {status.goal_id} {status.state}: '
                                           f'{status.reason}')
@@ -244,6 +249,7 @@ class TrajectoryNode(Node):
 
     def _on_tick(self):
         self._apply(self.goals.tick(time.monotonic()))
+        self.move_tip.tick()
 
     def close(self):
         """Say that the node stops, and what became of a goal still running (or stopping)."""

@@ -137,6 +137,22 @@ class GoalExecutor(Correcting, StatusReports):
             return None
         return self._active.goal.goal_id
 
+    def progress(self):
+        """Return the executing status of the active goal (its phase now), or None."""
+        if self._active is None or self._active.stopping is not None:
+            return None
+        return self._status(self._active.goal, EXECUTING, self._active.note)
+
+    def model_tip(self):
+        """Return the model's tip (x, z) of the last measured joints (m), or None."""
+        if self._joints is None:
+            return None
+        try:
+            x, z = self.model.tip(self._joints[0], self._joints[1])
+        except ValueError:
+            return None
+        return float(x), float(z)
+
     # -- inputs -------------------------------------------------------------------------------
 
     def submit(self, goal, now):

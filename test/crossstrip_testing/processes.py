@@ -41,6 +41,13 @@ def environment(**extra):
     return env
 
 
+def sourced(install):
+    """Return the environment `source <install>/setup.bash` leaves (every package in it)."""
+    done = subprocess.run(['bash', '-c', f'source {install}/setup.bash && env -0'],
+                          check=True, capture_output=True, timeout=60)
+    return dict(line.split('=', 1) for line in done.stdout.decode().split('\0') if '=' in line)
+
+
 class Hub:
     """A python-can-remote hub on 127.0.0.1 (the CAN bus of the separate processes)."""
 

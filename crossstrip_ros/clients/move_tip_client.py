@@ -1,0 +1,78 @@
+"""
+A client of the ``move_tip`` action for scripts and CLIs: send, follow, cancel.
+
+Like the other clients it runs in a script's thread while its node spins elsewhere: the
+answers, the feedback and the result come on the node's thread and are handed over through a
+condition, so the script prints them in order.
+"""
+
+import threading
+import time
+
+
+class MoveTipClient:
+    """Send tip goals through the ``move_tip`` action and follow them."""
+
+    def __init__(self, node):
+        from crossstrip_interfaces.action import MoveTip
+        from rclpy.action import ActionClient
+
+        self._goal_type = MoveTip.Goal
+        self._changed = threading.Condition()
+        self._feedback = []
+        self._results = {}           # goal UUID -> the Future of its result
+        self.action = ActionClient(node, MoveTip, 'move_tip')
+
+    def wait_for_server(self, timeout):
+        """Return True once the action server is there (False after ``timeout`` s)."""
+        return self.action.wait_for_server(timeout_sec=timeout)
+
+    def send(self, target, timeout):
+        """Send a goal (a PointStamped); return its goal handle once answered, or None."""
+        future = self.action.send_goal_async(self._goal_type(target=target),
+                                             feedback_callback=self._on_feedback)
+        return self._wait(future, timeout)
+
+    def cancel(self, handle, timeout):
+        """Ask to cancel the goal; return the cancel response, or None."""
+        return self._wait(handle.cancel_goal_async(), timeout)
+
+    def follow(self, handle, timeout, on_feedback):
+        """
+        Wait for the goal's result; return it (status, result), or None after ``timeout`` s.
+
+        ``on_feedback(feedback)`` is called for every feedback message, in this thread.
+        """
+        key = bytes(handle.goal_id.uuid)
+        if key not in self._results:            # asked once per goal, followed again after a
+            self._results[key] = handle.get_result_async()     # cancel
+            self._results[key].add_done_callback(lambda _: self._notify())
+        result = self._results[key]
+        deadline = time.monotonic() + timeout
+        with self._changed:
+            while True:
+                feedback, self._feedback = self._feedback, []
+                for each in feedback:
+                    on_feedback(each)
+                if result.done():
+                    return result.result().status, result.result().result
+                remaining = deadline - time.monotonic()
+                if remaining <= 0.0:
+                    return None
+                self._changed.wait(remaining)
+
+    def _on_feedback(self, message):
+        with self._changed:
+            self._feedback.append(message.feedback)
+            self._changed.notify_all()
+
+    def _notify(self):
+        with self._changed:
+            self._changed.notify_all()
+
+    @staticmethod
+    def _wait(future, timeout):
+        done = threading.Event()
+        future.add_done_callback(lambda _: done.set())
+        done.wait(timeout)
+        return future.result() if future.done() else None

@@ -1,0 +1,229 @@
+"""
+The ``move_tip`` action from a client process.
+
+slide_sim, the driver and the trajectory node run as separate processes on a loopback hub;
+rclpy's ActionClient runs here.
+"""
+
+import math
+import time
+
+from action_msgs.msg import GoalStatus
+from crossstrip_interfaces.action import MoveTip
+from crossstrip_ros.kinematics import CrossStripModel
+from crossstrip_testing import FAST_MOTION, values
+from crossstrip_testing.client_lab import ClientLab
+from crossstrip_testing.processes import driver_on_hub, ros_args, start_node, start_slide_sim
+import pytest
+from std_srvs.srv import Trigger
+
+MODEL = CrossStripModel()
+# Slow enough slides that a move is still under way when a test cancels or preempts it.
+SLOW = {'profile_velocity': [0.004, 0.004], 'profile_acceleration': [0.5, 0.5],
+        'profile_deceleration': [0.5, 0.5]}
+
+
+class ActionLab(ClientLab):
+    """slide_sim, driver and trajectory processes on a hub, an action client here."""
+
+    def __init__(self, hub, motion):
+        from rclpy.action import ActionClient
+
+        self.sim = start_slide_sim(hub.url, stderr=None)
+        super().__init__('move_tip_client')
+        self.trajectory = start_node('trajectory', *ros_args({'goal_timeout': 60.0}),
+                                     stderr=None)
+        self.driver = driver_on_hub(hub.url, *ros_args(motion), stderr=None)
+        self.action = ActionClient(self.client.node, MoveTip, 'move_tip')
+        self.feedback = []
+
+    def processes(self):
+        return [self.sim, self.trajectory, self.driver]
+
+    def ready(self):
+        self.wait_state('ready')
+        assert self.until(lambda: self.action.server_is_ready(), 20.0)
+        # The trajectory node hears the driver on its own: probe with an unreachable goal
+        # until it is refused as unreachable, not for the driver.
+        deadline = time.monotonic() + 20.0
+        while time.monotonic() < deadline:
+            before = len(self.rejections())
+            handle = self.send(0.0, 0.2)
+            if handle.accepted:
+                # Before the node's first driver_state a goal waits for it (ready_wait): it
+                # is accepted, and its result says whether it was taken.
+                status, result = self.result(handle)
+                assert status == GoalStatus.STATUS_ABORTED and result.state == 'rejected'
+                reason = result.reason
+            else:
+                assert self.until(lambda: len(self.rejections()) > before, 5.0)
+                reason = values(self.rejections()[before])['reason']
+            if reason.startswith('unreachable'):
+                return self
+            self.until(lambda: False, 0.2)
+        raise AssertionError('the trajectory node never saw the driver ready')
+
+    def send(self, x, z, y=0.0, frame='crossstrip_base'):
+        """Send a goal; return its goal handle once the server answered."""
+        goal = MoveTip.Goal()
+        goal.target.header.frame_id = frame
+        goal.target.point.x, goal.target.point.y, goal.target.point.z = x, y, z
+        future = self.action.send_goal_async(goal, feedback_callback=self.feedback.append)
+        assert self.until(future.done, 10.0)
+        return future.result()
+
+    def result(self, handle, timeout=60.0):
+        """Return (status, result) of an accepted goal."""
+        future = handle.get_result_async()
+        assert self.until(future.done, timeout)
+        return future.result().status, future.result().result
+
+    def refused(self, x, z, **target):
+        """Send a goal the server must reject; return the reason goal_status gives."""
+        before = len(self.rejections())
+        assert not self.send(x, z, **target).accepted
+        # goal_status is a topic of its own: its message may come after the answer.
+        assert self.until(lambda: len(self.rejections()) > before, 5.0)
+        return values(self.rejections()[before])['reason']
+
+    def rejections(self):
+        return [s for s in self.client.statuses if s.message == 'rejected']
+
+    def feedback_of(self, goal_id):
+        return [f.feedback for f in self.feedback if f.feedback.goal_id == goal_id]
+
+
+@pytest.fixture
+def action_lab(hub):
+    labs = []
+
+    def make(motion=FAST_MOTION):
+        labs.append(ActionLab(hub, motion))
+        return labs[-1].ready()
+
+    yield make
+    for lab in labs:
+        lab.close()
+
+
+def test_a_goal_succeeds_with_feedback_and_its_result(action_lab):
+    lab = action_lab()
+    x, z = (float(v) for v in MODEL.tip(0.002, 0.030))
+    handle = lab.send(x, z)
+    assert handle.accepted
+    status, result = lab.result(handle)
+    assert status == GoalStatus.STATUS_SUCCEEDED
+    assert result.state == 'succeeded' and result.reason == ''
+    assert result.tip_error <= 1e-4
+    assert result.q1 == pytest.approx(0.002, abs=1e-5)
+    assert result.q2 == pytest.approx(0.030, abs=1e-5)
+    assert math.isnan(result.measured_error) and result.corrections == 0   # no tracker here
+    # The same goal on goal_status, by the id the result names.
+    assert lab.until(lambda: lab.client.terminal(result.goal_id) is not None, 5.0)
+    assert lab.client.terminal(result.goal_id).message == 'succeeded'
+    feedback = lab.feedback_of(result.goal_id)
+    phases = []
+    for each in feedback:
+        if (each.phase, each.dither_cycle) not in phases:
+            phases.append((each.phase, each.dither_cycle))
+    assert phases[:6] == [('approaching', 0)] + [('dithering', c) for c in range(1, 6)]
+    # The distance is the model tip's, of the joints measured: it falls to the goal.
+    approach = [f.distance for f in feedback if f.phase == 'approaching']
+    assert approach[0] > 1e-3 and min(f.distance for f in feedback) <= 1e-4
+    last = feedback[-1]
+    assert math.hypot(last.tip.x - x, last.tip.z - z) == pytest.approx(last.distance)
+
+
+def test_cancel_mid_move_stops_the_slides_short_of_the_goal(action_lab):
+    lab = action_lab(SLOW)
+    x, z = (float(v) for v in MODEL.tip(-0.003, 0.045))     # far from the start (0, 0.02)
+    handle = lab.send(x, z)
+    assert handle.accepted
+    assert lab.until(lambda: any(f.feedback.phase == 'approaching' for f in lab.feedback), 10.0)
+    assert lab.until(lambda: False, 0.5) is False             # under way for half a second
+    cancel = handle.cancel_goal_async()
+    assert lab.until(cancel.done, 10.0)
+    assert len(cancel.result().goals_canceling) == 1
+    status, result = lab.result(handle)
+    assert status == GoalStatus.STATUS_CANCELED
+    assert result.state == 'canceled' and result.reason.startswith('canceled by request; '
+                                                                   'stopped at q1 ')
+    # Short of the goal: the tip stopped more than a few mm away (q2 alone had 25 mm to go).
+    assert result.tip_error > 3e-3 and result.q2 < 0.040
+    # And it stands there: the driver's joint states no longer change.
+    states = lab.client.joint_states
+    assert lab.until(lambda: len(states) > 5, 5.0)
+    assert abs(states[-1].position[1] - result.q2) <= 1e-5
+
+
+def test_a_new_goal_preempts_the_running_one(action_lab):
+    lab = action_lab(SLOW)
+    first = lab.send(*(float(v) for v in MODEL.tip(-0.003, 0.045)))
+    assert lab.until(lambda: any(f.feedback.phase == 'approaching' for f in lab.feedback), 10.0)
+    x, z = (float(v) for v in MODEL.tip(0.001, 0.025))
+    second = lab.send(x, z)
+    assert first.accepted and second.accepted
+    status, result = lab.result(first)
+    assert status == GoalStatus.STATUS_ABORTED
+    assert result.state == 'preempted' and result.reason.startswith('preempted by goal ')
+    status, result = lab.result(second)
+    assert status == GoalStatus.STATUS_SUCCEEDED and result.tip_error <= 1e-4
+
+
+def test_goals_are_rejected_at_once_while_the_driver_is_halted(action_lab):
+    lab = action_lab()
+    halt = lab.client.service(Trigger, 'crossstrip_driver/halt')
+    assert lab.until(halt.service_is_ready, 10.0)
+    future = halt.call_async(Trigger.Request())
+    assert lab.until(future.done, 30.0) and future.result().success
+    lab.wait_state('halted')
+    x, z = (float(v) for v in MODEL.tip(0.001, 0.03))
+    deadline = time.monotonic() + 20.0
+    while time.monotonic() < deadline:      # until the trajectory node has heard it too
+        before = len(lab.rejections())
+        handle = lab.send(x, z)
+        if not handle.accepted:
+            break
+        lab.result(handle)
+    assert lab.until(lambda: len(lab.rejections()) > before, 5.0)
+    assert values(lab.rejections()[before])['reason'] == \
+        'driver not ready: halted; call enable or recover'
+
+
+def test_an_unreachable_or_malformed_goal_is_rejected_with_its_reason(action_lab):
+    lab = action_lab()
+    assert lab.refused(0.2, 0.0).startswith('unreachable: goal (x=0.2, z=0) m is outside')
+    assert lab.refused(0.0, 0.07, frame='world') == \
+        "frame 'world' is not 'crossstrip_base' (or empty)"
+    assert lab.refused(math.nan, 0.07) == 'goal (nan, 0.0, 0.07) is not finite'
+
+
+class TrajectoryOnlyLab(ClientLab):
+    """The trajectory node alone: no driver ever comes."""
+
+    def __init__(self):
+        from rclpy.action import ActionClient
+
+        super().__init__('move_tip_client')
+        self.trajectory = start_node('trajectory', *ros_args({'ready_wait': 0.5}), stderr=None)
+        self.action = ActionClient(self.client.node, MoveTip, 'move_tip')
+
+    def processes(self):
+        return [self.trajectory]
+
+
+def test_a_goal_that_waits_for_a_driver_that_never_comes_ends_rejected_in_its_result():
+    lab = TrajectoryOnlyLab()
+    try:
+        assert lab.until(lambda: lab.action.server_is_ready(), 20.0)
+        future = lab.action.send_goal_async(MoveTip.Goal())
+        assert lab.until(future.done, 10.0) and future.result().accepted
+        done = future.result().get_result_async()
+        assert lab.until(done.done, 10.0)
+        assert done.result().status == GoalStatus.STATUS_ABORTED
+        result = done.result().result
+        assert result.state == 'rejected'
+        assert result.reason == ('driver not ready: no driver_state received yet (is the '
+                                 'driver running?) (waited 0.5 s)')
+    finally:
+        lab.close()
