@@ -59,7 +59,7 @@ test: $(INTERFACES_STAMP)
 	source $(INTERFACES_ENV) && $(BIN)/python -m pytest -q
 
 bench: $(INTERFACES_STAMP)
-	source $(INTERFACES_ENV) && export PYTHONPATH=$(CURDIR)$${PYTHONPATH:+:$$PYTHONPATH} && \
+	source $(INTERFACES_ENV) && \
 	$(BIN)/python bench/bench_kinematics.py && \
 	$(BIN)/python bench/bench_driver.py && \
 	$(BIN)/python bench/bench_system.py && \

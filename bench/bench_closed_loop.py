@@ -10,7 +10,8 @@ Closed-loop tip control against open loop, on the testbed's physical plant and i
 
 Random goals are tips of the physical robot at random joints inside the limits that the
 model's IK also reaches.
-Run: PYTHONPATH=. python bench/bench_closed_loop.py [--goals 100] [--quick]
+Run: python bench/bench_closed_loop.py [--goals 100] [--quick]
+(after source install/setup.bash: the interfaces)
 """
 
 import argparse

@@ -8,7 +8,8 @@ Benchmarks of the CAN driver: prints figures with their targets.
 - CPU per axis: the driver process at 100 Hz with the drives in a separate slide_sim process on
   a loopback python-can-remote hub (so the figure is the driver's own).
 
-Run: make bench (or PYTHONPATH=. python bench/bench_driver.py [--quick])
+Run: make bench (or python bench/bench_driver.py [--quick],
+after source install/setup.bash)
 """
 
 import argparse

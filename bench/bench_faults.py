@@ -5,7 +5,8 @@ Prints, per fault: time to detect (from the injection, and from the fault's firs
 bus against the supervision timeout + 50 ms), time until both slides are halted, the aborted
 goal's reason, and the time from ``recover`` to the next goal's success. The same scenario as
 the tests in test/test_fault_campaign.py (which assert the behaviour).
-Run: make bench (or PYTHONPATH=. python bench/bench_faults.py [--quick])
+Run: make bench (or python bench/bench_faults.py [--quick],
+after source install/setup.bash)
 """
 
 import argparse

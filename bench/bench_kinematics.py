@@ -6,7 +6,8 @@ Benchmarks of the kinematic model: prints figures with their targets, asserts no
   10 000 reachable goals, against a baseline solved in the same process on the same goals:
   scipy.optimize.least_squares, bounded, multi-start from 4 seeds, with our analytic Jacobian.
 
-Run: make bench (or PYTHONPATH=. python bench/bench_kinematics.py [--quick])
+Run: make bench (or python bench/bench_kinematics.py [--quick],
+after source install/setup.bash)
 """
 
 import argparse

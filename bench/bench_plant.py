@@ -11,7 +11,8 @@ The physical plant and its tracker: their cost, the dither study, and the calibr
 - the calibrate run on the paper's grid: its time at the demo's and at the driver's default
   motion, and the calibrated open-loop in-plane error of random goals against the nominal.
 
-Run: PYTHONPATH=. python bench/bench_plant.py [--no-dither-study] [--quick]
+Run: python bench/bench_plant.py [--no-dither-study] [--quick]
+(after source install/setup.bash: the interfaces)
 """
 
 import argparse

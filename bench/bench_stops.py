@@ -7,7 +7,8 @@ stop deceleration 0.5 m/s^2). For each path: the time from the request to stands
 distance q2 travelled after it, beside what its ramp alone takes (v / a, v^2 / 2a); the
 target is the ramp plus 0.15 s at cruise speed, and no power stage cut under a moving slide.
 The same paths as test/test_stops.py (which asserts the behaviour).
-Run: make bench (or PYTHONPATH=. python bench/bench_stops.py [--quick])
+Run: make bench (or python bench/bench_stops.py [--quick],
+after source install/setup.bash)
 """
 
 import argparse

@@ -10,7 +10,8 @@ Benchmarks of the whole system on the testbed: prints figures with their targets
 - the highest backbone rate the kinematics node sustains: joint states published at rising
   rates, backbones counted.
 
-Run: make bench (or PYTHONPATH=. python bench/bench_system.py [--quick])
+Run: make bench (or python bench/bench_system.py [--quick],
+after source install/setup.bash)
 """
 
 import argparse

@@ -57,7 +57,9 @@ def test_the_form_check_tells_figures_from_stray_lines():
 @pytest.mark.slow
 @pytest.mark.parametrize('benchmark', BENCHMARKS)
 def test_benchmark_runs_in_its_quick_mode(benchmark):
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    # This tree first; the rest (crossstrip_interfaces, sourced by make test) after it.
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        p for p in (str(ROOT), os.environ.get('PYTHONPATH', '')) if p))
     done = subprocess.run([sys.executable, str(ROOT / 'bench' / benchmark), '--quick'],
                           cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, f'{benchmark} exited {done.returncode}:\n{done.stderr[-4000:]}'
