@@ -130,8 +130,8 @@ def test_a_goal_preempts_the_correction():
     goal = TipGoal('1.000000000', x, 0.0, z)
     set_point = bench._take(bench.executor.submit(goal, bench.now))
     while set_point is not None:                      # through the move and the dither
-        bench._move(set_point)
-        set_point = bench._take(bench.executor.on_joint_state(*set_point, 0.0, 0.0, bench.now))
+        reached = bench._move(set_point)
+        set_point = bench._take(bench.executor.on_joint_state(*reached, 0.0, 0.0, bench.now))
     bench.now += FRAME
     bench._take(bench.executor.on_tip_measured(*bench.robot.tip(), bench.now, bench.now))
     bench._take(bench.executor.submit(TipGoal('2.000000000', x, 0.0, z), bench.now))

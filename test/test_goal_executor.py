@@ -7,6 +7,7 @@ from crossstrip_ros.trajectory import goal_id_from_stamp, GoalExecutor, Settings
     TipGoal
 from crossstrip_ros.trajectory.executor import STOP, STOP_RESEND, STOP_REST_STATES, \
     STOP_TIMEOUT
+from crossstrip_ros.trajectory.tip_path import TipPath
 import pytest
 
 MODEL = CrossStripModel()
@@ -23,6 +24,7 @@ class Plant:
         self.q = (0.0, 0.035)
         self.statuses = []
         self.sent = []
+        self.paths = []
         self.stops = 0
         self.feed()
 
@@ -31,6 +33,10 @@ class Plant:
         self.statuses += statuses
         if command is STOP:
             self.stops += 1                 # the joints stop where they are
+        elif isinstance(command, TipPath):  # a straight move: the joints follow it to its end
+            self.paths.append(command)
+            self.sent.append(tuple(float(v) for v in command.joints[-1]))
+            self.q = self.sent[-1]
         elif command is not None:
             self.sent.append(command)
             self.q = command
@@ -299,3 +305,46 @@ def test_a_goal_during_a_stop_ends_the_stopping_goal_at_once():
     assert plant.states('2.000000000') == ['accepted', 'executing']
     plant.run()
     assert plant.states('2.000000000')[-1] == 'succeeded'
+
+
+def test_a_straight_goal_goes_as_one_timed_path_ending_at_the_solution():
+    plant = Plant(tip_path='straight', dither_enabled=False)
+    plant.q = (0.003, 0.040)
+    plant.feed()
+    x, z = MODEL.tip(0.001, 0.030)
+    plant.submit(x, z)
+    assert len(plant.paths) == 1
+    path = plant.paths[0]
+    assert path.times[0] > 0.0                     # the start point is not sent
+    assert tuple(path.joints[-1]) == pytest.approx((0.001, 0.030), abs=1e-9)
+    plant.run()
+    end = plant.statuses[-1]
+    assert end.state.value == 'succeeded' and end.values['path'] == 'straight'
+
+
+def test_a_straight_line_out_of_reach_falls_back_or_is_rejected():
+    start, goal = (-0.003, 0.022), (0.003, 0.048)
+    for fallback, state in (('joint', 'succeeded'), ('reject', 'rejected')):
+        plant = Plant(tip_path='straight', tip_path_fallback=fallback, dither_enabled=False)
+        plant.q = start
+        plant.feed()
+        plant.submit(*MODEL.tip(*goal))
+        plant.run()
+        end = plant.statuses[-1]
+        assert end.state.value == state and not plant.paths
+        assert end.reason.startswith('joint move: the straight line leaves the ' if
+                                     fallback == 'joint' else
+                                     'no straight path: the straight line leaves the ')
+
+
+def test_a_bounded_dither_says_its_amplitudes_and_moves_both_joints_together():
+    plant = Plant(dither_max_sweep=0.002)
+    plant.submit(*MODEL.tip(0.002, 0.035))
+    plant.run()
+    end = plant.statuses[-1]
+    assert end.state.value == 'succeeded'
+    assert 0.0 < end.values['dither_amplitude'] < 0.001
+    assert end.values['dither_q2_amplitude'] != 0.0
+    # The approach is a set-point; every dither step a timed joint line: ten excursions and
+    # the return to the set point.
+    assert len(plant.paths) == 11 and len(plant.sent) == 12

@@ -68,9 +68,13 @@ class ActionLab(ClientLab):
         goal = MoveTip.Goal()
         goal.target.header.frame_id = frame
         goal.target.point.x, goal.target.point.y, goal.target.point.z = x, y, z
-        future = self.action.send_goal_async(goal, feedback_callback=self.feedback.append)
-        assert self.until(future.done, 10.0)
-        return future.result()
+        for _ in range(5):
+            # As send_goal does: a server that has not discovered this client yet cannot
+            # answer (it cancels what it accepted); ask again.
+            future = self.action.send_goal_async(goal, feedback_callback=self.feedback.append)
+            if self.until(future.done, 2.0):
+                return future.result()
+        raise AssertionError('no answer to five goals')
 
     def result(self, handle, timeout=60.0):
         """Return (status, result) of an accepted goal."""
@@ -216,8 +220,11 @@ def test_a_goal_that_waits_for_a_driver_that_never_comes_ends_rejected_in_its_re
     lab = TrajectoryOnlyLab()
     try:
         assert lab.until(lambda: lab.action.server_is_ready(), 20.0)
-        future = lab.action.send_goal_async(MoveTip.Goal())
-        assert lab.until(future.done, 10.0) and future.result().accepted
+        for _ in range(5):          # see ActionLab.send
+            future = lab.action.send_goal_async(MoveTip.Goal())
+            if lab.until(future.done, 2.0):
+                break
+        assert future.done() and future.result().accepted
         done = future.result().get_result_async()
         assert lab.until(done.done, 10.0)
         assert done.result().status == GoalStatus.STATUS_ABORTED

@@ -35,6 +35,11 @@ TRAJECTORY = {
     'closed_loop_samples': (30, 0, 'out of range'),
     'closed_loop_timeout': (2.0, 0.0, 'out of range'),
     'closed_loop_outlier': (0.003, 0.0, 'out of range'),
+    'tip_path': ('straight', 'curved', "'straight' or 'joint'"),
+    'tip_path_fallback': ('reject', 'nearest', "'joint' or 'reject'"),
+    'profile_velocity': ([0.02, 0.005], [-0.01, 0.01], 'two positive numbers'),
+    'profile_acceleration': ([0.2, 0.3], [0.1], 'two positive numbers'),
+    'dither_max_sweep': (0.002, -0.001, 'out of range'),
 }
 KINEMATICS = {'backbone_points': (7, 1, 'out of range'),
               'max_rate': (5.0, 0.0, 'out of range')}
@@ -87,7 +92,9 @@ def test_trajectory_parameter_set_while_running(trajectory, name):
     assert not result.successful and refusal in result.reason
     assert getattr(trajectory.goals.settings, name) == before
     assert set_one(trajectory, name, valid).successful
-    assert getattr(trajectory.goals.settings, name) == valid
+    # Lists (one value per joint) are kept as tuples in the settings.
+    assert getattr(trajectory.goals.settings, name) == (
+        tuple(valid) if isinstance(valid, list) else valid)
     assert trajectory.get_parameter(name).value == valid
 
 

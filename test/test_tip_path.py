@@ -111,3 +111,15 @@ def test_moving_q2_with_q1_keeps_more_of_the_q1_amplitude():
     a1, a2, _ = bounded_excursion(MODEL, q1, q2, 0.001, bound, Q1_LIMITS, Q2_LIMITS)
     alone = bound / math.hypot(*np.asarray(MODEL.tip_jacobian(q1, q2))[:, 0])
     assert a2 != 0.0 and a1 > 2.0 * alone
+
+
+def test_from_the_straight_robot_q2_first_takes_up_the_branch_then_the_tip_moves():
+    # Straight (q1 = 0, after homing) the tip is (0, L) whatever q2: the segment leaves on a
+    # branch with a q2 of its own, which q2 takes up first while the tip stands still.
+    start, end = (0.0, 0.035), (0.002, 0.030)
+    path = plan_straight(MODEL, start, tip(end), Q1_LIMITS, Q2_LIMITS, VELOCITY, ACCELERATION)
+    assert path.reason == ''
+    assert path.joints[1][0] == 0.0 and abs(path.joints[1][1] - 0.035) > 1e-3
+    assert tip(path.joints[1]) == pytest.approx(tip(start), abs=1e-12)
+    assert deviation(MODEL, path.joints, tip(start), tip(end)) <= 1e-9
+    assert np.abs(path.joints[-1] - end).max() <= 1e-9

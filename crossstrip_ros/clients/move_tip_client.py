@@ -9,6 +9,8 @@ condition, so the script prints them in order.
 import threading
 import time
 
+ANSWER_WAIT = 2.0     # s for a goal's answer before it is sent again
+
 
 class MoveTipClient:
     """Send tip goals through the ``move_tip`` action and follow them."""
@@ -28,10 +30,20 @@ class MoveTipClient:
         return self.action.wait_for_server(timeout_sec=timeout)
 
     def send(self, target, timeout):
-        """Send a goal (a PointStamped); return its goal handle once answered, or None."""
-        future = self.action.send_goal_async(self._goal_type(target=target),
-                                             feedback_callback=self._on_feedback)
-        return self._wait(future, timeout)
+        """
+        Send a goal (a PointStamped); return its goal handle once answered, or None.
+
+        A goal unanswered for ``ANSWER_WAIT`` is sent again: a server that has not yet
+        discovered this client cannot answer it (and cancels what it could not answer).
+        """
+        deadline = time.monotonic() + timeout
+        while True:
+            future = self.action.send_goal_async(self._goal_type(target=target),
+                                                 feedback_callback=self._on_feedback)
+            remaining = deadline - time.monotonic()
+            handle = self._wait(future, min(ANSWER_WAIT, max(remaining, 0.0)))
+            if handle is not None or time.monotonic() >= deadline:
+                return handle
 
     def cancel(self, handle, timeout):
         """Ask to cancel the goal; return the cancel response, or None."""

@@ -118,11 +118,32 @@ class MoveTipServer:
     def tick(self):
         """Send the running goal's feedback when ``FEEDBACK_PERIOD`` has passed."""
         goals = self._node.goals
+        if self._taking is not None:
+            self._answer_lost()
         tracked = self._tracked.get(goals.active)
         if tracked is not None and time.monotonic() - tracked.last_feedback >= FEEDBACK_PERIOD:
             status = goals.progress()
             if status is not None:
                 self._feedback(tracked, status)
+
+    def _answer_lost(self):
+        """
+        Cancel a goal accepted here whose acceptance never reached its client.
+
+        rclpy calls the accept callback right after the goal callback, unless sending the
+        answer failed: the server had not yet discovered the client (rmw_fastrtps waits
+        100 ms for it). The client sees no answer and sends again; the goal it never heard
+        of must not move the slides.
+        """
+        _, goal_id = self._taking
+        self._taking = None
+        self._tracked.pop(goal_id, None)
+        self._node.get_logger().warning(
+            f'move_tip: the answer to goal {goal_id} could not be sent (its client is not '
+            f'discovered yet); the goal is canceled')
+        goals = self._node.goals
+        if goal_id in (goals.active, goals.waiting):
+            self._node._apply(goals.cancel(time.monotonic()))
 
     def _feedback(self, tracked, status):
         if tracked.handle is None or tracked.ended.done():

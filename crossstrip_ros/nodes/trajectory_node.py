@@ -18,6 +18,7 @@ from crossstrip_ros.nodes.process import run
 from crossstrip_ros.trajectory import goal_id_from_stamp, GoalExecutor, Settings, TipGoal
 from crossstrip_ros.trajectory.executor import STOP
 from crossstrip_ros.trajectory.goals import ERROR
+from crossstrip_ros.trajectory.tip_path import TipPath
 from crossstrip_ros.validation import is_finite_number
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped
@@ -26,7 +27,7 @@ from rclpy.node import Node
 from rclpy.time import Time
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
-from trajectory_msgs.msg import JointTrajectory
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 NAME = 'trajectory'
 SUMMARY = ('Runs node crossstrip_trajectory: takes planar tip goals, solves the inverse '
@@ -82,6 +83,19 @@ PARAMETERS = ROBOT_PARAMETERS + (
              'aborts, open loop reports no measurement (s)', 0.01, 60.0),
     settable('closed_loop_outlier', 0.002, 'a frame this far from the median of the '
              'frames is an outlier, dropped (m)', 1e-5, 1.0),
+    settable('tip_path', 'joint', "how the tip goes to a goal: 'straight' (along the "
+             "segment from where it is, a timed joint path) or 'joint' (each slide on its own "
+             'profile)'),
+    settable('tip_path_fallback', 'joint', 'a straight line that leaves the workspace or the '
+             "joint limits: 'joint' (move in joint space, said in the goal's status) or "
+             "'reject'"),
+    settable('profile_velocity', [0.01, 0.01], "the driver's profile velocity of each axis: "
+             'straight moves are timed within it (m/s; give both nodes the same)'),
+    settable('profile_acceleration', [0.1, 0.1], "the driver's profile acceleration of each "
+             'axis: straight moves are timed within it (m/s^2)'),
+    settable('dither_max_sweep', 0.0, 'the farthest the dither may move the model tip from '
+             'the goal (m): the q1 amplitude (and a q2 motion with it) chosen per goal; '
+             "0: unbounded, the paper's +/-dither_amplitude", 0.0, 0.1),
 )
 _LEVELS = {0: DiagnosticStatus.OK, 1: DiagnosticStatus.WARN, 2: DiagnosticStatus.ERROR}
 
@@ -92,7 +106,8 @@ _SETTINGS = ('q1_limits', 'q2_limits', 'base_frame', 'out_of_plane_tolerance', '
              'settle_time', 'goal_timeout', 'joint_states_timeout', 'ready_wait',
              'unreachable_policy',
              'closed_loop', 'closed_loop_tolerance', 'closed_loop_iterations',
-             'closed_loop_samples', 'closed_loop_timeout', 'closed_loop_outlier')
+             'closed_loop_samples', 'closed_loop_timeout', 'closed_loop_outlier',
+             'tip_path', 'tip_path_fallback', 'dither_max_sweep')
 
 
 def settings_from(values):
@@ -100,7 +115,20 @@ def settings_from(values):
     settings = {name: values[name] for name in _SETTINGS}
     settings['q1_limits'], settings['q2_limits'] = (tuple(values['q1_limits']),
                                                     tuple(values['q2_limits']))
+    for name in ('profile_velocity', 'profile_acceleration'):
+        settings[name] = tuple(values[name])
     return Settings(**settings)
+
+
+def _timed_trajectory(joint_names, path):
+    """Return the JointTrajectory of a straight move (stamp 0: the driver starts on receipt)."""
+    msg = JointTrajectory(joint_names=joint_names)
+    for seconds, (q1, q2) in zip(path.times, path.joints):
+        point = JointTrajectoryPoint(positions=[float(q1), float(q2)])
+        point.time_from_start.sec, point.time_from_start.nanosec = divmod(
+            int(round(seconds * 1e9)), 10 ** 9)
+        msg.points.append(point)
+    return msg
 
 
 def _text(value):
@@ -150,13 +178,14 @@ class TrajectoryNode(Node):
             self.add_on_set_parameters_callback(self._on_set_parameters)
             dither = (f"dither q1 +/-{v['dither_amplitude']} m x {v['dither_cycles']}"
                       if v['dither_enabled'] and v['dither_cycles'] > 0 else 'no dither')
+            sweep = f", sweep within {v['dither_max_sweep']} m" if v['dither_max_sweep'] else ''
             loop = (f"closed loop on tip_measured to {v['closed_loop_tolerance']} m (at most "
                     f"{v['closed_loop_iterations']} corrections)" if v['closed_loop']
                     else 'open loop')
             self.get_logger().info(
                 f"tip goals in {v['base_frame']}: IK within q1 {list(v['q1_limits'])} m, q2 "
-                f"{list(v['q2_limits'])} m, {dither}, {loop}, unreachable: "
-                f"{v['unreachable_policy']}; waiting for the driver (driver_state)")
+                f"{list(v['q2_limits'])} m, {v['tip_path']} tip moves, {dither}{sweep}, {loop}, "
+                f"unreachable: {v['unreachable_policy']}; waiting for the driver (driver_state)")
 
     def _on_set_parameters(self, parameters):
         """Check run-time changes by the start-up rules; they apply from the next goal on."""
@@ -187,6 +216,8 @@ class TrajectoryNode(Node):
             # As to joint_trajectory_controller: an empty trajectory stops the slides; the
             # driver brakes them on the profile deceleration and holds.
             self.joint_trajectory.publish(JointTrajectory(joint_names=self.joint_names))
+        elif isinstance(set_point, TipPath):
+            self.joint_trajectory.publish(_timed_trajectory(self.joint_names, set_point))
         elif set_point is not None:
             self.joint_command.publish(JointState(name=self.joint_names,
                                                   position=[float(set_point[0]),

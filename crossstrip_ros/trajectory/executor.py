@@ -21,47 +21,27 @@ import math
 
 from crossstrip_ros.trajectory.closed_loop import TipAverager
 from crossstrip_ros.trajectory.correcting import Correcting
-from crossstrip_ros.trajectory.dither import plan_dither
+from crossstrip_ros.trajectory.dither import bounded_excursion, plan_dither
 from crossstrip_ros.trajectory.goals import ABORTED, ACCEPTED, CANCELED, EXECUTING, PREEMPTED, \
     REJECTED, SUCCEEDED, TipGoal
+from crossstrip_ros.trajectory.settings import Settings
 from crossstrip_ros.trajectory.status import StatusReports
+from crossstrip_ros.trajectory.tip_path import joint_line, plan_straight, TipPath
 from crossstrip_ros.validation import is_finite_number
+import numpy as np
+
+__all__ = ['GoalExecutor', 'Settings', 'STOP']
 
 STOP = 'stop'              # the set-point that asks the driver to brake to a hold
 STOP_TIMEOUT = 3.0         # s to see the slides at rest after a stop before ending anyway
 STOP_RESEND = 0.5          # s between repeated stops while the slides still move
 STOP_REST_STATES = 3       # joint states in a row at rest that end a stopping goal
-
-
-@dataclass(frozen=True)
-class Settings:
-    """What the trajectory node is configured with (SI units)."""
-
-    q1_limits: tuple = (-0.004, 0.004)
-    q2_limits: tuple = (0.020, 0.050)
-    base_frame: str = 'crossstrip_base'
-    out_of_plane_tolerance: float = 0.001
-    dither_enabled: bool = True
-    dither_amplitude: float = 0.001
-    dither_cycles: int = 5
-    position_tolerance: float = 2e-6
-    velocity_tolerance: float = 1e-4
-    settle_time: float = 0.0
-    goal_timeout: float = 60.0
-    joint_states_timeout: float = 0.5
-    ready_wait: float = 1.0
-    unreachable_policy: str = 'reject'
-    closed_loop: bool = False
-    closed_loop_tolerance: float = 0.0002
-    closed_loop_iterations: int = 8
-    closed_loop_samples: int = 15
-    closed_loop_timeout: float = 1.0
-    closed_loop_outlier: float = 0.002
-
-    def __post_init__(self):
-        if self.unreachable_policy not in ('reject', 'nearest'):
-            raise ValueError(f"unreachable_policy must be 'reject' or 'nearest', got "
-                             f'{self.unreachable_policy!r}')
+# A bounded dither is planned to this share of dither_max_sweep: the drives trail the joint
+# line (measured on slide_sim: up to 19 % beyond the planned sweep, 0.02 m/s, 0.5 m/s^2).
+SWEEP_PLANNED = 0.8
+# ... and its joint lines run at this share of the profile velocity: the tip's sweep is as
+# sensitive to q2 trailing q1 as the q2 motion is large, and a drive trails by v^2 / (2 d).
+DITHER_LINE_SPEED = 0.25
 
 
 @dataclass
@@ -83,6 +63,8 @@ class _Active:
     giving_up: str = ''            # going back to the best pose, to abort there with this
     measured: tuple = None         # the last averaged tip (x, y, z)
     stopping: tuple = None         # (state, reason, since, last stop sent): ending at rest
+    path: str = 'joint'            # how the move went: 'straight' (a timed path) or 'joint'
+    dither: tuple = (0.0, 0.0)     # the dither's q1 and q2 amplitudes used (m)
 
 
 class GoalExecutor(Correcting, StatusReports):
@@ -197,16 +179,52 @@ class GoalExecutor(Correcting, StatusReports):
                 statuses.append(self._status(goal, REJECTED, f'unreachable: {result.reason}'))
                 return statuses + stop[0] if stop else statuses, stop[1] if stop else None
             note = f'unreachable; moving to the nearest point: {result.reason}'
-        set_points = [(result.q1, result.q2)]
+        q1, q2, path = result.q1, result.q2, None
+        if self.settings.tip_path == 'straight':
+            path = self._straight(goal, (q1_now, q2_now), (q1, q2))
+            if path.reason and self.settings.tip_path_fallback == 'reject':
+                statuses.append(self._status(goal, REJECTED, f'no straight path: {path.reason}'))
+                return statuses + stop[0] if stop else statuses, stop[1] if stop else None
+            if path.reason:
+                note = '; '.join(n for n in (note, f'joint move: {path.reason}') if n)
+                path = None
+            else:
+                q1, q2 = (float(v) for v in path.joints[-1])   # the branch it followed
+        amplitudes = (0.0, 0.0)
+        set_points = [(q1, q2)]
         if self.settings.dither_enabled and self.settings.dither_cycles > 0:
-            plan = plan_dither(result.q1, result.q2, self.settings.dither_amplitude,
-                               self.settings.dither_cycles, self.settings.q1_limits)
+            amplitudes = (self.settings.dither_amplitude, 0.0)
+            if self.settings.dither_max_sweep > 0.0:
+                amplitudes = bounded_excursion(
+                    self.model, q1, q2, self.settings.dither_amplitude,
+                    SWEEP_PLANNED * self.settings.dither_max_sweep, self.settings.q1_limits,
+                    self.settings.q2_limits)[:2]
+            plan = plan_dither(q1, q2, amplitudes[0], self.settings.dither_cycles,
+                               self.settings.q1_limits, q2_amplitude=amplitudes[1],
+                               q2_limits=self.settings.q2_limits)
             set_points += [(float(a), float(b)) for a, b in plan]
-        self._active = _Active(goal, result.q1, result.q2, set_points, now, note=note,
-                               virtual=(goal.x, goal.z))
+        self._active = _Active(goal, q1, q2, set_points, now, note=note,
+                               virtual=(goal.x, goal.z),
+                               path='straight' if path is not None else 'joint',
+                               dither=tuple(float(a) for a in amplitudes))
         statuses.append(self._status(goal, ACCEPTED, note))
         statuses.append(self._status(goal, EXECUTING, note, dither_cycle=0))
+        if path is not None and path.duration > 0.0:
+            # The driver plays it from where the joints are: the start point is not sent.
+            return statuses, TipPath(path.times[1:], path.joints[1:])
         return statuses, set_points[0]
+
+    def _straight(self, goal, start, solution):
+        """Plan the straight tip move from the measured joints to the IK solution's tip."""
+        settings = self.settings
+        target = tuple(float(v) for v in self.model.tip(*solution))   # the goal, or nearest
+        try:
+            return plan_straight(self.model, start, target, settings.q1_limits,
+                                 settings.q2_limits, settings.profile_velocity,
+                                 settings.profile_acceleration)
+        except Exception as error:      # noqa: B902 - a goal must end, whatever went wrong
+            return TipPath(np.zeros(0), np.zeros((0, 2)),
+                           f'planning failed: {type(error).__name__}: {error}')
 
     def _passing(self, now):
         """Return True if goals are refused only for a reason that passes by itself."""
@@ -326,6 +344,15 @@ class GoalExecutor(Correcting, StatusReports):
         if not active.iterations and cycle != self._dither_cycle(active.index - 1):
             statuses.append(self._status(active.goal, EXECUTING, active.note,
                                          dither_cycle=cycle))
+        if active.dither[1] and not active.iterations:
+            # A bounded dither moves q2 with q1: both go together, so the tip keeps within
+            # the bound between the excursions too (not each slide on its own profile).
+            line = joint_line(active.set_points[active.index - 1],
+                              active.set_points[active.index],
+                              [DITHER_LINE_SPEED * v for v in self.settings.profile_velocity],
+                              self.settings.profile_acceleration)
+            if line.duration > 0.0:           # an excursion clipped onto the last: no motion
+                return statuses, TipPath(line.times[1:], line.joints[1:])
         return statuses, active.set_points[active.index]
 
     def on_tip_measured(self, x, y, z, taken, now):

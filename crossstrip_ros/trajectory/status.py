@@ -51,6 +51,8 @@ class StatusReports:
                 values['out_of_plane'] = active.measured[1]
             if self.settings.closed_loop:
                 values['iterations'] = active.iterations
+            values['path'] = active.path
+            values['dither_amplitude'], values['dither_q2_amplitude'] = active.dither
         if state is EXECUTING and active is not None and active.goal is goal:
             values['phase'] = self._phase(active)
             if dither_cycle is None:

@@ -20,6 +20,8 @@ import numpy as np
 STEP = 2e-4             # m of tip travel between samples
 JOINT_STEP = 2.5e-4     # m: the largest joint step between points (steeper: the step halves)
 SMALLEST_STEP = 1e-6    # m of tip travel: a joint jump still there is a change of branch
+STRAIGHT_Q1 = 1e-6      # m: q1 this close to 0 is the straight robot (q2 moves no tip)
+PROBE = 1e-5            # m along the segment where a straight start's branches are found
 VELOCITY_MARGIN = 0.95  # of each joint's velocity limit: the driver refuses a faster segment
 
 
@@ -54,18 +56,45 @@ def plan_straight(model, start, goal, q1_limits, q2_limits, velocity, accelerati
     tip_start = np.array(model.tip(*q_start), dtype=float)
     tip_goal = np.array(goal, dtype=float)
     length = float(np.hypot(*(tip_goal - tip_start)))
+    refusal = ''
+    for first in _starts(model, q_start, tip_start, tip_goal, length, q1_limits, q2_limits):
+        joints = [q_start] + ([first] if first is not None else [])
+        refusal = _along(model, joints, tip_start, tip_goal, length, q1_limits, q2_limits)
+        if not refusal:
+            joints = np.array(joints)
+            return TipPath(_timed(joints, np.asarray(velocity, float),
+                                  np.asarray(acceleration, float)), joints)
+    return _refused(refusal)
+
+
+def _starts(model, q_start, tip_start, tip_goal, length, q1_limits, q2_limits):
+    """
+    Yield where the joints go before the tip moves: nowhere, or (straight) a q2 to take up.
+
+    Straight (q1 = 0) the tip does not depend on q2, and the segment can leave on either of
+    two branches, each with a q2 of its own: q2 moves there first (the tip stays still), then
+    the branch is followed. Each branch is tried.
+    """
+    if abs(q_start[0]) > STRAIGHT_Q1 or length <= 0.0:
+        yield None
+        return
+    probe = tip_start + min(PROBE, length) / length * (tip_goal - tip_start)
+    solutions = model.inverse(*probe, q1_limits, q2_limits, current=tuple(q_start)).solutions
+    for _, q2 in solutions or [(None, None)]:
+        yield None if q2 is None else np.array((q_start[0], q2))
+
+
+def _along(model, joints, tip_start, tip_goal, length, q1_limits, q2_limits):
+    """Follow the segment from ``joints[-1]``, appending the joints; return a refusal or ''."""
     count = max(int(math.ceil(length / STEP)), 1) + 1
-    joints = [q_start]
     previous = 0.0
     for fraction in np.linspace(0.0, 1.0, count)[1:]:
         refusal = _follow(model, joints, tip_start, tip_goal, previous, fraction, length,
                           q1_limits, q2_limits)
         if refusal:
-            return _refused(refusal)
+            return refusal
         previous = fraction
-    joints = np.array(joints)
-    return TipPath(_timed(joints, np.asarray(velocity, float), np.asarray(acceleration, float)),
-                   joints)
+    return ''
 
 
 def _follow(model, joints, tip_start, tip_goal, low, high, length, q1_limits, q2_limits):
@@ -151,6 +180,19 @@ def _acceleration(joints, times):
     velocity = np.diff(joints, axis=0) / np.maximum(np.diff(times), 1e-12)[:, None]
     middles = 0.5 * (times[1:] + times[:-1])
     return np.abs(np.diff(velocity, axis=0)) / np.maximum(np.diff(middles), 1e-12)[:, None]
+
+
+def joint_line(start, end, velocity, acceleration, points=11):
+    """
+    Return the timed path that moves both joints together along the line from start to end.
+
+    Where the tip must not sweep between two set-points (a bounded dither moving q2 with q1),
+    the joints arrive together instead of each on its own profile.
+    """
+    joints = np.array(start, float) + np.multiply.outer(np.linspace(0.0, 1.0, points),
+                                                        np.subtract(end, start))
+    return TipPath(_timed(joints, np.asarray(velocity, float), np.asarray(acceleration, float)),
+                   joints)
 
 
 def joint_move_time(start, end, velocity, acceleration):

@@ -9,6 +9,7 @@ from crossstrip_ros.kinematics import CrossStripModel
 from crossstrip_ros.plant import PhysicalRobot, PlantParameters
 from crossstrip_ros.trajectory import GoalExecutor, Settings, TipGoal
 from crossstrip_ros.trajectory.executor import STOP
+from crossstrip_ros.trajectory.tip_path import TipPath
 import numpy as np
 
 MODEL = CrossStripModel()
@@ -39,6 +40,11 @@ class PlantLoop:
         return set_point
 
     def _move(self, target):
+        """Move the plant to a set-point (or along a straight move's points); return the end."""
+        if isinstance(target, TipPath):
+            for q1, q2 in target.joints:
+                self.robot.update(float(q1), float(q2))
+            target = tuple(float(v) for v in target.joints[-1])
         start = (self.robot.q1, self.robot.q2)
         for t in np.linspace(0.0, 1.0, 20)[1:]:
             self.robot.update(start[0] + (target[0] - start[0]) * t,
@@ -46,6 +52,7 @@ class PlantLoop:
         self.now += 0.1
         if self.streaming:           # a tracker streams while the robot moves, too
             self._take(self.executor.on_tip_measured(*self._frame(), self.now, self.now))
+        return target
 
     def _frame(self):
         tip = self.robot.tip() + self.rng.normal(0.0, self.sigma, 3)
@@ -60,8 +67,8 @@ class PlantLoop:
         set_point = self._take(self.executor.submit(TipGoal(goal_id, x, 0.0, z), self.now))
         for _ in range(limit):
             if set_point is not None:
-                self._move(set_point)
-                set_point = self._take(self.executor.on_joint_state(*set_point, 0.0, 0.0,
+                reached = self._move(set_point)
+                set_point = self._take(self.executor.on_joint_state(*reached, 0.0, 0.0,
                                                                     self.now))
                 continue
             end = [s for s in self.statuses if s.goal_id == goal_id and s.state.terminal]

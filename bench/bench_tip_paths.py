@@ -1,0 +1,176 @@
+"""
+The tip's path between goals and the dither's sweep, through the testbed (issue 22).
+
+- straight against joint moves on the ideal plant: for three goal pairs, how far the model tip
+  of the measured joints leaves the segment from start to goal, and how long the move takes
+  (by the joint states' stamps: from the first motion to the arrival), straight / joint;
+- the bounded dither on the physical plant: for dither_max_sweep none, 4, 2 and 1 mm, goals at
+  the paper's configurations, each approached from the previous goal, from 2 mm below and from
+  2 mm above in q1: the dither's sweep (the model tip of the measured joints during the
+  dither, from the goal's), the repeatability (how far apart the plant's true tips of one
+  configuration land over the three approaches) and the mean true in-plane error, open loop
+  and closed loop.
+
+Run: python bench/bench_tip_paths.py [--poses 8] [--quick]
+(after source install/setup.bash: the interfaces)
+"""
+
+import argparse
+import os
+import uuid
+
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+
+import _source_tree  # noqa: E402, F401 - the package and test/ on sys.path
+from crossstrip_ros.clients.grid import configurations, PAPER_Q1, PAPER_Q2  # noqa: E402
+from crossstrip_ros.demo.experiment import DEMO_PARAMETERS  # noqa: E402
+from crossstrip_ros.kinematics import CrossStripModel  # noqa: E402
+from crossstrip_ros.trajectory.tip_path import deviation, joint_move_time, \
+    plan_straight  # noqa: E402
+from crossstrip_testing import Rig, values, wait_terminal  # noqa: E402
+from crossstrip_testing.verdicts import (add_quick_option, quiet_logs, report,  # noqa: E402
+                                         Table, verdict)
+import numpy as np  # noqa: E402
+
+MODEL = CrossStripModel()
+# Start and goal joints whose segment stays in the workspace on one branch.
+PAIRS = [((0.003, 0.040), (0.001, 0.030)), ((-0.002, 0.045), (-0.0035, 0.028)),
+         ((0.0015, 0.025), (0.0035, 0.040))]
+BOUNDS = (0.0, 0.004, 0.002, 0.001)
+
+
+def tip(q):
+    return tuple(float(v) for v in MODEL.tip(*q))
+
+
+def _rig(**parameters):
+    rig = Rig(f'paths-{uuid.uuid4().hex[:8]}', 'system', parameters=dict(
+        DEMO_PARAMETERS, **parameters), fast_supervision=False)
+    rig.ready(30.0)
+    return rig
+
+
+def _goal(rig, q, timeout=60.0):
+    end = wait_terminal(rig, rig.client.send_goal(*tip(q)), timeout)
+    if end.message != 'succeeded':
+        raise RuntimeError(f'goal {q} {end.message}: {values(end)["reason"]}')
+    return end
+
+
+def _states(rig, mark):
+    """Return (stamps s, joints) of the joint states since ``mark``."""
+    states = list(rig.client.joint_states)[mark:]
+    stamps = np.array([s.header.stamp.sec + s.header.stamp.nanosec * 1e-9 for s in states])
+    return stamps, np.array([s.position[:2] for s in states])
+
+
+def move_rows(pairs):
+    """Yield (pair, mode, deviation m, move time s) on the ideal plant."""
+    for mode in ('joint', 'straight'):
+        rig = _rig(plant='ideal', dither_enabled=False, tip_path=mode)
+        try:
+            for number, (start, goal) in enumerate(pairs):
+                _goal(rig, start)
+                mark = len(rig.client.joint_states)
+                _goal(rig, goal)
+                stamps, joints = _states(rig, mark)
+                moving = np.flatnonzero(np.abs(joints - start).max(axis=1) > 1e-5)
+                there = np.flatnonzero(np.abs(joints - goal).max(axis=1) <= 1e-5)
+                seconds = stamps[there[0]] - stamps[moving[0]] if len(moving) and len(there) \
+                    else float('nan')
+                yield number, mode, deviation(MODEL, joints, tip(start), tip(goal)), seconds
+        finally:
+            rig.close()
+
+
+def dither_rows(poses, bounds, loops):
+    """Yield (bound, loop, sweep m, repeatability mean m, worst m, true error mean m)."""
+    approaches = (None, -0.002, 0.002)
+    for loop in loops:
+        for bound in bounds:
+            rig = _rig(dither_max_sweep=bound, closed_loop=loop, tip_path='joint',
+                       tracker_seed=5)
+            plant = rig.testbed.tracker.link
+            try:
+                tips = np.zeros((len(approaches), len(poses), 2))
+                sweeps, errors = [], []
+                for a, offset in enumerate(approaches):
+                    for p, q in enumerate(poses):
+                        if offset is not None:
+                            lead = (float(np.clip(q[0] + offset, -0.004, 0.004)), q[1])
+                            _goal(rig, lead)
+                        goal_id = rig.client.send_goal(*tip(q))
+                        rig.until(lambda: any(values(s).get('phase') == 'dithering' for s in
+                                              rig.client.history(goal_id)), 60.0)
+                        mark = len(rig.client.joint_states)
+                        end = wait_terminal(rig, goal_id, 60.0)
+                        _, joints = _states(rig, mark)
+                        # They may trail the status by a frame: the dither starts at q.
+                        at = np.flatnonzero(np.abs(joints - q).max(axis=1) <= 1e-5)
+                        joints = joints[at[0]:] if len(at) else joints[:0]
+                        if len(joints):
+                            model = np.array(MODEL.tip(joints[:, 0], joints[:, 1]))
+                            sweeps.append(np.hypot(*(model - tip(q)).T).max())
+                        true = plant.tip()
+                        tips[a, p] = true[0], true[2]
+                        if end.message == 'succeeded':
+                            errors.append(np.hypot(true[0] - tip(q)[0], true[2] - tip(q)[1]))
+                spread = np.max(np.linalg.norm(tips[:, None] - tips[None, :], axis=-1),
+                                axis=(0, 1))
+                yield (bound, loop, max(sweeps) if sweeps else float('nan'), spread.mean(),
+                       spread.max(), float(np.mean(errors)) if errors else float('nan'))
+            finally:
+                rig.close()
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('--poses', type=int, default=8,
+                        help="the paper's configurations used, spread over the grid (default 8)")
+    add_quick_option(parser)
+    args = parser.parse_args()
+    quiet_logs()
+    pairs = PAIRS[:1] if args.quick else PAIRS
+    moves = Table('goal pair', 'move', 'tip off the segment (max)', 'move time (measured)',
+                  'straight / joint time: measured', 'planned',
+                  'target: straight within 0.5 mm, planned time <= 1.3x')
+    rows = list(move_rows(pairs))
+    joint_time = {n: s for n, mode, _, s in rows if mode == 'joint'}
+    worst_ratio, worst_deviation = 0.0, 0.0
+    velocity, acceleration = DEMO_PARAMETERS['profile_velocity'], \
+        DEMO_PARAMETERS['profile_acceleration']
+    for number, mode, off, seconds in rows:
+        ratio = seconds / joint_time[number]
+        start, goal = pairs[number]
+        planned = plan_straight(MODEL, start, tip(goal), (-0.004, 0.004), (0.020, 0.050),
+                                velocity, acceleration).duration / joint_move_time(
+                                    start, goal, velocity, acceleration)
+        if mode == 'straight':
+            worst_ratio, worst_deviation = max(worst_ratio, planned), max(worst_deviation, off)
+        shown = verdict(off <= 0.5e-3 and planned <= 1.3) if mode == 'straight' \
+            else '(baseline)'
+        moves.add(number + 1, mode, f'{off * 1e3:.2f} mm', f'{seconds:.2f} s',
+                  f'{ratio:.2f}', f'{planned:.2f}' if mode == 'straight' else '-', shown)
+    report(f'straight moves on the ideal plant: the tip within {worst_deviation * 1e3:.2f} mm '
+           f'of the segment, planned {worst_ratio:.2f}x the time of the joint move',
+           '0.5 mm, 1.3x', worst_deviation <= 0.5e-3 and worst_ratio <= 1.3)
+    moves.show()
+    grid = configurations(PAPER_Q1, PAPER_Q2)
+    count = 1 if args.quick else args.poses
+    poses = [tuple(grid[i]) for i in np.linspace(0, len(grid) - 1, count).astype(int)]
+    bounds = (0.0, 0.001) if args.quick else BOUNDS
+    loops = (False,) if args.quick else (False, True)
+    table = Table('dither_max_sweep', 'loop', 'sweep (max)', 'repeatability: mean', 'worst',
+                  'true in-plane error (mean)', 'target: sweep within the bound')
+    for bound, loop, sweep, mean, worst, error in dither_rows(poses, bounds, loops):
+        shown = verdict(sweep <= bound * 1.0001) if bound else '(baseline)'
+        table.add('none' if not bound else f'{bound * 1e3:.0f} mm',
+                  'closed' if loop else 'open', f'{sweep * 1e3:.2f} mm', f'{mean * 1e3:.2f} mm',
+                  f'{worst * 1e3:.2f} mm', f'{error * 1e3:.2f} mm', shown)
+    print()
+    table.show()
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,86 @@
+"""Straight tip moves and the bounded dither through the stack: nodes, CAN, simulated drives."""
+
+from crossstrip_ros.kinematics import CrossStripModel
+from crossstrip_ros.trajectory.tip_path import deviation
+from crossstrip_testing import values, wait_terminal
+import numpy as np
+import pytest
+
+MODEL = CrossStripModel()
+# Both inside the workspace, joined by a segment that stays in it on one branch.
+FIRST, SECOND = (0.003, 0.040), (0.001, 0.030)
+
+
+def tip(q):
+    return tuple(float(v) for v in MODEL.tip(*q))
+
+
+def joints_since(bench, mark):
+    states = list(bench.client.joint_states)[mark:]
+    return np.array([state.position[:2] for state in states])
+
+
+@pytest.fixture
+def ideal(rig):
+    def make(**parameters):
+        return rig('system', parameters=dict({'plant': 'ideal', 'dither_enabled': False,
+                                              'tip_path': 'straight'}, **parameters)).ready(30.0)
+    return make
+
+
+def test_the_tip_moves_along_the_segment_to_the_goal(ideal):
+    bench = ideal()
+    first = wait_terminal(bench, bench.client.send_goal(*tip(FIRST)), 30.0)
+    assert first.message == 'succeeded' and values(first)['path'] == 'straight'
+    mark = len(bench.client.joint_states)
+    end = wait_terminal(bench, bench.client.send_goal(*tip(SECOND)), 30.0)
+    assert end.message == 'succeeded', values(end)['reason']
+    assert values(end)['path'] == 'straight'
+    joints = joints_since(bench, mark)
+    assert len(joints) > 20
+    # Measured by the driver's joint states on the simulated drives: the model tip stays
+    # within 0.5 mm of the segment from the first goal's tip to the second's.
+    start_tip = tip((float(values(first)['q1']), float(values(first)['q2'])))
+    assert deviation(MODEL, joints, start_tip, tip(SECOND)) <= 0.5e-3
+
+
+def test_a_segment_out_of_reach_falls_back_to_a_joint_move_or_is_rejected(ideal):
+    bench = ideal()
+    start, goal = (-0.003, 0.022), (0.003, 0.048)        # the segment leaves the workspace
+    assert wait_terminal(bench, bench.client.send_goal(*tip(start)), 30.0).message == \
+        'succeeded'
+    end = wait_terminal(bench, bench.client.send_goal(*tip(goal)), 30.0)
+    assert end.message == 'succeeded' and values(end)['path'] == 'joint'
+    assert values(end)['reason'].startswith('joint move: the straight line leaves the ')
+    from rclpy.parameter import Parameter
+    assert bench.testbed.trajectory.set_parameters(
+        [Parameter('tip_path_fallback', value='reject')])[0].successful
+    refused = wait_terminal(bench, bench.client.send_goal(*tip(start)), 30.0)   # and back
+    assert refused.message == 'rejected'
+    assert values(refused)['reason'].startswith('no straight path: the straight line leaves ')
+
+
+def test_a_bounded_dither_keeps_the_tip_within_the_bound(ideal):
+    bench = ideal(dither_enabled=True, dither_max_sweep=0.001, tip_path='joint')
+    q = (0.002, 0.035)                  # |dtip/dq1| ~ 7.6: the paper's dither sweeps 7.6 mm
+    goal_id = bench.client.send_goal(*tip(q))
+
+    def dithering():
+        return any(s.message == 'executing' and values(s).get('phase') == 'dithering'
+                   for s in bench.client.history(goal_id))
+
+    assert bench.until(dithering, 30.0)
+    mark = len(bench.client.joint_states)       # the approach is over: the dither begins
+    end = wait_terminal(bench, goal_id, 30.0)
+    assert end.message == 'succeeded'
+    amplitude = float(values(end)['dither_amplitude'])
+    q2_amplitude = float(values(end)['dither_q2_amplitude'])
+    assert 0.0 < amplitude < 0.001 and q2_amplitude != 0.0
+    # The joints the drives went through during the dither, from their joint states: the
+    # model tip within the 1 mm bound of the goal's.
+    joints = joints_since(bench, mark)
+    # Joint states may trail the status by a frame or two: the dither starts at the goal.
+    joints = joints[np.flatnonzero(np.abs(joints - q).max(axis=1) <= 1e-5)[0]:]
+    assert len(joints) > 20
+    tips = np.array(MODEL.tip(joints[:, 0], joints[:, 1]))
+    assert np.hypot(*(tips - tip(q)).T).max() <= 1.0e-3
