@@ -21,14 +21,12 @@ import math
 
 from crossstrip_ros.trajectory.closed_loop import TipAverager
 from crossstrip_ros.trajectory.correcting import Correcting
-from crossstrip_ros.trajectory.dither import bounded_excursion, plan_dither
 from crossstrip_ros.trajectory.goals import ABORTED, ACCEPTED, CANCELED, EXECUTING, PREEMPTED, \
     REJECTED, SUCCEEDED, TipGoal
+from crossstrip_ros.trajectory.moves import Moves, sent
 from crossstrip_ros.trajectory.settings import Settings
 from crossstrip_ros.trajectory.status import StatusReports
-from crossstrip_ros.trajectory.tip_path import joint_line, plan_straight, TipPath
 from crossstrip_ros.validation import is_finite_number
-import numpy as np
 
 __all__ = ['GoalExecutor', 'Settings', 'STOP']
 
@@ -36,12 +34,6 @@ STOP = 'stop'              # the set-point that asks the driver to brake to a ho
 STOP_TIMEOUT = 3.0         # s to see the slides at rest after a stop before ending anyway
 STOP_RESEND = 0.5          # s between repeated stops while the slides still move
 STOP_REST_STATES = 3       # joint states in a row at rest that end a stopping goal
-# A bounded dither is planned to this share of dither_max_sweep: the drives trail the joint
-# line (measured on slide_sim: up to 19 % beyond the planned sweep, 0.02 m/s, 0.5 m/s^2).
-SWEEP_PLANNED = 0.8
-# ... and its joint lines run at this share of the profile velocity: the tip's sweep is as
-# sensitive to q2 trailing q1 as the q2 motion is large, and a drive trails by v^2 / (2 d).
-DITHER_LINE_SPEED = 0.25
 
 
 @dataclass
@@ -67,7 +59,7 @@ class _Active:
     dither: tuple = (0.0, 0.0)     # the dither's q1 and q2 amplitudes used (m)
 
 
-class GoalExecutor(Correcting, StatusReports):
+class GoalExecutor(Correcting, Moves, StatusReports):
     """
     Run tip goals one at a time; every method returns (statuses, set-point or None).
 
@@ -190,19 +182,7 @@ class GoalExecutor(Correcting, StatusReports):
                 path = None
             else:
                 q1, q2 = (float(v) for v in path.joints[-1])   # the branch it followed
-        amplitudes = (0.0, 0.0)
-        set_points = [(q1, q2)]
-        if self.settings.dither_enabled and self.settings.dither_cycles > 0:
-            amplitudes = (self.settings.dither_amplitude, 0.0)
-            if self.settings.dither_max_sweep > 0.0:
-                amplitudes = bounded_excursion(
-                    self.model, q1, q2, self.settings.dither_amplitude,
-                    SWEEP_PLANNED * self.settings.dither_max_sweep, self.settings.q1_limits,
-                    self.settings.q2_limits)[:2]
-            plan = plan_dither(q1, q2, amplitudes[0], self.settings.dither_cycles,
-                               self.settings.q1_limits, q2_amplitude=amplitudes[1],
-                               q2_limits=self.settings.q2_limits)
-            set_points += [(float(a), float(b)) for a, b in plan]
+        set_points, amplitudes = self._dithered_set_points(q1, q2)
         self._active = _Active(goal, q1, q2, set_points, now, note=note,
                                virtual=(goal.x, goal.z),
                                path='straight' if path is not None else 'joint',
@@ -210,21 +190,8 @@ class GoalExecutor(Correcting, StatusReports):
         statuses.append(self._status(goal, ACCEPTED, note))
         statuses.append(self._status(goal, EXECUTING, note, dither_cycle=0))
         if path is not None and path.duration > 0.0:
-            # The driver plays it from where the joints are: the start point is not sent.
-            return statuses, TipPath(path.times[1:], path.joints[1:])
+            return statuses, sent(path)
         return statuses, set_points[0]
-
-    def _straight(self, goal, start, solution):
-        """Plan the straight tip move from the measured joints to the IK solution's tip."""
-        settings = self.settings
-        target = tuple(float(v) for v in self.model.tip(*solution))   # the goal, or nearest
-        try:
-            return plan_straight(self.model, start, target, settings.q1_limits,
-                                 settings.q2_limits, settings.profile_velocity,
-                                 settings.profile_acceleration)
-        except Exception as error:      # noqa: B902 - a goal must end, whatever went wrong
-            return TipPath(np.zeros(0), np.zeros((0, 2)),
-                           f'planning failed: {type(error).__name__}: {error}')
 
     def _passing(self, now):
         """Return True if goals are refused only for a reason that passes by itself."""
@@ -344,16 +311,7 @@ class GoalExecutor(Correcting, StatusReports):
         if not active.iterations and cycle != self._dither_cycle(active.index - 1):
             statuses.append(self._status(active.goal, EXECUTING, active.note,
                                          dither_cycle=cycle))
-        if active.dither[1] and not active.iterations:
-            # A bounded dither moves q2 with q1: both go together, so the tip keeps within
-            # the bound between the excursions too (not each slide on its own profile).
-            line = joint_line(active.set_points[active.index - 1],
-                              active.set_points[active.index],
-                              [DITHER_LINE_SPEED * v for v in self.settings.profile_velocity],
-                              self.settings.profile_acceleration)
-            if line.duration > 0.0:           # an excursion clipped onto the last: no motion
-                return statuses, TipPath(line.times[1:], line.joints[1:])
-        return statuses, active.set_points[active.index]
+        return statuses, self._dither_step(active)
 
     def on_tip_measured(self, x, y, z, taken, now):
         """

@@ -1,0 +1,66 @@
+"""
+How a goal's joints move: the straight tip path or the joint move, and the dither's steps.
+
+:class:`Moves` is a part of :class:`GoalExecutor`.
+"""
+
+from crossstrip_ros.trajectory.dither import bounded_excursion, plan_dither
+from crossstrip_ros.trajectory.tip_path import joint_line, plan_straight, TipPath
+import numpy as np
+
+# A bounded dither is planned to this share of dither_max_sweep: the drives trail the joint
+# line (measured on slide_sim: up to 19 % beyond the planned sweep, 0.02 m/s, 0.5 m/s^2).
+SWEEP_PLANNED = 0.8
+# ... and its joint lines run at this share of the profile velocity: the tip's sweep is as
+# sensitive to q2 trailing q1 as the q2 motion is large, and a drive trails by v^2 / (2 d).
+DITHER_LINE_SPEED = 0.25
+
+
+def sent(path):
+    """Return the part of a timed path the driver is sent: from where the joints are on."""
+    return TipPath(path.times[1:], path.joints[1:])
+
+
+class Moves:
+    """The moves of the goal executor (a part of GoalExecutor)."""
+
+    def _straight(self, goal, start, solution):
+        """Plan the straight tip move from the measured joints to the IK solution's tip."""
+        settings = self.settings
+        target = tuple(float(v) for v in self.model.tip(*solution))   # the goal, or nearest
+        try:
+            return plan_straight(self.model, start, target, settings.q1_limits,
+                                 settings.q2_limits, settings.profile_velocity,
+                                 settings.profile_acceleration)
+        except Exception as error:      # noqa: B902 - a goal must end, whatever went wrong
+            return TipPath(np.zeros(0), np.zeros((0, 2)),
+                           f'planning failed: {type(error).__name__}: {error}')
+
+    def _dithered_set_points(self, q1, q2):
+        """Return the goal's set-points (the solution, the dither, the solution) and amplitudes."""
+        settings = self.settings
+        if not settings.dither_enabled or settings.dither_cycles <= 0:
+            return [(q1, q2)], (0.0, 0.0)
+        amplitudes = (settings.dither_amplitude, 0.0)
+        if settings.dither_max_sweep > 0.0:
+            amplitudes = bounded_excursion(
+                self.model, q1, q2, settings.dither_amplitude,
+                SWEEP_PLANNED * settings.dither_max_sweep, settings.q1_limits,
+                settings.q2_limits)[:2]
+        plan = plan_dither(q1, q2, amplitudes[0], settings.dither_cycles, settings.q1_limits,
+                           q2_amplitude=amplitudes[1], q2_limits=settings.q2_limits)
+        return [(q1, q2)] + [(float(a), float(b)) for a, b in plan], \
+            tuple(float(a) for a in amplitudes)
+
+    def _dither_step(self, active):
+        """Return the command of the active goal's set-point ``index``: a point or a line."""
+        target = active.set_points[active.index]
+        if active.dither[1] and not active.iterations:
+            # A bounded dither moves q2 with q1: both go together, so the tip keeps within
+            # the bound between the excursions too (not each slide on its own profile).
+            line = joint_line(active.set_points[active.index - 1], target,
+                              [DITHER_LINE_SPEED * v for v in self.settings.profile_velocity],
+                              self.settings.profile_acceleration)
+            if line.duration > 0.0:           # an excursion clipped onto the last: no motion
+                return sent(line)
+        return target
