@@ -65,8 +65,9 @@ PARAMETERS = ROBOT_PARAMETERS + (
              3600.0),
     settable('joint_states_timeout', 0.5, 'abort when joint states stop this long (s)',
              0.01, 60.0),
-    settable('ready_wait', 1.0, 'a goal that comes before the first driver_state, or while '
-             'joint states are late, waits this long for them before it is rejected (s)',
+    settable('ready_wait', 1.0, 'a goal that comes before the first driver_state, while the '
+             'driver is starting or homing, or while joint states are late, waits this long '
+             'for them before it is rejected (s)',
              0.0, 60.0),
     settable('unreachable_policy', 'reject', "unreachable goals: 'reject' or 'nearest' "
              '(move to the nearest reachable point)'),
@@ -164,14 +165,16 @@ class TrajectoryNode(Node):
             self.joint_command = self.create_publisher(JointState, 'joint_command', qos.COMMANDS)
             self.joint_trajectory = self.create_publisher(JointTrajectory, 'joint_trajectory',
                                                           qos.COMMANDS)
+            # First: a round of the executor takes subscriptions in the order they were made;
+            # a goal is judged by the driver_state that came with it, not the one before.
+            self.create_subscription(
+                DiagnosticStatus, 'driver_state', self._on_driver_state, qos.DRIVER_STATE,
+                event_callbacks=SubscriptionEventCallbacks(liveliness=self._on_driver_liveliness))
             self.create_subscription(PointStamped, 'tip_goal', self._on_goal, qos.COMMANDS)
             self.create_subscription(JointState, 'joint_states', self._on_joint_state,
                                      qos.SENSOR_STREAM)
             self.create_subscription(PointStamped, 'tip_measured', self._on_tip_measured,
                                      qos.SENSOR_STREAM)
-            self.create_subscription(
-                DiagnosticStatus, 'driver_state', self._on_driver_state, qos.DRIVER_STATE,
-                event_callbacks=SubscriptionEventCallbacks(liveliness=self._on_driver_liveliness))
             self.create_service(Trigger, '~/cancel', self._on_cancel)
             self.move_tip = MoveTipServer(self)
             self.create_timer(0.02, self._on_tick)
@@ -261,8 +264,9 @@ class TrajectoryNode(Node):
 
     def _on_driver_state(self, msg):
         reason = next((kv.value for kv in msg.values if kv.key == 'reason'), '') or msg.message
+        coming = msg.message in (DriverState.STARTING, DriverState.HOMING)
         self._apply(self.goals.on_driver_state(msg.message == DriverState.READY, reason,
-                                               time.monotonic()))
+                                               time.monotonic(), coming=coming))
 
     def _on_driver_liveliness(self, info):
         if info.alive_count == 0:
