@@ -39,6 +39,22 @@ canopen.Network.NOTIFIER_CYCLE = 0.02
 
 
 @pytest.fixture(autouse=True)
+def no_participant_left():
+    """Fail a test that leaves a DDS participant behind in this process (its UDP sockets)."""
+    from crossstrip_testing.sockets import udp_sockets
+    before = udp_sockets()
+    yield
+    # A participant left alive keeps one of the few participant ids that localhost-only
+    # discovery probes: a few of them and later processes stopped finding each other.
+    deadline = time.monotonic() + 2.0
+    while udp_sockets() != before and time.monotonic() < deadline:
+        time.sleep(0.05)
+    left = sorted(set(udp_sockets()) - set(before))
+    assert not left, f'the test left {len(left)} UDP sockets open (a DDS participant: a ' \
+                     f'node, action or context not destroyed): ports {[p for _, p in left]}'
+
+
+@pytest.fixture(autouse=True)
 def ros_home(tmp_path, monkeypatch):
     """Give each test a ROS_HOME of its own: the drivers' session records never meet."""
     home = tmp_path / 'ros_home'

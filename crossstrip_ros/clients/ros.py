@@ -29,6 +29,7 @@ def client_node(name, ros_args=()):
     from rclpy.signals import SignalHandlerOptions
 
     from crossstrip_ros.clients.joints import spinning
+    from crossstrip_ros.nodes.lifetime import destroy_actions
 
     context = rclpy.Context()
     rclpy.init(args=[name, *ros_args], context=context,
@@ -41,5 +42,6 @@ def client_node(name, ros_args=()):
             yield node
     finally:
         executor.shutdown()
+        destroy_actions(node)           # a client's move_tip action client, if it made one
         node.destroy_node()
         rclpy.try_shutdown(context=context)

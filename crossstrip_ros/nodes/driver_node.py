@@ -27,13 +27,13 @@ from crossstrip_ros.driver.cycle import CycleThread
 from crossstrip_ros.driver.session import default_path, SessionRecord
 from crossstrip_ros.driver.state import DriverState
 from crossstrip_ros.nodes import qos
-from crossstrip_ros.nodes.construction import destroyed_if_it_fails
 from crossstrip_ros.nodes.discovery import announce_often
 from crossstrip_ros.nodes.driver_commands import Commands
 from crossstrip_ros.nodes.driver_parameters import LiveParameters, master_config, \
     MAX_WAITING_CALLS, MAX_WAITING_HALTS, NAME, PARAMETERS, STATE_REPUBLISH, SUMMARY, TOPICS
 from crossstrip_ros.nodes.driver_reports import Reports
 from crossstrip_ros.nodes.driver_services import Services
+from crossstrip_ros.nodes.lifetime import destroyed_if_it_fails
 from crossstrip_ros.nodes.logs import after_shutdown, BACKGROUND
 from crossstrip_ros.nodes.parameters import declare_all
 from crossstrip_ros.nodes.process import run, StartupError

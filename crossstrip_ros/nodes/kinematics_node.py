@@ -9,7 +9,7 @@ import sys
 
 from crossstrip_ros.kinematics.shapes import disc_poses, poses, quaternion_about_y
 from crossstrip_ros.nodes import qos
-from crossstrip_ros.nodes.construction import destroyed_if_it_fails
+from crossstrip_ros.nodes.lifetime import destroyed_if_it_fails
 from crossstrip_ros.nodes.logs import after_shutdown
 from crossstrip_ros.nodes.parameters import accepted, declare_all, model_from, \
     ParameterSpec, proposed, ROBOT_PARAMETERS, settable

@@ -172,10 +172,6 @@ class MoveTipServer:
             goal_id = goal_id_from_stamp(now.sec, now.nanosec)
         return goal_id
 
-    def destroy(self):
-        """Destroy the action server (before the node)."""
-        self._server.destroy()
-
 
 def result_of(status):
     """Return the MoveTip result of a terminal GoalStatus."""

@@ -9,7 +9,7 @@ each point stamped with the time it was taken, in ``crossstrip_base``. Runs insi
 """
 
 from crossstrip_ros.nodes import qos
-from crossstrip_ros.nodes.construction import destroyed_if_it_fails
+from crossstrip_ros.nodes.lifetime import destroyed_if_it_fails
 from crossstrip_ros.nodes.parameters import declare_all, ParameterSpec
 from crossstrip_ros.plant import IdealRobot, PhysicalRobot, PlantParameters
 from crossstrip_ros.plant.tracker import SlideLink, Tracker

@@ -10,7 +10,7 @@ import time
 
 from crossstrip_ros.driver.state import DriverState
 from crossstrip_ros.nodes import qos
-from crossstrip_ros.nodes.construction import destroyed_if_it_fails
+from crossstrip_ros.nodes.lifetime import destroy_actions, destroyed_if_it_fails
 from crossstrip_ros.nodes.move_tip_server import MoveTipServer
 from crossstrip_ros.nodes.parameters import accepted, declare_all, model_from, \
     ParameterSpec, proposed, refused, ROBOT_PARAMETERS, settable
@@ -285,6 +285,11 @@ class TrajectoryNode(Node):
     def _on_tick(self):
         self._apply(self.goals.tick(time.monotonic()))
         self.move_tip.tick()
+
+    def destroy_node(self):
+        """Destroy the node with its move_tip action server (rclpy's destroy_node leaves it)."""
+        destroy_actions(self)
+        super().destroy_node()
 
     def close(self):
         """Say that the node stops, and what became of a goal still running (or stopping)."""

@@ -48,6 +48,9 @@ class ClientLab:
         for process in reversed(self.processes()):
             if process is not None:
                 stop(process)
+        from crossstrip_ros.nodes.lifetime import destroy_actions
+
         self.executor.shutdown()
+        destroy_actions(self.client.node)       # a lab's action client
         self.client.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
