@@ -81,7 +81,13 @@ def test_configure_activate_deactivate_cleanup_and_again(managed):
 
     assert transition(rig, Transition.TRANSITION_ACTIVATE)          # answers once ready
     assert rig.master.state.value == 'ready'
-    assert driver_state(rig, 'ready') == {'reason': '', 'q1_homed': 'true', 'q2_homed': 'true'}
+    # Its profile as the rig set it (FAST_MOTION), for planners to time trajectories by, and
+    # its refusals (one joint_command while inactive, above).
+    assert driver_state(rig, 'ready') == {
+        'reason': '', 'q1_homed': 'true', 'q2_homed': 'true', 'profile_velocity': '0.02,0.02',
+        'profile_acceleration': '0.5,0.5', 'rejected_commands': '1',
+        'last_rejection': 'joint_command rejected: motion refused: inactive (lifecycle): '
+                          'activate the node to enable the drives'}
     assert all(d.state is State.OPERATION_ENABLED for d in rig.drives)
     rig.client.send_joints(['q1'], [0.001])
     assert rig.until(lambda: set_points(rig.recorder, 1)[-1:] == [1000])

@@ -8,6 +8,7 @@ from crossstrip_ros.trajectory import goal_id_from_stamp, GoalExecutor, Settings
 from crossstrip_ros.trajectory.executor import STOP, STOP_RESEND, STOP_REST_STATES, \
     STOP_TIMEOUT
 from crossstrip_ros.trajectory.tip_path import TipPath
+import numpy as np
 import pytest
 
 MODEL = CrossStripModel()
@@ -347,6 +348,42 @@ def test_a_straight_goal_goes_as_one_timed_path_ending_at_the_solution():
     plant.run()
     end = plant.statuses[-1]
     assert end.state.value == 'succeeded' and end.values['path'] == 'straight'
+
+
+def test_a_straight_goal_is_timed_by_the_profile_the_driver_says():
+    # The driver refuses a trajectory faster than its profile whole: its own profile, from
+    # driver_state, wins over the node's parameters (here ten times faster than the driver).
+    durations = []
+    for profile in (None, ((0.002, 0.002), (0.02, 0.02))):
+        plant = Plant(tip_path='straight', dither_enabled=False,
+                      profile_velocity=(0.02, 0.02), profile_acceleration=(0.2, 0.2))
+        if profile is not None:
+            plant.executor.use_driver_profile(*profile)
+        plant.q = (0.003, 0.040)
+        plant.feed()
+        plant.submit(*MODEL.tip(0.001, 0.030))
+        path = plant.paths[0]
+        speeds = np.abs(np.diff(path.joints, axis=0)) / np.diff(path.times)[:, None]
+        assert speeds.max() <= (profile[0][0] if profile else 0.02) * 1.0001
+        durations.append(path.times[-1])
+    # q2 moves 10 mm: at 0.002 m/s, 5 s at least; at 0.02 m/s about half a second.
+    assert durations[0] < 1.5 and durations[1] >= 5.0
+
+
+def test_a_motion_the_driver_refuses_ends_the_goal_aborted_at_rest():
+    plant = Plant()
+    plant.take(plant.executor.on_driver_refusals(3, 'older refusals', plant.now))
+    plant.submit(*MODEL.tip(0.002, 0.03))
+    assert plant.states() == ['accepted', 'executing']
+    reason = 'joint_trajectory rejected: point 4 is faster than its profile_velocity'
+    plant.take(plant.executor.on_driver_refusals(3, reason, plant.now))   # nothing new
+    assert plant.stops == 0
+    plant.take(plant.executor.on_driver_refusals(4, reason, plant.now))
+    assert plant.stops == 1                       # brake to a hold, end once at rest
+    plant.run()
+    end = plant.statuses[-1]
+    assert end.state.value == 'aborted'
+    assert end.reason.startswith(f'the driver refused the motion: {reason}; stopped at q1 ')
 
 
 def test_a_straight_line_out_of_reach_falls_back_or_is_rejected():

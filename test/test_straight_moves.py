@@ -44,6 +44,27 @@ def test_the_tip_moves_along_the_segment_to_the_goal(ideal):
     assert deviation(MODEL, joints, start_tip, tip(SECOND)) <= 0.5e-3
 
 
+def test_a_straight_move_is_timed_by_the_drivers_profile_not_the_nodes_parameters(ideal):
+    from rclpy.parameter import Parameter
+    bench = ideal()
+    assert wait_terminal(bench, bench.client.send_goal(*tip(FIRST)), 30.0).message == \
+        'succeeded'
+    # Ten times the driver's 0.02 m/s: a path timed by it would be refused by the driver.
+    assert bench.testbed.trajectory.set_parameters(
+        [Parameter('profile_velocity', value=[0.2, 0.2])])[0].successful
+    mark = len(bench.client.joint_states)
+    end = wait_terminal(bench, bench.client.send_goal(*tip(SECOND)), 30.0)
+    assert end.message == 'succeeded', values(end)['reason']
+    assert values(end)['path'] == 'straight'
+    states = list(bench.client.joint_states)[mark:]
+    moving = [s for s in states if max(abs(v) for v in s.velocity[:2]) > 1e-4]
+    assert moving                                 # q2 moves 10 mm within 0.02 m/s: 0.5 s+
+    duration = (moving[-1].header.stamp.sec + moving[-1].header.stamp.nanosec * 1e-9) - (
+        moving[0].header.stamp.sec + moving[0].header.stamp.nanosec * 1e-9)
+    assert duration >= 0.45
+    assert values(bench.client.driver_states[-1])['rejected_commands'] == '0'
+
+
 def test_a_segment_out_of_reach_falls_back_to_a_joint_move_or_is_rejected(ideal):
     bench = ideal()
     start, goal = (-0.003, 0.022), (0.003, 0.048)        # the segment leaves the workspace

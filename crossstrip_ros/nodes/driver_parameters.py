@@ -21,7 +21,8 @@ SUMMARY = ('Runs node crossstrip_driver: boots, configures, enables and homes th
 TOPICS = (
     'publishes  joint_states (sensor_msgs/JointState): measured positions (m), velocities (m/s)',
     'publishes  driver_state (diagnostic_msgs/DiagnosticStatus, latched, liveliness): starting,',
-    '           homing, ready, halted, fault or stopped, the reason, each joint homed or not',
+    '           homing, ready, halted, fault or stopped, the reason, each joint homed or not,',
+    '           the profile velocity and acceleration, the refused commands and the last one',
     'publishes  diagnostics (diagnostic_msgs/DiagnosticArray): per-axis drive state and faults',
     'subscribes joint_command (sensor_msgs/JointState): position set-points by joint name',
     'subscribes joint_trajectory (trajectory_msgs/JointTrajectory): timed set-points',

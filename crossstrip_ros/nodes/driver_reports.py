@@ -47,6 +47,12 @@ class Reports:
         homed = {a.config.joint: a.homed for a in self.master.axes} if self.master else {}
         for joint in self._joints:
             values[f'{joint}_homed'] = str(homed.get(joint, False)).lower()
+        # What a planner needs to time its trajectories by (a trajectory faster than the
+        # profile is refused whole), and the refusals, so that it learns of one at once.
+        for name in ('profile_velocity', 'profile_acceleration'):
+            values[name] = ','.join(f'{float(v):g}' for v in self.values[name])
+        values['rejected_commands'] = str(self._rejections)
+        values['last_rejection'] = self._last_rejection
         return values
 
     def _publish_state(self, republish=False):

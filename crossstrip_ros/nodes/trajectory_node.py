@@ -39,7 +39,8 @@ TOPICS = (
     'subscribes joint_states (sensor_msgs/JointState); tip_measured (geometry_msgs/',
     '           PointStamped, in base_frame): measured tip for goal values and closed loop',
     'subscribes driver_state (diagnostic_msgs/',
-    '           DiagnosticStatus, latched, liveliness): goals only while the driver is ready',
+    '           DiagnosticStatus, latched, liveliness): goals only while the driver is ready;',
+    '           moves timed by its profile; a goal whose motion it refuses ends aborted',
     'publishes  joint_command (sensor_msgs/JointState): set-points for the driver',
     'publishes  joint_trajectory (trajectory_msgs/JointTrajectory): an empty one stops the',
     '           slides (cancel, abort: they brake to a hold; the goal ends at rest)',
@@ -90,10 +91,10 @@ PARAMETERS = ROBOT_PARAMETERS + (
     settable('tip_path_fallback', 'joint', 'a straight line that leaves the workspace or the '
              "joint limits: 'joint' (move in joint space, said in the goal's status) or "
              "'reject'"),
-    settable('profile_velocity', [0.01, 0.01], "the driver's profile velocity of each axis: "
-             'straight moves are timed within it (m/s; give both nodes the same)'),
-    settable('profile_acceleration', [0.1, 0.1], "the driver's profile acceleration of each "
-             'axis: straight moves are timed within it (m/s^2)'),
+    settable('profile_velocity', [0.01, 0.01], 'the profile velocity of each axis straight '
+             'moves are timed within until the driver says its own on driver_state (m/s)'),
+    settable('profile_acceleration', [0.1, 0.1], 'the profile acceleration of each axis '
+             'straight moves are timed within until the driver says its own (m/s^2)'),
     settable('dither_max_sweep', 0.0, 'the farthest the dither may move the model tip from '
              'the goal (m): the q1 amplitude (and a q2 motion with it) chosen per goal; '
              "0: unbounded, the paper's +/-dither_amplitude", 0.0, 0.1),
@@ -136,6 +137,18 @@ def _text(value):
     if isinstance(value, float):
         return repr(value) if math.isfinite(value) else 'nan'
     return str(value)
+
+
+def driver_profile(values):
+    """Return the driver's (velocities, accelerations) from driver_state's values, or None."""
+    try:
+        profile = tuple(tuple(float(v) for v in values[name].split(','))
+                        for name in ('profile_velocity', 'profile_acceleration'))
+    except (KeyError, ValueError):
+        return None                     # an older driver, or one that does not say it
+    if all(len(p) == 2 and all(math.isfinite(v) and v > 0.0 for v in p) for p in profile):
+        return profile
+    return None
 
 
 class TrajectoryNode(Node):
@@ -263,10 +276,18 @@ class TrajectoryNode(Node):
         self._apply(self.goals.on_tip_measured(*point, now - max(age, 0.0), now))
 
     def _on_driver_state(self, msg):
-        reason = next((kv.value for kv in msg.values if kv.key == 'reason'), '') or msg.message
+        values = {kv.key: kv.value for kv in msg.values}
+        reason = values.get('reason', '') or msg.message
         coming = msg.message in (DriverState.STARTING, DriverState.HOMING)
-        self._apply(self.goals.on_driver_state(msg.message == DriverState.READY, reason,
-                                               time.monotonic(), coming=coming))
+        now = time.monotonic()
+        profile = driver_profile(values)
+        if profile is not None:
+            self.goals.use_driver_profile(*profile)
+        if values.get('rejected_commands', '').isdigit():
+            self._apply(self.goals.on_driver_refusals(int(values['rejected_commands']),
+                                                      values.get('last_rejection', ''), now))
+        self._apply(self.goals.on_driver_state(msg.message == DriverState.READY, reason, now,
+                                               coming=coming))
 
     def _on_driver_liveliness(self, info):
         if info.alive_count == 0:

@@ -78,6 +78,7 @@ class GoalExecutor(Correcting, Moves, StatusReports):
         self._driver_heard = False   # a driver_state has come
         self._waiting = None         # (goal, deadline): a goal waiting for the driver's state
         self._driver_reason = 'no driver_state received yet (is the driver running?)'
+        self._refusals = None        # the driver's count of refused commands, once heard
         self._tracker_seen = None    # when the last tip_measured frame came
         self._averager = TipAverager(settings.closed_loop_samples, settings.closed_loop_outlier)
 
@@ -355,6 +356,20 @@ class GoalExecutor(Correcting, Moves, StatusReports):
                 return [self._end(state, f'{why}; driver not ready: {reason}')], None
             return [self._end(ABORTED, f'driver not ready: {reason}')], None
         return [], None
+
+    def on_driver_refusals(self, count, reason, now):
+        """
+        Take the driver's count of refused commands; a new refusal ends the active goal.
+
+        The driver refuses a motion command whole (a trajectory faster than its profile, a
+        point beyond its limits): the goal would wait for motion that never comes until
+        ``goal_timeout``. It ends aborted with the driver's reason, at rest.
+        """
+        seen, self._refusals = self._refusals, count
+        if seen is None or count <= seen or self._active is None or \
+                self._active.stopping is not None:
+            return [], None
+        return self._stop(ABORTED, f'the driver refused the motion: {reason}', now)
 
     def tick(self, now):
         """Check the active goal's timeouts (and the waiting goal's)."""

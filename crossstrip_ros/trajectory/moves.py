@@ -24,14 +24,32 @@ def sent(path):
 class Moves:
     """The moves of the goal executor (a part of GoalExecutor)."""
 
+    _driver_profile = None          # (velocities, accelerations) the driver said it runs
+
+    def use_driver_profile(self, velocity, acceleration):
+        """
+        Time the moves by the driver's own profile (each a pair of m/s, m/s^2 per axis).
+
+        The driver refuses a trajectory faster than its profile whole: the profile it says
+        on driver_state wins over this node's profile_velocity and profile_acceleration.
+        """
+        self._driver_profile = (tuple(float(v) for v in velocity),
+                                tuple(float(a) for a in acceleration))
+
+    def profile(self):
+        """Return the (velocities, accelerations) the moves are timed by."""
+        if self._driver_profile is not None:
+            return self._driver_profile
+        return tuple(self.settings.profile_velocity), tuple(self.settings.profile_acceleration)
+
     def _straight(self, goal, start, solution):
         """Plan the straight tip move from the measured joints to the IK solution's tip."""
         settings = self.settings
         target = tuple(float(v) for v in self.model.tip(*solution))   # the goal, or nearest
+        velocity, acceleration = self.profile()
         try:
             return plan_straight(self.model, start, target, settings.q1_limits,
-                                 settings.q2_limits, settings.profile_velocity,
-                                 settings.profile_acceleration)
+                                 settings.q2_limits, velocity, acceleration)
         except Exception as error:      # noqa: B902 - a goal must end, whatever went wrong
             return TipPath(np.zeros(0), np.zeros((0, 2)),
                            f'planning failed: {type(error).__name__}: {error}')
@@ -59,8 +77,8 @@ class Moves:
             # A bounded dither moves q2 with q1: both go together, so the tip keeps within
             # the bound between the excursions too (not each slide on its own profile).
             line = joint_line(active.set_points[active.index - 1], target,
-                              [DITHER_LINE_SPEED * v for v in self.settings.profile_velocity],
-                              self.settings.profile_acceleration)
+                              [DITHER_LINE_SPEED * v for v in self.profile()[0]],
+                              self.profile()[1])
             if line.duration > 0.0:           # an excursion clipped onto the last: no motion
                 return sent(line)
         return target
