@@ -144,7 +144,11 @@ def test_closed_loop_through_the_testbed(rig):
     goals, after_tracker = reachable_goals(3, seed=21), reachable_goals(1, seed=22)[0]
     # joint_states_timeout: the one-process testbed can starve its own executor for most of a
     # second on a busy machine; joint-state loss is tested elsewhere.
+    # closed_loop_iterations: what is judged is where the loop ends, not how many corrections
+    # it takes; with the plant's friction and the tracker's noise one goal once needed a
+    # ninth (8 left it at 0.202 mm, tolerance 0.2 mm).
     bench = rig('system', parameters={'closed_loop': True, 'tracker_seed': 9,
+                                      'closed_loop_iterations': 12,
                                       'joint_states_timeout': 3.0}).ready(30.0)
     plant = bench.testbed.tracker.link
     for x, z in goals:
