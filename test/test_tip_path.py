@@ -4,8 +4,8 @@ import math
 
 from crossstrip_ros.kinematics import CrossStripModel
 from crossstrip_ros.trajectory.dither import bounded_excursion, plan_dither
-from crossstrip_ros.trajectory.tip_path import deviation, joint_move_time, plan_straight, \
-    VELOCITY_MARGIN
+from crossstrip_ros.trajectory.tip_path import deviation, joint_line, joint_move_time, \
+    plan_straight, VELOCITY_MARGIN
 import numpy as np
 import pytest
 
@@ -123,3 +123,13 @@ def test_from_the_straight_robot_q2_first_takes_up_the_branch_then_the_tip_moves
     assert tip(path.joints[1]) == pytest.approx(tip(start), abs=1e-12)
     assert deviation(MODEL, path.joints, tip(start), tip(end)) <= 1e-9
     assert np.abs(path.joints[-1] - end).max() <= 1e-9
+
+
+def test_a_joint_line_of_rounding_only_is_no_motion_and_every_line_is_timed_in_nanoseconds():
+    # Found on the testbed: a bounded dither's last step at the q1 limit went from q2 0.02 to
+    # 0.020000000000000007 m; timed, its 11 points all fell on 0 ns and the driver refused it.
+    assert joint_line((-0.004, 0.02), (-0.004, 0.020000000000000007), (0.005, 0.005),
+                      (0.5, 0.5)).duration == 0.0
+    line = joint_line((-0.004, 0.02), (-0.0038, 0.02), (0.005, 0.005), (0.5, 0.5))
+    nanoseconds = np.round(line.times * 1e9).astype(int)
+    assert nanoseconds[0] == 0 and np.all(np.diff(nanoseconds) > 0)

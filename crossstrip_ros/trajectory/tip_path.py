@@ -23,6 +23,7 @@ SMALLEST_STEP = 1e-6    # m of tip travel: a joint jump still there is a change 
 STRAIGHT_Q1 = 1e-6      # m: q1 this close to 0 is the straight robot (q2 moves no tip)
 PROBE = 1e-5            # m along the segment where a straight start's branches are found
 VELOCITY_MARGIN = 0.95  # of each joint's velocity limit: the driver refuses a faster segment
+NO_MOTION = 1e-9        # m: set-points closer than this differ by rounding only
 
 
 @dataclass(frozen=True)
@@ -187,8 +188,12 @@ def joint_line(start, end, velocity, acceleration, points=11):
     Return the timed path that moves both joints together along the line from start to end.
 
     Where the tip must not sweep between two set-points (a bounded dither moving q2 with q1),
-    the joints arrive together instead of each on its own profile.
+    the joints arrive together instead of each on its own profile. Joints that differ by
+    rounding only (less than ``NO_MOTION``) make no line: the start alone, duration 0 (timed,
+    its points would all fall on one nanosecond, which the driver refuses).
     """
+    if np.max(np.abs(np.subtract(end, start))) < NO_MOTION:
+        return TipPath(np.zeros(1), np.array([start], float))
     joints = np.array(start, float) + np.multiply.outer(np.linspace(0.0, 1.0, points),
                                                         np.subtract(end, start))
     return TipPath(_timed(joints, np.asarray(velocity, float), np.asarray(acceleration, float)),
