@@ -38,6 +38,19 @@ settings.load_profile(os.environ.get('HYPOTHESIS_PROFILE', 'deterministic'))
 canopen.Network.NOTIFIER_CYCLE = 0.02
 
 
+def pytest_collection_finish(session):
+    """
+    Freeze what collection imported out of the garbage collector's reach (as our processes do).
+
+    The in-process rigs (the system stack, the soak) run the driver's control cycle in this
+    process: a full collection of every module the suite imported stops it, and beside busy
+    processes such a stall once withheld the heartbeat long enough for the drives to fault.
+    """
+    import gc
+    gc.collect()
+    gc.freeze()
+
+
 @pytest.fixture(autouse=True)
 def no_participant_left():
     """Fail a test that leaves a DDS participant behind in this process (its UDP sockets)."""

@@ -33,7 +33,11 @@ class ActionLab(ClientLab):
         super().__init__('move_tip_client')
         self.trajectory = start_node('trajectory', *ros_args({'goal_timeout': 60.0}),
                                      stderr=None)
-        self.driver = driver_on_hub(hub.url, *ros_args(motion), stderr=None)
+        # Not a test of supervision: the drives' consumer time has the margin of a busy
+        # machine (beside two busy processes a driver process here once stalled 0.35 s,
+        # past the default 0.4 s with the stall's own 0.05 s).
+        self.driver = driver_on_hub(hub.url, *ros_args(dict(motion, consumer_timeout=1.5)),
+                                    stderr=None)
         self.action = ActionClient(self.client.node, MoveTip, 'move_tip')
         self.feedback = []
 
