@@ -203,33 +203,6 @@ def test_a_waiting_goal_starts_when_the_driver_says_ready_and_ends_when_it_says_
     assert halted.states('2.000000000') == ['rejected']
 
 
-def test_a_goal_while_the_driver_homes_waits_for_ready_and_is_refused_if_it_never_comes():
-    # A client that has just heard `ready` can be ahead of the trajectory node (seen on a busy
-    # machine: the goal came 60 ms after the driver said ready, the node still said homing).
-    plant = Plant(driver_ready=False)
-    plant.take(plant.executor.on_driver_state(False, 'homing', plant.now, coming=True))
-    plant.submit(*MODEL.tip(0.002, 0.03))
-    assert plant.states() == [] and plant.executor.waiting == '1.000000000'
-    plant.take(plant.executor.on_driver_state(True, '', plant.now + 0.06))
-    assert plant.states() == ['accepted', 'executing']
-    plant.run()
-    assert plant.states()[-1] == 'succeeded'
-    slow = Plant(driver_ready=False, ready_wait=0.5)
-    slow.take(slow.executor.on_driver_state(False, 'homing', slow.now, coming=True))
-    slow.submit(*MODEL.tip(0.002, 0.03))
-    slow.take(slow.executor.tick(slow.now + 0.4))
-    assert slow.states() == []
-    slow.take(slow.executor.tick(slow.now + 0.6))
-    assert slow.states() == ['rejected']
-    assert slow.statuses[-1].reason == 'driver not ready: homing (waited 0.5 s)'
-    failed = Plant(driver_ready=False)        # homing ends in a fault: that is the reason
-    failed.take(failed.executor.on_driver_state(False, 'homing', failed.now, coming=True))
-    failed.submit(*MODEL.tip(0.002, 0.03))
-    failed.take(failed.executor.on_driver_state(False, 'fault: q1: homing error', failed.now))
-    assert failed.states() == ['rejected']
-    assert failed.statuses[-1].reason == 'driver not ready: fault: q1: homing error'
-
-
 def test_a_goal_while_joint_states_are_late_waits_for_the_next_one():
     plant = Plant()
     plant.now += 0.6                                 # the last joint state is 0.6 s old

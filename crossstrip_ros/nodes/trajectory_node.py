@@ -66,9 +66,8 @@ PARAMETERS = ROBOT_PARAMETERS + (
              3600.0),
     settable('joint_states_timeout', 0.5, 'abort when joint states stop this long (s)',
              0.01, 60.0),
-    settable('ready_wait', 1.0, 'a goal that comes before the first driver_state, while the '
-             'driver is starting or homing, or while joint states are late, waits this long '
-             'for them before it is rejected (s)',
+    settable('ready_wait', 1.0, 'a goal that comes before the first driver_state, or while '
+             'joint states are late, waits this long for them before it is rejected (s)',
              0.0, 60.0),
     settable('unreachable_policy', 'reject', "unreachable goals: 'reject' or 'nearest' "
              '(move to the nearest reachable point)'),
@@ -278,7 +277,6 @@ class TrajectoryNode(Node):
     def _on_driver_state(self, msg):
         values = {kv.key: kv.value for kv in msg.values}
         reason = values.get('reason', '') or msg.message
-        coming = msg.message in (DriverState.STARTING, DriverState.HOMING)
         now = time.monotonic()
         profile = driver_profile(values)
         if profile is not None:
@@ -286,8 +284,7 @@ class TrajectoryNode(Node):
         if values.get('rejected_commands', '').isdigit():
             self._apply(self.goals.on_driver_refusals(int(values['rejected_commands']),
                                                       values.get('last_rejection', ''), now))
-        self._apply(self.goals.on_driver_state(msg.message == DriverState.READY, reason, now,
-                                               coming=coming))
+        self._apply(self.goals.on_driver_state(msg.message == DriverState.READY, reason, now))
 
     def _on_driver_liveliness(self, info):
         if info.alive_count == 0:

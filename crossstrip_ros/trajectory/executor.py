@@ -74,7 +74,6 @@ class GoalExecutor(Correcting, Moves, StatusReports):
         self._joints = None          # (q1, q2, v1, v2, time) of the last joint state
         self._at_rest_count = 0      # joint states in a row with both slides at rest
         self._driver_ready = False
-        self._driver_coming = False  # starting or homing: it says ready by itself when done
         self._driver_heard = False   # a driver_state has come
         self._waiting = None         # (goal, deadline): a goal waiting for the driver's state
         self._driver_reason = 'no driver_state received yet (is the driver running?)'
@@ -197,7 +196,7 @@ class GoalExecutor(Correcting, Moves, StatusReports):
 
     def _passing(self, now):
         """Return True if goals are refused only for a reason that passes by itself."""
-        if not self._driver_heard or self._driver_coming:
+        if not self._driver_heard:
             return True
         return self._driver_ready and not self.joints_current(now)
 
@@ -333,18 +332,14 @@ class GoalExecutor(Correcting, Moves, StatusReports):
             return [], None
         return self._measured(tuple(float(v) for v in mean), now)
 
-    def on_driver_state(self, ready, reason, now, coming=False):
+    def on_driver_state(self, ready, reason, now):
         """
         Note whether the driver is ready for motion, and why not.
 
         A goal executing when the driver stops being ready is aborted at once with the reason;
-        goals that come while it is not ready are rejected with it -- unless it is ``coming``
-        (starting or homing: it says ready by itself when done): those wait ``ready_wait``
-        for it, as before its first state. A client that has just heard ``ready`` may be
-        ahead of this node, whose executor takes its callbacks in its own order.
+        goals that come while it is not ready are rejected with it.
         """
         was_ready, self._driver_ready = self._driver_ready, bool(ready)
-        self._driver_coming = not ready and bool(coming)
         self._driver_reason = '' if ready else reason
         self._driver_heard = True
         if self._waiting is not None:
