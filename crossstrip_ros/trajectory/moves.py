@@ -76,9 +76,9 @@ class Moves:
         if active.dither[1] and not active.iterations:
             # A bounded dither moves q2 with q1: both go together, so the tip keeps within
             # the bound between the excursions too (not each slide on its own profile).
+            velocity, acceleration = self.profile()
             line = joint_line(active.set_points[active.index - 1], target,
-                              [DITHER_LINE_SPEED * v for v in self.profile()[0]],
-                              self.profile()[1])
+                              [DITHER_LINE_SPEED * v for v in velocity], acceleration)
             if line.duration > 0.0:           # an excursion clipped onto the last: no motion
                 return sent(line)
         return target
