@@ -382,6 +382,6 @@ def test_a_bounded_dither_says_its_amplitudes_and_moves_both_joints_together():
     assert end.state.value == 'succeeded'
     assert 0.0 < end.values['dither_amplitude'] < 0.001
     assert end.values['dither_q2_amplitude'] != 0.0
-    # The approach is a set-point; every dither step a timed joint line: ten excursions and
-    # the return to the set point.
-    assert len(plant.paths) == 11 and len(plant.sent) == 12
+    # The approach is a straight tip path (the default) and every dither step a timed joint
+    # line: the approach, ten excursions and the return to the set point.
+    assert len(plant.paths) == 12 and len(plant.sent) == 12

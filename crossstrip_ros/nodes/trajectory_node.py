@@ -84,7 +84,7 @@ PARAMETERS = ROBOT_PARAMETERS + (
              'aborts, open loop reports no measurement (s)', 0.01, 60.0),
     settable('closed_loop_outlier', 0.002, 'a frame this far from the median of the '
              'frames is an outlier, dropped (m)', 1e-5, 1.0),
-    settable('tip_path', 'joint', "how the tip goes to a goal: 'straight' (along the "
+    settable('tip_path', 'straight', "how the tip goes to a goal: 'straight' (along the "
              "segment from where it is, a timed joint path) or 'joint' (each slide on its own "
              'profile)'),
     settable('tip_path_fallback', 'joint', 'a straight line that leaves the workspace or the '

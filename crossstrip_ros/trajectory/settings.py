@@ -29,7 +29,7 @@ class Settings:
     closed_loop_samples: int = 15
     closed_loop_timeout: float = 1.0
     closed_loop_outlier: float = 0.002
-    tip_path: str = 'joint'
+    tip_path: str = 'straight'
     tip_path_fallback: str = 'joint'
     profile_velocity: tuple = (0.01, 0.01)
     profile_acceleration: tuple = (0.1, 0.1)
