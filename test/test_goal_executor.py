@@ -316,7 +316,10 @@ def test_a_straight_goal_goes_as_one_timed_path_ending_at_the_solution():
     plant.submit(x, z)
     assert len(plant.paths) == 1
     path = plant.paths[0]
-    assert path.times[0] > 0.0                     # the start point is not sent
+    # The start point is sent at time 0: the driver plays the path from where it was planned
+    # from, not from where still moving joints have got to.
+    assert path.times[0] == 0.0 and path.times[1] > 0.0
+    assert tuple(path.joints[0]) == pytest.approx((0.003, 0.040), abs=1e-12)
     assert tuple(path.joints[-1]) == pytest.approx((0.001, 0.030), abs=1e-9)
     plant.run()
     end = plant.statuses[-1]

@@ -30,12 +30,13 @@ TRAJECTORY = {'goal_timeout': 30.0}
 class Lab(ClientLab):
     """slide_sim, driver and trajectory processes on a hub, and a client node here."""
 
-    def __init__(self, hub):
+    def __init__(self, hub, **trajectory):
         self.hub = hub
         self.sim = start_slide_sim(hub.url, commands=True, stderr=None)
         self.driver = self.trajectory = None
         super().__init__('lab_client')
-        self.trajectory = start_node('trajectory', *ros_args(TRAJECTORY), stderr=None)
+        self.trajectory = start_node('trajectory', *ros_args(dict(TRAJECTORY, **trajectory)),
+                                     stderr=None)
         self.start_driver()
 
     def processes(self):
@@ -99,6 +100,14 @@ class Lab(ClientLab):
 @pytest.fixture
 def lab(hub):
     made = Lab(hub)
+    yield made
+    made.close()
+
+
+@pytest.fixture
+def joint_lab(hub):
+    """Return a lab whose goals are joint moves: one set-point each, the slides on their own."""
+    made = Lab(hub, tip_path='joint')
     yield made
     made.close()
 
@@ -181,7 +190,10 @@ def test_a_jammed_slide_ends_the_goal_within_5_s(lab):
     assert lab.terminal(lab.goal(0.002, 0.045)).message == 'succeeded'
 
 
-def test_a_dead_driver_aborts_the_goal_within_1_s_and_its_successor_does_not_home(lab):
+def test_a_dead_driver_aborts_the_goal_within_1_s_and_its_successor_does_not_home(joint_lab):
+    # A joint move: the drives go on to its one set-point after the driver died, until they
+    # miss its heartbeat (a straight move's set-points stop with the driver).
+    lab = joint_lab
     lab.ready()
     goal = lab.goal(-0.003, 0.025)
     assert lab.until(lambda: 'executing' in lab.client.states(goal))

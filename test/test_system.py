@@ -22,7 +22,7 @@ def system(rig):
 
 
 def test_goal_succeeds_with_the_dither_on_the_bus(system):
-    run = system()
+    run = system(tip_path='joint')          # one set-point for the move: exact on the bus
     x, z = MODEL.tip(0.0025, 0.032)
     goal_id = run.client.send_goal(x, z)
     done = wait_terminal(run, goal_id)

@@ -17,8 +17,16 @@ DITHER_LINE_SPEED = 0.25
 
 
 def sent(path):
-    """Return the part of a timed path the driver is sent: from where the joints are on."""
-    return TipPath(path.times[1:], path.joints[1:])
+    """
+    Return a timed path as the driver is sent it: its start a point at time 0.
+
+    The driver plays a trajectory from where its joints are on receipt and checks the first
+    segment's speed from there; joints still moving (a goal that preempts a servo stream or
+    another goal) would be farther on than where the path was planned from, and a first
+    segment near the profile velocity refused. A point at time 0 is a plain set-point: the
+    path starts from where it was planned from, and every segment is the planned one.
+    """
+    return TipPath(path.times - path.times[0], path.joints)
 
 
 class Moves:
