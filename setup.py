@@ -34,6 +34,7 @@ setup(
             'plot_workspace = crossstrip_ros.measured.cli:workspace_main',
             'send_goal = crossstrip_ros.clients.send_goal:main',
             'slide_sim = crossstrip_ros.slide_sim.main:main',
+            'teleop = crossstrip_ros.clients.teleop:main',
             'testbed = crossstrip_ros.demo.testbed:main',
             'trajectory = crossstrip_ros.nodes.trajectory_node:main',
         ],

@@ -35,11 +35,13 @@ TRAJECTORY = {
     'closed_loop_samples': (30, 0, 'out of range'),
     'closed_loop_timeout': (2.0, 0.0, 'out of range'),
     'closed_loop_outlier': (0.003, 0.0, 'out of range'),
-    'tip_path': ('straight', 'curved', "'straight' or 'joint'"),
+    'tip_path': ('joint', 'curved', "'straight' or 'joint'"),
     'tip_path_fallback': ('reject', 'nearest', "'joint' or 'reject'"),
     'profile_velocity': ([0.02, 0.005], [-0.01, 0.01], 'two positive numbers'),
     'profile_acceleration': ([0.2, 0.3], [0.1], 'two positive numbers'),
     'dither_max_sweep': (0.002, -0.001, 'out of range'),
+    'servo_timeout': (0.2, 0.0, 'out of range'),
+    'servo_max_speed': (0.005, 2.0, 'out of range'),
 }
 KINEMATICS = {'backbone_points': (7, 1, 'out of range'),
               'max_rate': (5.0, 0.0, 'out of range')}

@@ -42,7 +42,7 @@ class _Tracked:
 
 
 class MoveTipServer:
-    """The action server of ``move_tip`` on a TrajectoryNode (its ``goals`` and ``_apply``)."""
+    """The action server of ``move_tip`` on a TrajectoryNode (its goals, submit and _apply)."""
 
     def __init__(self, node):
         self._node = node
@@ -60,10 +60,8 @@ class MoveTipServer:
         goal_id = self._new_goal_id(request.target.header.stamp)
         point = request.target.point
         tracked = self._tracked[goal_id] = _Tracked(goal_id)
-        goals = self._node.goals
-        self._node._apply(goals.submit(TipGoal(goal_id, point.x, point.y, point.z,
-                                               request.target.header.frame_id),
-                                       time.monotonic()))
+        self._node.submit(TipGoal(goal_id, point.x, point.y, point.z,
+                                  request.target.header.frame_id))
         if tracked.ended.done() and tracked.ended.result().state is REJECTED:
             del self._tracked[goal_id]       # logged and on goal_status by _apply
             return GoalResponse.REJECT

@@ -18,10 +18,11 @@ from crossstrip_ros.nodes.process import run
 from crossstrip_ros.trajectory import goal_id_from_stamp, GoalExecutor, Settings, TipGoal
 from crossstrip_ros.trajectory.executor import STOP
 from crossstrip_ros.trajectory.goals import ERROR
+from crossstrip_ros.trajectory.servo import Servo, Twist
 from crossstrip_ros.trajectory.tip_path import TipPath
 from crossstrip_ros.validation import is_finite_number
-from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PointStamped
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PointStamped, TwistStamped
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.time import Time
@@ -46,6 +47,12 @@ TOPICS = (
     '           slides (cancel, abort: they brake to a hold; the goal ends at rest)',
     'publishes  goal_status (diagnostic_msgs/DiagnosticStatus): accepted, executing, succeeded, '
     'rejected, aborted, preempted, canceled; reliable, transient local',
+    'subscribes tip_twist (geometry_msgs/TwistStamped, frame crossstrip_base or empty):',
+    '           resolved-rate teleoperation, linear x and z (m/s); none for servo_timeout:',
+    '           the slides brake to a hold; a twist preempts a goal, a goal the stream',
+    "publishes  diagnostics (diagnostic_msgs/DiagnosticArray): the servo's state at each",
+    '           change (idle, active, limited, near singular, stopped by timeout), and why a',
+    '           command was ignored or clamped',
     'service    ~/cancel (std_srvs/Trigger): cancel the active goal',
     'action     move_tip (crossstrip_interfaces/action/MoveTip): a tip goal with feedback, '
     'cancel and a result; one goal at a time with tip_goal',
@@ -97,6 +104,10 @@ PARAMETERS = ROBOT_PARAMETERS + (
     settable('dither_max_sweep', 0.0, 'the farthest the dither may move the model tip from '
              'the goal (m): the q1 amplitude (and a q2 motion with it) chosen per goal; '
              "0: unbounded, the paper's +/-dither_amplitude", 0.0, 0.1),
+    settable('servo_timeout', 0.1, 'no tip_twist for this long: the slides brake to a hold '
+             '(s); each command moves the joints for this long at most', 0.01, 10.0),
+    settable('servo_max_speed', 0.01, 'a tip_twist faster than this is clamped to it (m/s)',
+             1e-5, 1.0),
 )
 _LEVELS = {0: DiagnosticStatus.OK, 1: DiagnosticStatus.WARN, 2: DiagnosticStatus.ERROR}
 
@@ -108,7 +119,8 @@ _SETTINGS = ('q1_limits', 'q2_limits', 'base_frame', 'out_of_plane_tolerance', '
              'unreachable_policy',
              'closed_loop', 'closed_loop_tolerance', 'closed_loop_iterations',
              'closed_loop_samples', 'closed_loop_timeout', 'closed_loop_outlier',
-             'tip_path', 'tip_path_fallback', 'dither_max_sweep')
+             'tip_path', 'tip_path_fallback', 'dither_max_sweep', 'servo_timeout',
+             'servo_max_speed')
 
 
 def settings_from(values):
@@ -172,6 +184,7 @@ class TrajectoryNode(Node):
             model = model_from(v)
             settings = settings_from(v)
             self.goals = GoalExecutor(model, settings)
+            self.servo = Servo(model, settings)
             self.goal_status = self.create_publisher(DiagnosticStatus, 'goal_status',
                                                      qos.GOAL_STATUS)
             self.joint_command = self.create_publisher(JointState, 'joint_command', qos.COMMANDS)
@@ -186,6 +199,10 @@ class TrajectoryNode(Node):
             self.create_subscription(JointState, 'joint_states', self._on_joint_state,
                                      qos.SENSOR_STREAM)
             self.create_subscription(PointStamped, 'tip_measured', self._on_tip_measured,
+                                     qos.SENSOR_STREAM)
+            self.diagnostics = self.create_publisher(DiagnosticArray, 'diagnostics',
+                                                     qos.DIAGNOSTICS)
+            self.create_subscription(TwistStamped, 'tip_twist', self._on_twist,
                                      qos.SENSOR_STREAM)
             self.create_service(Trigger, '~/cancel', self._on_cancel)
             self.move_tip = MoveTipServer(self)
@@ -211,6 +228,7 @@ class TrajectoryNode(Node):
             return refused(error)
         self.values = values
         self.goals.reconfigure(settings)
+        self.servo.reconfigure(settings)
         return accepted(self.get_logger(), parameters, ' (from the next goal on)')
 
     def _apply(self, result):
@@ -245,7 +263,51 @@ class TrajectoryNode(Node):
             stamp = self.get_clock().now().to_msg()
         goal = TipGoal(goal_id_from_stamp(stamp.sec, stamp.nanosec),
                        msg.point.x, msg.point.y, msg.point.z, msg.header.frame_id)
+        self.submit(goal)
+
+    def submit(self, goal):
+        """Take a tip goal (from tip_goal or move_tip); one that is taken ends a servo stream."""
         self._apply(self.goals.submit(goal, time.monotonic()))
+        if self.goals.active == goal.goal_id or self.goals.waiting == goal.goal_id:
+            self._report(self.servo.goal_taken(goal.goal_id,
+                                               self.get_clock().now().nanoseconds * 1e-9))
+
+    def _on_twist(self, msg):
+        now = time.monotonic()
+        twist = Twist(msg.header.frame_id,
+                      (msg.twist.linear.x, msg.twist.linear.y, msg.twist.linear.z),
+                      (msg.twist.angular.x, msg.twist.angular.y, msg.twist.angular.z),
+                      msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+        joints = self.goals.joints
+        reports, motion = self.servo.command(twist, joints, self.goals.not_ready(now),
+                                             self.goals.profile(), now)
+        if motion is not None:
+            self._apply(self.goals.yield_to_servo(now))
+            trajectory = _timed_trajectory(self.joint_names, motion)
+            # Stamped now: the driver plays it from the moment it was planned for.
+            trajectory.header.stamp = self.get_clock().now().to_msg()
+            self.joint_trajectory.publish(trajectory)
+        self._report(reports)
+
+    def _report(self, reports):
+        """Say the servo's reports on diagnostics (and in the log)."""
+        if not reports:
+            return
+        array = DiagnosticArray()
+        array.header.stamp = self.get_clock().now().to_msg()
+        for report in reports:
+            values = dict(report.values, state=report.state.value)
+            array.status.append(DiagnosticStatus(
+                level=_LEVELS[report.level], name='crossstrip_trajectory: servo',
+                message=f'{report.state}: {report.message}' if report.message
+                else str(report.state), hardware_id='tip_twist',
+                values=[KeyValue(key=k, value=_text(v)) for k, v in values.items()]))
+            # One call site per severity: rclpy refuses a call site that changes it.
+            if report.level:
+                self.get_logger().warning(f'servo {array.status[-1].message}')
+            else:
+                self.get_logger().info(f'servo {array.status[-1].message}')
+        self.diagnostics.publish(array)
 
     def _on_joint_state(self, msg):
         try:
@@ -281,13 +343,22 @@ class TrajectoryNode(Node):
         profile = driver_profile(values)
         if profile is not None:
             self.goals.use_driver_profile(*profile)
+        ready = msg.message == DriverState.READY
+        # The state first: a fault or a halt also cuts the trajectory playing short, which the
+        # driver counts as a refusal; the goal ends for the fault, not for its consequence.
+        if not ready:
+            self._report(self.servo.end(f'driver not ready: {reason}'))
+        self._apply(self.goals.on_driver_state(ready, reason, now))
         if values.get('rejected_commands', '').isdigit():
-            self._apply(self.goals.on_driver_refusals(int(values['rejected_commands']),
-                                                      values.get('last_rejection', ''), now))
-        self._apply(self.goals.on_driver_state(msg.message == DriverState.READY, reason, now))
+            count = int(values['rejected_commands'])
+            if self.goals.refusals is not None and count > self.goals.refusals:
+                self._report(self.servo.on_driver_refusal(values.get('last_rejection', '')))
+            self._apply(self.goals.on_driver_refusals(count, values.get('last_rejection', ''),
+                                                      now))
 
     def _on_driver_liveliness(self, info):
         if info.alive_count == 0:
+            self._report(self.servo.end('driver gone: its driver_state lost liveliness'))
             self._apply(self.goals.on_driver_state(
                 False, 'driver gone: its driver_state lost liveliness (the driver process '
                        'stopped or hangs)', time.monotonic()))
@@ -301,7 +372,11 @@ class TrajectoryNode(Node):
         return response
 
     def _on_tick(self):
-        self._apply(self.goals.tick(time.monotonic()))
+        now = time.monotonic()
+        reports, stop = self.servo.tick(now)
+        self._report(reports)
+        self._apply(([], stop))
+        self._apply(self.goals.tick(now))
         self.move_tip.tick()
 
     def destroy_node(self):
@@ -312,6 +387,12 @@ class TrajectoryNode(Node):
     def close(self):
         """Say that the node stops, and what became of a goal still running (or stopping)."""
         active = self.goals.active or self.goals.stopping
+        if self.servo.active:
+            try:
+                self._report(self.servo.end('the trajectory node stopped'))
+                self._apply(([], STOP))
+            except Exception:       # noqa: B902 - the context may be shut down by a signal
+                pass
         if active is not None:
             try:
                 self._apply(self.goals.abort('the trajectory node stopped'))

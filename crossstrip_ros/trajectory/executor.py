@@ -118,6 +118,38 @@ class GoalExecutor(Correcting, Moves, StatusReports):
             return None
         return self._status(self._active.goal, EXECUTING, self._active.note)
 
+    @property
+    def joints(self):
+        """Return the last joint state (q1, q2, v1, v2, time), or None."""
+        return self._joints
+
+    @property
+    def refusals(self):
+        """Return the driver's count of refused commands as last heard, or None."""
+        return self._refusals
+
+    def not_ready(self, now):
+        """Return why the joints cannot be moved now ('' if they can): the driver, its states."""
+        return self._not_ready(now)
+
+    def yield_to_servo(self, now):
+        """
+        End the goals for a tip_twist stream: the active goal preempted, a waiting one rejected.
+
+        No stop is asked for: the stream moves the slides from where they are.
+        """
+        statuses = []
+        if self._waiting is not None:
+            statuses.append(self._status(self._waiting[0], REJECTED,
+                                         'superseded by tip_twist while waiting for the driver'))
+            self._waiting = None
+        if self._active is not None and self._active.stopping is not None:
+            state, why = self._active.stopping[:2]
+            statuses.append(self._end(state, why))           # ends as it was ending, at once
+        elif self._active is not None:
+            statuses.append(self._end(PREEMPTED, 'preempted by tip_twist'))
+        return statuses, None
+
     def model_tip(self):
         """Return the model's tip (x, z) of the last measured joints (m), or None."""
         if self._joints is None:

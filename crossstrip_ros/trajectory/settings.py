@@ -34,6 +34,8 @@ class Settings:
     profile_velocity: tuple = (0.01, 0.01)
     profile_acceleration: tuple = (0.1, 0.1)
     dither_max_sweep: float = 0.0
+    servo_timeout: float = 0.1
+    servo_max_speed: float = 0.01
 
     def __post_init__(self):
         for name, choices in (('unreachable_policy', ('reject', 'nearest')),

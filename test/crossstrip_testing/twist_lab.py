@@ -1,0 +1,145 @@
+"""
+A teleoperation lab: the stack as processes, a client streaming tip_twist here.
+
+slide_sim, the driver and the trajectory node run as processes on a hub; the client streams
+tip_twist at 100 Hz and records what comes back.
+
+Used by ``test_tip_twist.py`` and ``bench/bench_servo.py``. The tip is the model's, of the
+measured joints: the ideal plant.
+"""
+
+import math
+import time
+
+from crossstrip_ros.kinematics import CrossStripModel
+from crossstrip_ros.nodes import qos
+from crossstrip_testing.client_lab import ClientLab
+from crossstrip_testing.processes import driver_on_hub, ros_args, start_node, start_slide_sim
+from crossstrip_testing.rig import values
+import numpy as np
+
+MODEL = CrossStripModel()
+START = (0.002, 0.025)              # well away from the singular configurations
+
+
+def seconds(stamp):
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+class TwistLab(ClientLab):
+    """slide_sim, driver and trajectory processes on a hub; a twist stream from here."""
+
+    def __init__(self, hub, motion, **trajectory):
+        from diagnostic_msgs.msg import DiagnosticArray
+        from geometry_msgs.msg import TwistStamped
+        from sensor_msgs.msg import JointState
+        from trajectory_msgs.msg import JointTrajectory
+
+        self.sim = start_slide_sim(hub.url, stderr=None)
+        super().__init__('teleop_client')
+        parameters = dict({'dither_enabled': False}, **trajectory)
+        self.trajectory = start_node('trajectory', *ros_args(parameters),
+                                     stderr=None)
+        # Not a test of supervision: the drives' consumer time has a busy machine's margin.
+        self.driver = driver_on_hub(hub.url, *ros_args(dict(motion, consumer_timeout=1.5)),
+                                    stderr=None)
+        node = self.client.node
+        self.twists = node.create_publisher(TwistStamped, 'tip_twist', qos.COMMANDS)
+        self.servo = []                 # the servo's statuses on diagnostics
+        node.create_subscription(DiagnosticArray, 'diagnostics', self._on_diagnostics,
+                                 qos.DIAGNOSTICS)
+        self.streaming = None           # (vx, vz, frame, angular z) sent every 10 ms while set
+        self.sent = []                  # when each twist was published (time.monotonic)
+        self.trajectories = []          # when each joint_trajectory came (time.monotonic)
+        self.trajectory_msgs = []       # and what it was
+        node.create_subscription(JointTrajectory, 'joint_trajectory', self._on_trajectory,
+                                 qos.COMMANDS)
+        # Every joint state, not the client's latest 2000: marks into it stay valid.
+        self.joints = []
+        node.create_subscription(JointState, 'joint_states', self._on_joints, qos.JOINT_STATES)
+        node.create_timer(0.01, self._stream)
+
+    def processes(self):
+        return [self.sim, self.trajectory, self.driver]
+
+    def _on_diagnostics(self, msg):
+        self.servo += [s for s in msg.status if s.name == 'crossstrip_trajectory: servo']
+
+    def _on_joints(self, msg):
+        self.joints.append(msg)
+
+    def _on_trajectory(self, msg):
+        self.trajectories.append(time.monotonic())
+        self.trajectory_msgs.append(msg)
+
+    def _stream(self):
+        if self.streaming is not None:
+            self.publish(*self.streaming)
+
+    def publish(self, vx, vz, frame='crossstrip_base', angular_z=0.0):
+        from geometry_msgs.msg import TwistStamped
+
+        msg = TwistStamped()
+        msg.header.frame_id = frame
+        msg.header.stamp = self.client.node.get_clock().now().to_msg()
+        msg.twist.linear.x, msg.twist.linear.z = float(vx), float(vz)
+        msg.twist.angular.z = float(angular_z)
+        self.sent.append(time.monotonic())
+        self.twists.publish(msg)
+
+    def go(self, q, timeout=30.0):
+        """Send the tip to the joints ``q`` by a goal (again while the node hears no driver)."""
+        assert self.until(lambda: self.client.goals.get_subscription_count() > 0 and
+                          self.twists.get_subscription_count() > 0, timeout)
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            goal = self.client.send_goal(*(float(v) for v in MODEL.tip(*q)))
+            assert self.until(lambda: self.client.terminal(goal) is not None, timeout)
+            end = self.client.terminal(goal)
+            if end.message == 'succeeded':
+                return end
+            assert values(end)['reason'].startswith(('driver not ready', 'no driver_state',
+                                                     'no current joint')), values(end)
+            self.until(lambda: False, 0.2)
+        raise AssertionError('the trajectory node never took a goal')
+
+    def stream(self, vx, vz, duration, **how):
+        """Stream a twist for ``duration`` s; return the joint states that came meanwhile."""
+        mark = len(self.joints)
+        self.streaming = (vx, vz) + tuple(how.get(k, d) for k, d in
+                                          (('frame', 'crossstrip_base'), ('angular_z', 0.0)))
+        self.until(lambda: False, duration)
+        self.streaming = None
+        return self.joints[mark:]
+
+    def states(self):
+        return [values(s)['state'] for s in self.servo]
+
+    def settle(self, seconds=0.5):
+        """Wait, then return the joint states of the last of it."""
+        mark = len(self.joints)
+        self.until(lambda: False, seconds)
+        return self.joints[mark:]
+
+
+def tips(states):
+    return np.array([MODEL.tip(*s.position[:2]) for s in states])
+
+
+def commanded_tip_speeds(msgs):
+    """Return the model tip's speed (m/s) along each servo trajectory's segment."""
+    speeds = []
+    for msg in msgs:
+        if len(msg.points) == 2:
+            (start, end), times = (MODEL.tip(*p.positions) for p in msg.points), [
+                seconds(p.time_from_start) for p in msg.points]
+            speeds.append(float(np.hypot(*(end - start))) / (times[1] - times[0]))
+    return np.array(speeds)
+
+
+def line_check(states, start_tip, velocity):
+    """Return (largest distance from the line, distance gone along it) of the model tip (m)."""
+    relative = tips(states) - start_tip
+    unit = np.array(velocity) / math.hypot(*velocity)
+    lateral = np.abs(relative[:, 0] * unit[1] - relative[:, 1] * unit[0])
+    return float(lateral.max()), float(relative[-1] @ unit)

@@ -1,0 +1,184 @@
+"""
+Resolved-rate teleoperation (``tip_twist``) from a client process.
+
+slide_sim, the driver and the trajectory node run as separate processes on a loopback hub; a
+client here streams TwistStamped at 100 Hz and watches joint_states, goal_status and the
+servo's diagnostics (:mod:`crossstrip_testing.twist_lab`). The tip is the model's, of the
+measured joints (the ideal plant).
+"""
+
+import math
+
+from crossstrip_testing import FAST_MOTION, values
+from crossstrip_testing.twist_lab import commanded_tip_speeds, line_check, MODEL, START, tips, \
+    TwistLab
+import numpy as np
+import pytest
+from std_srvs.srv import Trigger
+
+SLOW = {'profile_velocity': [0.004, 0.004], 'profile_acceleration': [0.5, 0.5],
+        'profile_deceleration': [0.5, 0.5]}
+
+
+@pytest.fixture
+def twist_lab(hub):
+    labs = []
+
+    def make(motion=FAST_MOTION):
+        labs.append(TwistLab(hub, motion))
+        labs[-1].wait_state('ready')
+        labs[-1].go(START)
+        return labs[-1]
+
+    yield make
+    for lab in labs:
+        lab.close()
+
+
+def test_a_streamed_twist_moves_the_tip_along_its_line_then_brakes_to_a_hold(twist_lab):
+    lab = twist_lab()
+    for velocity in ((0.005, 0.0), (0.0, -0.002)):
+        start = lab.joints[-1]
+        start_tip = MODEL.tip(*start.position[:2])
+        moving = lab.stream(*velocity, 1.0)
+        assert len(moving) > 30                    # joint_states at 50 Hz
+        stopped = lab.settle(0.6)
+        lateral, along = line_check(moving + stopped, start_tip, velocity)
+        # Within 0.5 mm of the commanded line, at about the commanded speed.
+        assert lateral <= 0.5e-3, (velocity, lateral)
+        assert along == pytest.approx(math.hypot(*velocity) * 1.0, rel=0.25), velocity
+        # The stream ended: the slides brake to a hold (and stay).
+        assert 'stopped by timeout' in lab.states()
+        last = stopped[-1]
+        assert max(abs(v) for v in last.velocity[:2]) <= 1e-4
+        assert abs(stopped[-1].position[0] - stopped[-10].position[0]) <= 1e-6
+    assert lab.states()[0] == 'active'
+    assert values(lab.client.driver_states[-1])['rejected_commands'] == '0'
+
+
+def test_bad_commands_are_ignored_a_fast_one_clamped_and_the_tip_stops_at_a_limit(twist_lab):
+    lab = twist_lab()
+    # Bad commands: ignored (nothing moves), said on diagnostics.
+    q = lab.joints[-1].position[:2]
+    lab.stream(math.nan, 0.0, 0.3)
+    lab.stream(-0.002, 0.0, 0.3, frame='world')
+    after = lab.settle(0.3)[-1].position[:2]
+    assert max(abs(a - b) for a, b in zip(q, after)) <= 1e-6
+    said = [s.message for s in lab.servo]
+    assert 'idle: ignored: a command is not finite: linear [nan, 0.0, 0.0], angular [0.0, '\
+        '0.0, 0.0]' in said, said
+    assert "idle: ignored: frame 'world' is not 'crossstrip_base' (or empty)" in said, said
+    # Too fast, with an angular part: clamped to servo_max_speed, the rest ignored.
+    sent = len(lab.trajectory_msgs)
+    moving = lab.stream(0.05, 0.0, 0.6, angular_z=0.3)
+    said = [s.message.split(': ', 1)[1] for s in lab.servo if ': ' in s.message]
+    assert 'clamped: 0.05 m/s is faster than servo_max_speed 0.01 m/s' in said, said
+    assert 'only linear x and z move the tip: linear y and the angular components are ' \
+        'ignored' in said, said
+    # The set-points streamed to the driver move the model tip at 10 mm/s (past the start's
+    # acceleration); the measured tip went about as far (joint states come in bursts).
+    speeds = commanded_tip_speeds(lab.trajectory_msgs[sent:])
+    assert np.median(speeds[len(speeds) // 3:]) == pytest.approx(0.01, rel=0.05)
+    gone = np.hypot(*(tips(moving)[-1] - tips(moving)[0]))
+    assert gone == pytest.approx(0.01 * 0.6, rel=0.3)
+    assert lab.states()[-1] == 'active'             # never limited on the way
+    # Toward a joint limit: the tip slows and stops there; no fault, no refused command.
+    lab.stream(0.0, -0.005, 1.5)                   # q1 runs to its upper limit, 4 mm
+    held = lab.settle(0.3)
+    assert held[-1].position[0] == pytest.approx(0.004, abs=5e-5)
+    assert held[-1].position[0] <= 0.004 + 1e-6
+    assert 'limited: q1 at its upper limit' in [s.message for s in lab.servo], lab.states()
+    message, driver = lab.driver_state()
+    assert message == 'ready' and driver['rejected_commands'] == '0'
+
+
+def test_a_twist_preempts_a_goal_and_a_goal_ends_the_stream(twist_lab):
+    lab = twist_lab(SLOW)
+    goal = lab.client.send_goal(*(float(v) for v in MODEL.tip(-0.003, 0.045)))
+    assert lab.until(lambda: lab.client.states(goal)[-1:] == ['executing'], 10.0)
+    lab.until(lambda: False, 0.3)                   # under way
+    lab.stream(0.002, 0.0, 0.3)
+    assert lab.until(lambda: lab.client.terminal(goal) is not None, 5.0)
+    end = lab.client.terminal(goal)
+    assert end.message == 'preempted' and values(end)['reason'] == 'preempted by tip_twist'
+    # Streaming again, then a goal within the servo's timeout: it ends the stream.
+    lab.streaming = (0.002, 0.0, 'crossstrip_base', 0.0)
+    assert lab.until(lambda: lab.states()[-1] not in ('idle', 'stopped by timeout'), 5.0)
+    lab.streaming = None                            # a twist after the goal would preempt it
+    second = lab.client.send_goal(*(float(v) for v in MODEL.tip(*START)))
+    assert lab.until(lambda: lab.client.terminal(second) is not None, 30.0)
+    assert lab.client.terminal(second).message == 'succeeded', values(lab.client.terminal(second))
+    assert f'idle: preempted by goal {second}' in [s.message for s in lab.servo]
+
+
+def test_servoing_while_the_driver_is_halted_is_refused_with_its_reason(twist_lab):
+    lab = twist_lab()
+    halt = lab.client.service(Trigger, 'crossstrip_driver/halt')
+    assert lab.until(halt.service_is_ready, 10.0)
+    future = halt.call_async(Trigger.Request())
+    assert lab.until(future.done, 30.0) and future.result().success
+    lab.wait_state('halted')
+    q = lab.joints[-1].position[:2]
+    assert lab.until(lambda: (lab.publish(0.002, 0.0) or True) and any(
+        s.message.endswith('refused: driver not ready: halted; call enable or recover')
+        for s in lab.servo), 10.0), [s.message for s in lab.servo]
+    assert max(abs(a - b) for a, b in zip(q, lab.settle(0.3)[-1].position[:2])) <= 1e-6
+
+
+def test_the_teleop_client_streams_a_velocity_and_drives_by_keys(twist_lab):
+    import subprocess
+    import sys
+    import threading
+    from crossstrip_testing.processes import environment
+
+    lab = twist_lab()
+    command = [sys.executable, '-m', 'crossstrip_ros.clients.teleop']
+    start = lab.joints[-1]
+    run = subprocess.Popen(command + ['--vx', '0.002', '--seconds', '1'], env=environment(),
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert lab.until(lambda: run.poll() is not None, 30.0)
+    out = run.stdout.read()
+    assert run.returncode == 0, out + run.stderr.read()
+    assert 'servo active' in out and 'servo stopped by timeout' in out
+    lab.settle(0.3)
+    moved = tips([lab.joints[-1]])[0] - MODEL.tip(*start.position[:2])
+    assert moved[0] == pytest.approx(0.002, abs=0.0005) and abs(moved[1]) <= 0.0002
+    # By keys from stdin: s sets -z, space stops (a zero twist holds), q quits.
+    run = subprocess.Popen(command + ['--keys', '--speed', '0.002'], env=environment(),
+                           stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                           stderr=subprocess.PIPE, text=True)
+    lines = []
+    reader = threading.Thread(target=lambda: lines.extend(run.stdout), daemon=True)
+    reader.start()
+    assert lab.until(lambda: any(line.startswith('keys:') for line in lines), 20.0), \
+        run.stderr.read() if run.poll() is not None else 'no keys line'
+    mark = len(lab.joints)
+    run.stdin.write('s')
+    run.stdin.flush()
+    assert lab.until(lambda: 'tip velocity x 0, z -0.002 m/s\n' in lines, 5.0), lines
+    lab.until(lambda: False, 1.0)
+    run.stdin.write(' q')
+    run.stdin.flush()
+    if not lab.until(lambda: run.poll() is not None, 15.0):
+        run.kill()
+        raise AssertionError(f'teleop --keys did not quit: {lines}')
+    reader.join(5.0)
+    assert run.returncode == 0, ''.join(lines) + run.stderr.read()
+    lab.settle(0.3)
+    states = lab.joints[mark:]
+    path = tips(states)
+    moved = path[-1] - path[0]
+    # About a second at 2 mm/s along -z (and the servo_timeout's run-on), nothing along x.
+    assert moved[1] == pytest.approx(-0.002, abs=0.0008) and abs(moved[0]) <= 0.0003, \
+        (moved, lines, lab.states())
+
+
+def test_the_teleop_client_refuses_bad_arguments():
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, '-m', 'crossstrip_ros.clients.teleop', '--rate',
+                           '0'], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2
+    assert done.stderr.strip() == 'teleop: --rate must be in (0, 1000] commands per second, ' \
+                                  'got 0.0'
