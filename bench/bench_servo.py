@@ -10,7 +10,10 @@ client streams TwistStamped at 100 Hz (:mod:`crossstrip_testing.twist_lab`). Mea
 - on the ideal plant (the model tip of the measured joints), for 2 and 5 mm/s in x and z: the
   tip's largest distance from the commanded line and its speed over the stream's steady part;
 - the drift of the tip while a zero twist holds it;
-- the stop: how far the tip goes after the last twist, and how long until it is at rest.
+- the stop: how far the tip goes after the last twist, and how long until it is at rest;
+- on the testbed's physical robot (friction hysteresis, a stiffer robot than the model, the
+  nominal model's Jacobian): the true tip's distance from the commanded line and how far it
+  went of what was commanded.
 
 Run: python bench/bench_servo.py [--quick]
 (after source install/setup.bash: the interfaces)
@@ -18,14 +21,16 @@ Run: python bench/bench_servo.py [--quick]
 
 import argparse
 import os
+import uuid
 
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 import _source_tree  # noqa: E402, F401 - the package and test/ on sys.path
-from crossstrip_testing import FAST_MOTION  # noqa: E402
+from crossstrip_ros.demo.experiment import DEMO_PARAMETERS  # noqa: E402
+from crossstrip_testing import FAST_MOTION, Rig, wait_terminal  # noqa: E402
 from crossstrip_testing.processes import Hub  # noqa: E402
-from crossstrip_testing.twist_lab import line_check, MODEL, seconds, START, tips, \
-    TwistLab  # noqa: E402
+from crossstrip_testing.twist_lab import line_check, line_check_true, MODEL, RigStream, \
+    seconds, START, tips, TwistLab  # noqa: E402
 from crossstrip_testing.verdicts import add_quick_option, quiet_logs, report, Table, \
     verdict  # noqa: E402
 import numpy as np  # noqa: E402
@@ -91,6 +96,23 @@ def hold_and_stop(lab, hold):
     return drift, float(np.hypot(*(tips(after)[-1] - start))), at_rest
 
 
+def testbed_rows(cases, closed_loop):
+    """Yield (velocity, true tip off the line m, gone / commanded) on the physical plant."""
+    rig = Rig(f'servo-{uuid.uuid4().hex[:8]}', 'system', parameters=dict(
+        DEMO_PARAMETERS, dither_enabled=False, closed_loop=closed_loop),
+        fast_supervision=False)
+    try:
+        rig.ready(30.0)
+        streamer = RigStream(rig)
+        for velocity, duration in cases:
+            end = wait_terminal(rig, rig.client.send_goal(*MODEL.tip(*START)), 60.0)
+            assert end.message == 'succeeded', end
+            off, gone = line_check_true(streamer.stream(velocity, duration), velocity)
+            yield velocity, off, gone / (np.hypot(*velocity) * duration)
+    finally:
+        rig.close()
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -126,6 +148,21 @@ def main():
                    "horizon, the drives' and the joint states' lag, the braking)", stop <= 1e-3)
         finally:
             lab.close()
+    table = Table('twist (physical robot, nominal model)', 'feedback',
+                  'true tip off the line (max)', 'gone / commanded',
+                  'target (closed loop): within 0.5 mm, 0.8-1.2')
+    for closed_loop in (False, True):
+        for velocity, off, gone in testbed_rows(cases[:1] if args.quick else
+                                                [CASES[0], CASES[2]], closed_loop):
+            commanded = float(np.hypot(*velocity))
+            axis = 'x' if velocity[0] else 'z'
+            table.add(f'{commanded * 1e3:.0f} mm/s along '
+                      f'{"+" if sum(velocity) > 0 else "-"}{axis}',
+                      'tip_measured' if closed_loop else 'model', f'{off * 1e3:.3f} mm',
+                      f'{gone:.2f}', verdict(off <= 0.5e-3 and 0.8 <= gone <= 1.2)
+                      if closed_loop else '(baseline)')
+    print()
+    table.show()
 
 
 if __name__ == '__main__':

@@ -205,3 +205,47 @@ def test_a_command_stamped_before_a_goal_was_taken_does_not_end_it():
     later = Twist('', (0.002, 0.0, 0.0), stamp=100.01)
     assert stream.servo.command(later, (*stream.q, 0.0, 0.0, 1.0), '', PROFILE, 1.0)[1] \
         is not None
+
+
+class Played(Stream):
+    """Joints with a play on q2 (friction's hysteresis): the tip moves once it is taken up."""
+
+    PLAY = 0.4e-3
+
+    def __init__(self, q, **settings):
+        super().__init__(q, **settings)
+        self.q2_true = self.q[1]
+
+    def true_tip(self):
+        return MODEL.tip(self.q[0], self.q2_true)
+
+    def step(self):
+        super().step()
+        self.q2_true = min(max(self.q2_true, self.q[1] - self.PLAY), self.q[1] + self.PLAY)
+        self.tips[-1] = self.true_tip()
+
+    def send_measured(self, vx, vz, seconds):
+        for _ in range(int(round(seconds / PERIOD))):
+            x, z = self.true_tip()
+            reports, motion = self.servo.command(Twist('', (vx, 0.0, vz)),
+                                                 (*self.q, 0.0, 0.0, self.now), '', PROFILE,
+                                                 self.now, measured=(x, z, self.now))
+            self.take(reports, motion)
+            self.step()
+
+
+@pytest.mark.parametrize('closed_loop', [False, True])
+def test_in_closed_loop_the_tracker_takes_up_the_play_the_model_cannot_see(closed_loop):
+    start = (0.002, 0.025)
+    stream = Played(start, closed_loop=closed_loop)
+    stream.q2_true = start[1] + Played.PLAY            # the play on the far side of +x
+    begin = np.array(stream.true_tip())
+    stream.send_measured(0.002, 0.0, 1.0)
+    lateral, along = line_error(stream.tips, begin, (1.0, 0.0))
+    assert stream.reports[0].values['feedback'] == ('tip_measured' if closed_loop else 'model')
+    if closed_loop:
+        # The tip gets where the stream commanded, on the line.
+        assert along == pytest.approx(0.002, abs=0.2e-3) and lateral <= 0.1e-3
+    else:
+        # 0.8 mm of q2 went into the play: the tip falls short by what it would have moved.
+        assert along < 0.002 - 0.5e-3

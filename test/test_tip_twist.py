@@ -182,3 +182,23 @@ def test_the_teleop_client_refuses_bad_arguments():
     assert done.returncode == 2
     assert done.stderr.strip() == 'teleop: --rate must be in (0, 1000] commands per second, ' \
                                   'got 0.0'
+
+
+@pytest.mark.parametrize('closed_loop', [False, True])
+def test_on_the_physical_robot_the_closed_loop_takes_up_the_friction(rig, closed_loop):
+    # In one process (the testbed's physical plant and tracker): the friction's play holds
+    # the true tip back from what the model's Jacobian commands; tip_measured takes it up.
+    from crossstrip_ros.demo.experiment import DEMO_PARAMETERS
+    from crossstrip_testing import wait_terminal
+    from crossstrip_testing.twist_lab import line_check_true, RigStream
+
+    bench = rig('system', parameters=dict(DEMO_PARAMETERS, dither_enabled=False,
+                                          closed_loop=closed_loop)).ready(30.0)
+    streamer = RigStream(bench)
+    end = wait_terminal(bench, bench.client.send_goal(*MODEL.tip(*START)), 60.0)
+    assert end.message == 'succeeded'
+    off, gone = line_check_true(streamer.stream((0.002, 0.0), 1.0), (0.002, 0.0))
+    if closed_loop:
+        assert gone == pytest.approx(0.002, rel=0.25) and off <= 0.5e-3
+    else:
+        assert gone < 0.002 * 0.6             # measured 0.21 of it: the play took the rest

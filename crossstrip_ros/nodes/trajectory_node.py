@@ -80,7 +80,8 @@ PARAMETERS = ROBOT_PARAMETERS + (
              '(move to the nearest reachable point)'),
     settable('out_of_plane_tolerance', 0.001, 'largest |y| of a goal (m)', 0.0, 1.0),
     settable('closed_loop', False, 'after the move and the dither, correct the joints from '
-             'tip_measured until the measured in-plane error is within the tolerance'),
+             'tip_measured until the measured in-plane error is within the tolerance; the '
+             'servo (tip_twist) corrects the tip by tip_measured too'),
     settable('closed_loop_tolerance', 0.0002, 'closed loop: the averaged measured in-plane '
              'error to reach (m)', 1e-6, 0.1),
     settable('closed_loop_iterations', 8, 'closed loop: corrections before aborting', 1,
@@ -185,6 +186,7 @@ class TrajectoryNode(Node):
             settings = settings_from(v)
             self.goals = GoalExecutor(model, settings)
             self.servo = Servo(model, settings)
+            self._tracked = None        # the tracker's last tip (x, z, taken), for the servo
             self.goal_status = self.create_publisher(DiagnosticStatus, 'goal_status',
                                                      qos.GOAL_STATUS)
             self.joint_command = self.create_publisher(JointState, 'joint_command', qos.COMMANDS)
@@ -280,7 +282,7 @@ class TrajectoryNode(Node):
                       msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
         joints = self.goals.joints
         reports, motion = self.servo.command(twist, joints, self.goals.not_ready(now),
-                                             self.goals.profile(), now)
+                                             self.goals.profile(), now, self._tracked)
         if motion is not None:
             self._apply(self.goals.yield_to_servo(now))
             trajectory = _timed_trajectory(self.joint_names, motion)
@@ -334,6 +336,7 @@ class TrajectoryNode(Node):
         now = time.monotonic()
         # The frame's age by the ROS clock, on the monotonic clock the executor runs on.
         age = (self.get_clock().now() - Time.from_msg(msg.header.stamp)).nanoseconds * 1e-9
+        self._tracked = (point[0], point[2], now - max(age, 0.0))
         self._apply(self.goals.on_tip_measured(*point, now - max(age, 0.0), now))
 
     def _on_driver_state(self, msg):

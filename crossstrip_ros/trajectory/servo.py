@@ -31,6 +31,9 @@ import numpy as np
 SPEED_SHARE = 0.7
 GAIN = 5.0                    # 1/s: the correction of the joints' tip toward the reference
 LEASH = 0.5e-3                # m: the reference tip never runs further than this ahead
+# ... of the tracker's tip (closed loop): the friction's play holds the tip back by more, and
+# a reference dragged back by the leash loses what was commanded.
+TRACKED_LEASH = 3e-3
 # m: nor the stream's joints ahead of the measured ones. The measured joints trail by up to
 # 0.85 mm at 9 mm/s on the simulated drives (feedback frames come late, in bursts): a tighter
 # leash pulls the stream back on a late frame, and the tip slows.
@@ -114,6 +117,7 @@ class Servo:
         self._rates = np.zeros(2)     # the joint rates sent last
         self._advance = np.zeros(2)   # the tip velocity the reference moves at
         self._smallest = math.nan     # the Jacobian's smallest singular value, last command
+        self.feedback = 'model'       # what the tip was corrected by, last command
         self._said = {}               # a reason said this stream -> when (ignored commands)
         self.ignored = 0              # commands ignored (bad frame, not finite, refused)
         self._taken = None            # (stamp, goal id) of the last goal taken
@@ -127,14 +131,16 @@ class Servo:
         """Return True while a stream moves or holds the slides."""
         return self.state not in (ServoState.IDLE, ServoState.STOPPED)
 
-    def command(self, twist, joints, not_ready, profile, now):
+    def command(self, twist, joints, not_ready, profile, now, measured=None):
         """
         Take a tip_twist command.
 
         ``joints`` is the last joint state (q1, q2, v1, v2, time) or None, ``not_ready`` why
         the driver cannot move ('' if it can), ``profile`` the (velocities, accelerations) the
-        driver runs. A bad command is ignored (the stream's timeout runs on), a fast one
-        clamped; both are said on diagnostics.
+        driver runs, ``measured`` the tracker's last tip (x, z, time taken) or None: with
+        ``closed_loop`` and a fresh one, the tip is corrected toward the reference by it
+        instead of by the model. A bad command is ignored (the stream's timeout runs on), a
+        fast one clamped; both are said on diagnostics.
         """
         settings = self.settings
         linear, angular = tuple(twist.linear), tuple(twist.angular)
@@ -168,11 +174,14 @@ class Servo:
             reports += self._once('clamped', f'clamped: {speed:.4g} m/s is faster than '
                                   f'servo_max_speed {settings.servo_max_speed:g} m/s', now,
                                   again=math.inf)
-        motion, state, why = self._motion(velocity, joints, profile, now)
+        fresh = settings.closed_loop and measured is not None and \
+            now - measured[2] <= settings.closed_loop_timeout
+        motion, state, why = self._motion(velocity, joints, profile, now,
+                                          np.array(measured[:2], dtype=float) if fresh else None)
         self._last = now
         return reports + self._change(state, why), motion
 
-    def _motion(self, velocity, joints, profile, now):
+    def _motion(self, velocity, joints, profile, now, tracked):
         settings = self.settings
         measured, seen = np.array(joints[:2], dtype=float), joints[4]
         lows = np.array([settings.q1_limits[0], settings.q2_limits[0]])
@@ -181,7 +190,8 @@ class Servo:
         dt = 0.0
         if self._joints is None:                # a new stream: from where the joints are
             self._joints = np.clip(measured, lows, highs)
-            self._reference = np.asarray(self.model.tip(*self._joints), dtype=float)
+            self._reference = tracked.copy() if tracked is not None else \
+                np.asarray(self.model.tip(*self._joints), dtype=float)
         else:
             # No further than the last trajectory went: the slides stopped at its end.
             dt = min(now - self._last, horizon)
@@ -192,10 +202,14 @@ class Servo:
                 # The drives do not follow (held, refused): the stream goes on from them.
                 self._joints = measured + gap * (JOINT_LEASH / np.abs(gap).max())
         q = self._joints
-        tip = np.asarray(self.model.tip(*q), dtype=float)
+        # The tip corrected toward the reference: the tracker's (closed loop: the friction's
+        # play and the model's error are taken up) or the model's of the stream's joints.
+        tip = tracked if tracked is not None else np.asarray(self.model.tip(*q), dtype=float)
+        self.feedback = 'tip_measured' if tracked is not None else 'model'
         ahead = self._reference - tip
-        if np.hypot(*ahead) > LEASH:        # held back (a limit, a singularity): not wound up
-            ahead *= LEASH / np.hypot(*ahead)
+        leash = TRACKED_LEASH if tracked is not None else LEASH
+        if np.hypot(*ahead) > leash:        # held back (a limit, a singularity): not wound up
+            ahead *= leash / np.hypot(*ahead)
             self._reference = tip + ahead
         wanted = velocity + GAIN * ahead
         rates, smallest = damped_rates(self.model.tip_jacobian(*q), wanted)
@@ -280,7 +294,8 @@ class Servo:
 
     def _values(self):
         return {'ignored_commands': self.ignored, 'q1_rate': float(self._rates[0]),
-                'q2_rate': float(self._rates[1]), 'smallest_singular_value': self._smallest}
+                'q2_rate': float(self._rates[1]), 'smallest_singular_value': self._smallest,
+                'feedback': self.feedback}
 
     def _ignore(self, kind, why, now):
         self.ignored += 1

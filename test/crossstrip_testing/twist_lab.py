@@ -143,3 +143,45 @@ def line_check(states, start_tip, velocity):
     unit = np.array(velocity) / math.hypot(*velocity)
     lateral = np.abs(relative[:, 0] * unit[1] - relative[:, 1] * unit[0])
     return float(lateral.max()), float(relative[-1] @ unit)
+
+
+class RigStream:
+    """A twist stream at 100 Hz on an in-process rig ('system'), and the plant's true tip."""
+
+    def __init__(self, rig):
+        from geometry_msgs.msg import TwistStamped
+
+        self.rig, self.node = rig, rig.client.node
+        self.twists = self.node.create_publisher(TwistStamped, 'tip_twist', qos.COMMANDS)
+        self.plant = rig.testbed.tracker.link
+        self.velocity, self.true_tips = None, []
+        self.node.create_timer(0.01, self._tick)
+
+    def _tick(self):
+        from geometry_msgs.msg import TwistStamped
+
+        if self.velocity is not None:
+            msg = TwistStamped()
+            msg.header.stamp = self.node.get_clock().now().to_msg()
+            msg.header.frame_id = 'crossstrip_base'
+            msg.twist.linear.x, msg.twist.linear.z = (float(v) for v in self.velocity)
+            self.twists.publish(msg)
+        tip = self.plant.tip()
+        self.true_tips.append((tip[0], tip[2]))
+
+    def stream(self, velocity, duration, settle=0.4):
+        """Stream ``velocity`` (vx, vz) for ``duration`` s; return the true tips (x, z) since."""
+        mark = len(self.true_tips)
+        self.velocity = velocity
+        self.rig.until(lambda: False, duration)
+        self.velocity = None
+        self.rig.until(lambda: False, settle)
+        return np.array(self.true_tips[mark:])
+
+
+def line_check_true(path, velocity):
+    """Return (largest distance from the line m, distance gone along it m) of tips (x, z)."""
+    unit = np.array(velocity) / np.hypot(*velocity)
+    relative = path - path[0]
+    off = np.abs(relative[:, 0] * unit[1] - relative[:, 1] * unit[0]).max()
+    return float(off), float(relative[-1] @ unit)
