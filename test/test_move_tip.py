@@ -11,10 +11,14 @@ import time
 from action_msgs.msg import GoalStatus
 from crossstrip_interfaces.action import MoveTip
 from crossstrip_ros.kinematics import CrossStripModel
+from crossstrip_ros.nodes import qos
+from crossstrip_ros.trajectory.tip_path import deviation
 from crossstrip_testing import FAST_MOTION, values
 from crossstrip_testing.client_lab import ClientLab
 from crossstrip_testing.processes import driver_on_hub, ros_args, start_node, start_slide_sim
+import numpy as np
 import pytest
+from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 MODEL = CrossStripModel()
@@ -40,6 +44,12 @@ class ActionLab(ClientLab):
                                     stderr=None)
         self.action = ActionClient(self.client.node, MoveTip, 'move_tip')
         self.feedback = []
+        self.joints = []            # every joint state (marks into it stay valid)
+        self.client.node.create_subscription(JointState, 'joint_states', self._on_joints,
+                                             qos.JOINT_STATES)
+
+    def _on_joints(self, msg):
+        self.joints.append(msg)
 
     def processes(self):
         return [self.sim, self.trajectory, self.driver]
@@ -140,6 +150,25 @@ def test_a_goal_succeeds_with_feedback_and_its_result(action_lab):
     assert approach[0] > 1e-3 and min(f.distance for f in feedback) <= 1e-4
     last = feedback[-1]
     assert math.hypot(last.tip.x - x, last.tip.z - z) == pytest.approx(last.distance)
+
+
+def test_goals_go_along_the_straight_segment_by_default(action_lab):
+    lab = action_lab()
+    first = MODEL.tip(0.003, 0.040)
+    status, result = lab.result(lab.send(*(float(v) for v in first)))
+    assert status == GoalStatus.STATUS_SUCCEEDED
+    mark = len(lab.joints)
+    goal = MODEL.tip(0.001, 0.030)
+    status, result = lab.result(lab.send(*(float(v) for v in goal)))
+    assert status == GoalStatus.STATUS_SUCCEEDED
+    assert lab.until(lambda: lab.client.terminal(result.goal_id) is not None, 5.0)
+    assert values(lab.client.terminal(result.goal_id))['path'] == 'straight'
+    # Measured by the driver's joint states from the processes: the model tip within 0.5 mm
+    # of the segment from the first goal's tip to the second's, the dither aside.
+    joints = np.array([s.position[:2] for s in lab.joints[mark:]])
+    moving = joints[:np.flatnonzero(np.abs(joints - (0.001, 0.030)).max(axis=1) <= 2e-6)[0] + 1]
+    assert len(moving) > 10
+    assert deviation(MODEL, moving, first, goal) <= 0.5e-3
 
 
 def test_cancel_mid_move_stops_the_slides_short_of_the_goal(action_lab):
