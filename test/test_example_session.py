@@ -38,6 +38,7 @@ EXPECTED = [
     ('testbed --ros-args --params-file config/crossstrip.yaml --params-file lab.yaml '
      '-p closed_loop:=true', 'terminal 1', None),
     ('send_goal 0.015 0.076', 0, r'\(correcting, correction 1, dither cycle 5\)(.*\n)*succeeded'),
+    ('teleop --vx -0.002 --seconds 1', 0, r'servo active(.*\n)*servo stopped by timeout'),
 ]
 # The README's claim for the closed-loop goal: measured_error <= 0.2 mm.
 CLOSED_LOOP_MEASURED_ERROR = 0.2e-3
@@ -139,6 +140,6 @@ def test_example_session_runs_as_written(colcon_install, tmp_path):
             session.terminal_1.kill()
             session.terminal_1.wait()
     assert (workdir / 'lab.csv').is_file() and (workdir / 'lab.yaml').is_file()
-    last = outputs[-1][1].splitlines()[-1]
+    last = outputs[-2][1].splitlines()[-1]                  # the closed-loop goal's result
     measured = float(re.search(r'measured_error ([-+0-9.e]+)', last).group(1))
     assert measured <= CLOSED_LOOP_MEASURED_ERROR, last

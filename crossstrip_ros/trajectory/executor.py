@@ -21,6 +21,7 @@ import math
 
 from crossstrip_ros.trajectory.closed_loop import TipAverager
 from crossstrip_ros.trajectory.correcting import Correcting
+from crossstrip_ros.trajectory.driver_link import DriverLink
 from crossstrip_ros.trajectory.goals import ABORTED, ACCEPTED, CANCELED, EXECUTING, PREEMPTED, \
     REJECTED, SUCCEEDED, TipGoal
 from crossstrip_ros.trajectory.moves import Moves, sent
@@ -59,7 +60,7 @@ class _Active:
     dither: tuple = (0.0, 0.0)     # the dither's q1 and q2 amplitudes used (m)
 
 
-class GoalExecutor(Correcting, Moves, StatusReports):
+class GoalExecutor(Correcting, DriverLink, Moves, StatusReports):
     """
     Run tip goals one at a time; every method returns (statuses, set-point or None).
 
@@ -87,11 +88,6 @@ class GoalExecutor(Correcting, Moves, StatusReports):
         since = self._averager.since       # a measurement under way starts again, same moment
         self._averager = TipAverager(settings.closed_loop_samples, settings.closed_loop_outlier)
         self._averager.since = since
-
-    @property
-    def driver_ready(self):
-        """Return True while the driver says it is ready for motion."""
-        return self._driver_ready
 
     def joints_current(self, now):
         """Return True if a joint state came within ``joint_states_timeout`` of ``now``."""
@@ -122,15 +118,6 @@ class GoalExecutor(Correcting, Moves, StatusReports):
     def joints(self):
         """Return the last joint state (q1, q2, v1, v2, time), or None."""
         return self._joints
-
-    @property
-    def refusals(self):
-        """Return the driver's count of refused commands as last heard, or None."""
-        return self._refusals
-
-    def not_ready(self, now):
-        """Return why the joints cannot be moved now ('' if they can): the driver, its states."""
-        return self._not_ready(now)
 
     def yield_to_servo(self, now):
         """
@@ -364,40 +351,6 @@ class GoalExecutor(Correcting, Moves, StatusReports):
             return [], None
         return self._measured(tuple(float(v) for v in mean), now)
 
-    def on_driver_state(self, ready, reason, now):
-        """
-        Note whether the driver is ready for motion, and why not.
-
-        A goal executing when the driver stops being ready is aborted at once with the reason;
-        goals that come while it is not ready are rejected with it.
-        """
-        was_ready, self._driver_ready = self._driver_ready, bool(ready)
-        self._driver_reason = '' if ready else reason
-        self._driver_heard = True
-        if self._waiting is not None:
-            return self._retry_waiting(now)
-        if was_ready and not ready and self._active is not None:
-            if self._active.stopping is not None:
-                # The driver stopped the slides itself (a halt, a fault).
-                state, why = self._active.stopping[:2]
-                return [self._end(state, f'{why}; driver not ready: {reason}')], None
-            return [self._end(ABORTED, f'driver not ready: {reason}')], None
-        return [], None
-
-    def on_driver_refusals(self, count, reason, now):
-        """
-        Take the driver's count of refused commands; a new refusal ends the active goal.
-
-        The driver refuses a motion command whole (a trajectory faster than its profile, a
-        point beyond its limits): the goal would wait for motion that never comes until
-        ``goal_timeout``. It ends aborted with the driver's reason, at rest.
-        """
-        seen, self._refusals = self._refusals, count
-        if seen is None or count <= seen or self._active is None or \
-                self._active.stopping is not None:
-            return [], None
-        return self._stop(ABORTED, f'the driver refused the motion: {reason}', now)
-
     def tick(self, now):
         """Check the active goal's timeouts (and the waiting goal's)."""
         if self._waiting is not None:
@@ -446,14 +399,6 @@ class GoalExecutor(Correcting, Moves, StatusReports):
         if abs(goal.y) > settings.out_of_plane_tolerance:
             return (f'goal is out of the bending plane: y = {goal.y} m, allowed '
                     f'+/-{settings.out_of_plane_tolerance} m')
-        return ''
-
-    def _not_ready(self, now):
-        """Return why the driver cannot take a goal now ('' if it can)."""
-        if not self._driver_ready:
-            return f'driver not ready: {self._driver_reason}'
-        if not self.joints_current(now):
-            return 'no current joint states from the driver'
         return ''
 
     def _end(self, state, reason):
