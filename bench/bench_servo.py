@@ -35,18 +35,20 @@ from crossstrip_testing.verdicts import add_quick_option, quiet_logs, report, Ta
     verdict  # noqa: E402
 import numpy as np  # noqa: E402
 
-# (vx, vz) m/s and how long each is streamed: each from START, within the workspace.
-CASES = [((0.002, 0.0), 1.0), ((0.005, 0.0), 1.0), ((0.0, -0.002), 1.0),
-         ((0.0, -0.005), 0.6)]
+# (vx, vz) m/s, how long each is streamed and from which joints: within the workspace and
+# its limits all the way (along -z q1 runs to its upper limit).
+Z_START = (0.001, 0.022)
+CASES = [((0.002, 0.0), 1.0, START), ((0.005, 0.0), 1.0, START),
+         ((0.0, -0.002), 1.0, Z_START), ((0.0, -0.005), 1.0, Z_START)]
 
 
 def _stamps(states):
     return np.array([seconds(s.header.stamp) for s in states])
 
 
-def tracking(lab, velocity, duration):
-    """Return (off the line m, measured speed m/s) of a twist streamed from START."""
-    lab.go(START)
+def tracking(lab, velocity, duration, start):
+    """Return (off the line m, measured speed m/s) of a twist streamed from ``start``."""
+    lab.go(start)
     start = lab.joints[-1]
     moving = lab.stream(*velocity, duration)
     lab.settle(0.4)
@@ -96,19 +98,23 @@ def hold_and_stop(lab, hold):
     return drift, float(np.hypot(*(tips(after)[-1] - start))), at_rest
 
 
-def testbed_rows(cases, closed_loop):
-    """Yield (velocity, true tip off the line m, gone / commanded) on the physical plant."""
+def testbed_rows(cases, closed_loop, trials):
+    """Yield (velocity, true tip off the line m, [gone / commanded]) on the physical plant."""
     rig = Rig(f'servo-{uuid.uuid4().hex[:8]}', 'system', parameters=dict(
         DEMO_PARAMETERS, dither_enabled=False, closed_loop=closed_loop),
         fast_supervision=False)
     try:
         rig.ready(30.0)
         streamer = RigStream(rig)
-        for velocity, duration in cases:
-            end = wait_terminal(rig, rig.client.send_goal(*MODEL.tip(*START)), 60.0)
-            assert end.message == 'succeeded', end
-            off, gone = line_check_true(streamer.stream(velocity, duration), velocity)
-            yield velocity, off, gone / (np.hypot(*velocity) * duration)
+        for velocity, duration, start in cases:
+            offs, shares = [], []
+            for _ in range(trials):             # the friction's play: each run its own
+                end = wait_terminal(rig, rig.client.send_goal(*MODEL.tip(*start)), 60.0)
+                assert end.message == 'succeeded', end
+                off, gone = line_check_true(streamer.stream(velocity, duration), velocity)
+                offs.append(off)
+                shares.append(gone / (np.hypot(*velocity) * duration))
+            yield velocity, max(offs), shares
     finally:
         rig.close()
 
@@ -131,8 +137,8 @@ def main():
                    'median <= 10 ms, p99 <= 30 ms', median <= 0.010 and p99 <= 0.030)
             table = Table('twist', 'tip off the line (max)', 'speed measured', 'of commanded',
                           'target: within 0.5 mm, speed within 10 %')
-            for velocity, duration in cases:
-                off, speed = tracking(lab, velocity, duration)
+            for velocity, duration, start in cases:
+                off, speed = tracking(lab, velocity, duration, start)
                 commanded = float(np.hypot(*velocity))
                 axis = 'x' if velocity[0] else 'z'
                 table.add(f'{commanded * 1e3:.0f} mm/s along {"+" if sum(velocity) > 0 else "-"}'
@@ -148,18 +154,21 @@ def main():
                    "horizon, the drives' and the joint states' lag, the braking)", stop <= 1e-3)
         finally:
             lab.close()
-    table = Table('twist (physical robot, nominal model)', 'feedback',
-                  'true tip off the line (max)', 'gone / commanded',
-                  'target (closed loop): within 0.5 mm, 0.8-1.2')
+    trials = 1 if args.quick else 5
+    table = Table('twist for 1 s (physical robot, nominal model)', 'feedback',
+                  'true tip off the line (max)', f'gone / commanded: mean of {trials}',
+                  'range', 'target (closed loop): within 0.5 mm, mean 0.8-1.2')
     for closed_loop in (False, True):
-        for velocity, off, gone in testbed_rows(cases[:1] if args.quick else
-                                                [CASES[0], CASES[2]], closed_loop):
+        for velocity, off, shares in testbed_rows(cases[:1] if args.quick else
+                                                  [CASES[0], CASES[2]], closed_loop, trials):
             commanded = float(np.hypot(*velocity))
             axis = 'x' if velocity[0] else 'z'
+            mean = float(np.mean(shares))
             table.add(f'{commanded * 1e3:.0f} mm/s along '
                       f'{"+" if sum(velocity) > 0 else "-"}{axis}',
                       'tip_measured' if closed_loop else 'model', f'{off * 1e3:.3f} mm',
-                      f'{gone:.2f}', verdict(off <= 0.5e-3 and 0.8 <= gone <= 1.2)
+                      f'{mean:.2f}', f'{min(shares):.2f}-{max(shares):.2f}',
+                      verdict(off <= 0.5e-3 and 0.8 <= mean <= 1.2)
                       if closed_loop else '(baseline)')
     print()
     table.show()

@@ -241,11 +241,12 @@ def test_in_closed_loop_the_tracker_takes_up_the_play_the_model_cannot_see(close
     stream.q2_true = start[1] + Played.PLAY            # the play on the far side of +x
     begin = np.array(stream.true_tip())
     stream.send_measured(0.002, 0.0, 1.0)
+    stream.send_measured(0.0, 0.0, 1.0)                 # a zero twist holds the reference
     lateral, along = line_error(stream.tips, begin, (1.0, 0.0))
     assert stream.reports[0].values['feedback'] == ('tip_measured' if closed_loop else 'model')
     if closed_loop:
         # The tip gets where the stream commanded, on the line.
-        assert along == pytest.approx(0.002, abs=0.2e-3) and lateral <= 0.1e-3
+        assert along == pytest.approx(0.002, abs=0.1e-3) and lateral <= 0.1e-3
     else:
         # 0.8 mm of q2 went into the play: the tip falls short by what it would have moved.
         assert along < 0.002 - 0.5e-3

@@ -34,6 +34,10 @@ LEASH = 0.5e-3                # m: the reference tip never runs further than thi
 # ... of the tracker's tip (closed loop): the friction's play holds the tip back by more, and
 # a reference dragged back by the leash loses what was commanded.
 TRACKED_LEASH = 3e-3
+# 1/s: the correction by the tracker's tip. When the play lets go the tip catches up with
+# joints that went on to take it up, and overshoots: 5/s overshot a 2 mm move by up to 50 %,
+# 2/s by up to 25 % (the tracker's latency and the drives' lag in the loop).
+TRACKED_GAIN = 2.0
 # m: nor the stream's joints ahead of the measured ones. The measured joints trail by up to
 # 0.85 mm at 9 mm/s on the simulated drives (feedback frames come late, in bursts): a tighter
 # leash pulls the stream back on a late frame, and the tip slows.
@@ -211,7 +215,7 @@ class Servo:
         if np.hypot(*ahead) > leash:        # held back (a limit, a singularity): not wound up
             ahead *= leash / np.hypot(*ahead)
             self._reference = tip + ahead
-        wanted = velocity + GAIN * ahead
+        wanted = velocity + (TRACKED_GAIN if tracked is not None else GAIN) * ahead
         rates, smallest = damped_rates(self.model.tip_jacobian(*q), wanted)
         velocities, accelerations = (np.asarray(p, dtype=float) for p in profile)
         scale, why = 1.0, ''

@@ -146,7 +146,13 @@ def line_check(states, start_tip, velocity):
 
 
 class RigStream:
-    """A twist stream at 100 Hz on an in-process rig ('system'), and the plant's true tip."""
+    """
+    A twist stream at 100 Hz into an in-process rig ('system'), and the plant's true tip.
+
+    The stream runs on a thread of its own: the rig's executor, busy with five nodes, the
+    drives and the plant, fires a timer of its client a few times a second only. The true tip
+    is sampled by that timer (the plant's lock is busy with the drives' host).
+    """
 
     def __init__(self, rig):
         from geometry_msgs.msg import TwistStamped
@@ -154,28 +160,38 @@ class RigStream:
         self.rig, self.node = rig, rig.client.node
         self.twists = self.node.create_publisher(TwistStamped, 'tip_twist', qos.COMMANDS)
         self.plant = rig.testbed.tracker.link
-        self.velocity, self.true_tips = None, []
-        self.node.create_timer(0.01, self._tick)
+        self.true_tips = []
+        self.sent = 0
+        self.node.create_timer(0.01, self._sample)
 
-    def _tick(self):
-        from geometry_msgs.msg import TwistStamped
-
-        if self.velocity is not None:
-            msg = TwistStamped()
-            msg.header.stamp = self.node.get_clock().now().to_msg()
-            msg.header.frame_id = 'crossstrip_base'
-            msg.twist.linear.x, msg.twist.linear.z = (float(v) for v in self.velocity)
-            self.twists.publish(msg)
+    def _sample(self):
         tip = self.plant.tip()
         self.true_tips.append((tip[0], tip[2]))
 
+    def _run(self, velocity, until):
+        from geometry_msgs.msg import TwistStamped
+
+        while time.monotonic() < until:
+            msg = TwistStamped()
+            msg.header.stamp = self.node.get_clock().now().to_msg()
+            msg.header.frame_id = 'crossstrip_base'
+            msg.twist.linear.x, msg.twist.linear.z = (float(v) for v in velocity)
+            self.twists.publish(msg)
+            self.sent += 1
+            time.sleep(0.01)
+
     def stream(self, velocity, duration, settle=0.4):
         """Stream ``velocity`` (vx, vz) for ``duration`` s; return the true tips (x, z) since."""
-        mark = len(self.true_tips)
-        self.velocity = velocity
-        self.rig.until(lambda: False, duration)
-        self.velocity = None
+        import threading
+
+        self._sample()
+        mark = len(self.true_tips) - 1
+        sender = threading.Thread(target=self._run, args=(velocity, time.monotonic() + duration))
+        sender.start()
+        self.rig.until(lambda: not sender.is_alive(), duration + 5.0)
+        sender.join()
         self.rig.until(lambda: False, settle)
+        self._sample()
         return np.array(self.true_tips[mark:])
 
 
