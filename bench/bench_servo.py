@@ -27,7 +27,7 @@ os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 import _source_tree  # noqa: E402, F401 - the package and test/ on sys.path
 from crossstrip_ros.demo.experiment import DEMO_PARAMETERS  # noqa: E402
-from crossstrip_testing import FAST_MOTION, Rig, wait_terminal  # noqa: E402
+from crossstrip_testing import FAST_MOTION, Rig, values, wait_terminal  # noqa: E402
 from crossstrip_testing.processes import Hub  # noqa: E402
 from crossstrip_testing.twist_lab import line_check, line_check_true, MODEL, RigStream, \
     seconds, START, tips, TwistLab  # noqa: E402
@@ -110,7 +110,10 @@ def testbed_rows(cases, closed_loop, trials):
             offs, shares = [], []
             for _ in range(trials):             # the friction's play: each run its own
                 end = wait_terminal(rig, rig.client.send_goal(*MODEL.tip(*start)), 60.0)
-                assert end.message == 'succeeded', end
+                # A start: in closed loop a goal may end a little outside the tolerance.
+                reason = values(end)['reason']
+                assert end.message == 'succeeded' or reason.startswith('no convergence'), \
+                    reason
                 off, gone = line_check_true(streamer.stream(velocity, duration), velocity)
                 offs.append(off)
                 shares.append(gone / (np.hypot(*velocity) * duration))

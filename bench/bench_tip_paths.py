@@ -50,6 +50,15 @@ def _rig(**parameters):
     return rig
 
 
+def _set(rig, **parameters):
+    from rclpy.parameter import Parameter
+
+    results = rig.testbed.trajectory.set_parameters(
+        [Parameter(name, value=value) for name, value in parameters.items()])
+    if not all(result.successful for result in results):
+        raise RuntimeError(f'parameters {parameters} refused')
+
+
 def _goal(rig, q, timeout=60.0):
     end = wait_terminal(rig, rig.client.send_goal(*tip(q)), timeout)
     if end.message != 'succeeded':
@@ -59,7 +68,7 @@ def _goal(rig, q, timeout=60.0):
 
 def _states(rig, mark):
     """Return (stamps s, joints) of the joint states since ``mark``."""
-    states = list(rig.client.joint_states)[mark:]
+    states = rig.client.joint_states_since(mark)
     stamps = np.array([s.header.stamp.sec + s.header.stamp.nanosec * 1e-9 for s in states])
     return stamps, np.array([s.position[:2] for s in states])
 
@@ -70,8 +79,14 @@ def move_rows(pairs):
         rig = _rig(plant='ideal', dither_enabled=False, tip_path=mode)
         try:
             for number, (start, goal) in enumerate(pairs):
+                # To the start's joints themselves by a joint move: a straight move ends on
+                # the IK branch it follows, maybe the other solution of the same tip (from
+                # pair 2's goal, pair 3's start is reached at q1 -1.33 mm, q2 20.5 mm, from
+                # where the segment to its goal leaves the limits).
+                _set(rig, tip_path='joint')
                 _goal(rig, start)
-                mark = len(rig.client.joint_states)
+                _set(rig, tip_path=mode)
+                mark = rig.client.joint_state_count
                 _goal(rig, goal)
                 stamps, joints = _states(rig, mark)
                 moving = np.flatnonzero(np.abs(joints - start).max(axis=1) > 1e-5)
@@ -102,7 +117,7 @@ def dither_rows(poses, bounds, loops):
                         goal_id = rig.client.send_goal(*tip(q))
                         rig.until(lambda: any(values(s).get('phase') == 'dithering' for s in
                                               rig.client.history(goal_id)), 60.0)
-                        mark = len(rig.client.joint_states)
+                        mark = rig.client.joint_state_count
                         end = wait_terminal(rig, goal_id, 60.0)
                         _, joints = _states(rig, mark)
                         # They may trail the status by a frame: the dither starts at q.

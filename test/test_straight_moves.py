@@ -16,7 +16,7 @@ def tip(q):
 
 
 def joints_since(bench, mark):
-    states = list(bench.client.joint_states)[mark:]
+    states = bench.client.joint_states_since(mark)
     return np.array([state.position[:2] for state in states])
 
 
@@ -32,7 +32,7 @@ def test_the_tip_moves_along_the_segment_to_the_goal(ideal):
     bench = ideal()
     first = wait_terminal(bench, bench.client.send_goal(*tip(FIRST)), 30.0)
     assert first.message == 'succeeded' and values(first)['path'] == 'straight'
-    mark = len(bench.client.joint_states)
+    mark = bench.client.joint_state_count
     end = wait_terminal(bench, bench.client.send_goal(*tip(SECOND)), 30.0)
     assert end.message == 'succeeded', values(end)['reason']
     assert values(end)['path'] == 'straight'
@@ -52,11 +52,11 @@ def test_a_straight_move_is_timed_by_the_drivers_profile_not_the_nodes_parameter
     # Ten times the driver's 0.02 m/s: a path timed by it would be refused by the driver.
     assert bench.testbed.trajectory.set_parameters(
         [Parameter('profile_velocity', value=[0.2, 0.2])])[0].successful
-    mark = len(bench.client.joint_states)
+    mark = bench.client.joint_state_count
     end = wait_terminal(bench, bench.client.send_goal(*tip(SECOND)), 30.0)
     assert end.message == 'succeeded', values(end)['reason']
     assert values(end)['path'] == 'straight'
-    states = list(bench.client.joint_states)[mark:]
+    states = bench.client.joint_states_since(mark)
     moving = [s for s in states if max(abs(v) for v in s.velocity[:2]) > 1e-4]
     assert moving                                 # q2 moves 10 mm within 0.02 m/s: 0.5 s+
     duration = (moving[-1].header.stamp.sec + moving[-1].header.stamp.nanosec * 1e-9) - (
@@ -91,7 +91,7 @@ def test_a_bounded_dither_keeps_the_tip_within_the_bound(ideal):
                    for s in bench.client.history(goal_id))
 
     assert bench.until(dithering, 30.0)
-    mark = len(bench.client.joint_states)       # the approach is over: the dither begins
+    mark = bench.client.joint_state_count       # the approach is over: the dither begins
     end = wait_terminal(bench, goal_id, 30.0)
     assert end.message == 'succeeded'
     amplitude = float(values(end)['dither_amplitude'])

@@ -293,7 +293,8 @@ class Client:
         node.create_subscription(PoseStamped, 'tip_pose', self._keep(self.tips), qos.LATCHED)
         node.create_subscription(MarkerArray, 'backbone_markers', self._keep(self.markers),
                                  qos.LATCHED)
-        node.create_subscription(JointState, 'joint_states', self._keep(self.joint_states),
+        self.joint_state_count = 0          # every joint state that came (the deque keeps 2000)
+        node.create_subscription(JointState, 'joint_states', self._on_joint_state,
                                  qos.JOINT_STATES)
         self.driver_states = deque(maxlen=100)
         node.create_subscription(DiagnosticStatus, 'driver_state', self._keep(self.driver_states),
@@ -306,6 +307,15 @@ class Client:
                                                       qos.COMMANDS)
         self._next_id = 1
         self._clients = {}
+
+    def _on_joint_state(self, msg):
+        self.joint_states.append(msg)
+        self.joint_state_count += 1
+
+    def joint_states_since(self, mark):
+        """Return the joint states that came since ``joint_state_count`` was ``mark``."""
+        new = self.joint_state_count - mark
+        return list(self.joint_states)[-new:] if new > 0 else []
 
     @staticmethod
     def _keep(store):
