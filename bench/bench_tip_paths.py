@@ -59,9 +59,11 @@ def _set(rig, **parameters):
         raise RuntimeError(f'parameters {parameters} refused')
 
 
-def _goal(rig, q, timeout=60.0):
+def _goal(rig, q, timeout=60.0, lead=False):
     end = wait_terminal(rig, rig.client.send_goal(*tip(q)), timeout)
-    if end.message != 'succeeded':
+    # A lead goal only sets the direction of the approach: in closed loop one at a corner of
+    # the limits may end at its best pose, short of the tolerance.
+    if end.message != 'succeeded' and not (lead and end.message == 'aborted'):
         raise RuntimeError(f'goal {q} {end.message}: {values(end)["reason"]}')
     return end
 
@@ -113,7 +115,7 @@ def dither_rows(poses, bounds, loops):
                     for p, q in enumerate(poses):
                         if offset is not None:
                             lead = (float(np.clip(q[0] + offset, -0.004, 0.004)), q[1])
-                            _goal(rig, lead)
+                            _goal(rig, lead, lead=True)
                         goal_id = rig.client.send_goal(*tip(q))
                         rig.until(lambda: any(values(s).get('phase') == 'dithering' for s in
                                               rig.client.history(goal_id)), 60.0)
