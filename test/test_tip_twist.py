@@ -185,8 +185,7 @@ def test_the_teleop_client_refuses_bad_arguments():
 
 
 @pytest.mark.parametrize('closed_loop', [False, True])
-def test_on_the_physical_robot_the_servo_corrects_by_the_tracker_in_closed_loop(rig,
-                                                                               closed_loop):
+def test_on_the_physical_robot_the_servo_says_what_it_corrects_by(rig, closed_loop):
     # In one process (the testbed's physical plant and tracker). How far the true tip goes
     # varies run to run with the friction's play (bench_servo.py: 0.07-1.16 of a 2 mm move
     # with the tracker, -0.23-0.27 with the model): what holds every run is what the servo
