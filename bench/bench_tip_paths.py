@@ -122,6 +122,7 @@ def dither_rows(poses, bounds, loops):
                         mark = rig.client.joint_state_count
                         end = wait_terminal(rig, goal_id, 60.0)
                         _, joints = _states(rig, mark)
+                        joints = joints.reshape(-1, 2)          # none came: (0, 2)
                         # They may trail the status by a frame: the dither starts at q.
                         at = np.flatnonzero(np.abs(joints - q).max(axis=1) <= 1e-5)
                         joints = joints[at[0]:] if len(at) else joints[:0]

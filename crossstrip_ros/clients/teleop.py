@@ -24,6 +24,7 @@ NODE_NAME = 'crossstrip_teleop'
 EXIT_FAILED, EXIT_ARGUMENTS = 1, 2
 SERVO_STATUS = 'crossstrip_trajectory: servo'
 DISCOVERY_WAIT = 10.0      # s for the trajectory node to subscribe tip_twist
+STOP_WAIT = 3.0            # s for the servo to say the stream's stop
 KEYS = {'a': (-1.0, 0.0), 'd': (1.0, 0.0), 'w': (0.0, 1.0), 's': (0.0, -1.0),
         ' ': (0.0, 0.0)}
 
@@ -168,7 +169,11 @@ def main(argv=None):
             stream(teleop, args)
         except KeyboardInterrupt:
             pass
-        time.sleep(0.3)                 # the stop after servo_timeout, said on diagnostics
+        # The stop after servo_timeout, said on diagnostics (later on a busy machine).
+        deadline = time.monotonic() + STOP_WAIT
+        while time.monotonic() < deadline and not any(
+                s.startswith(('stopped by timeout', 'idle')) for s in teleop.states[-1:]):
+            time.sleep(0.02)
     moved = any(s.split(':')[0] in ('active', 'limited', 'near singular')
                 for s in teleop.states)
     refused = any(': refused: ' in s or ': ignored: ' in s for s in teleop.states)
