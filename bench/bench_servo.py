@@ -29,7 +29,7 @@ import _source_tree  # noqa: E402, F401 - the package and test/ on sys.path
 from crossstrip_ros.demo.experiment import DEMO_PARAMETERS  # noqa: E402
 from crossstrip_testing import FAST_MOTION, Rig, values, wait_terminal  # noqa: E402
 from crossstrip_testing.processes import Hub  # noqa: E402
-from crossstrip_testing.twist_lab import line_check, line_check_true, MODEL, RigStream, \
+from crossstrip_testing.twist_lab import line_check, MODEL, RigStream, \
     seconds, START, tips, TwistLab  # noqa: E402
 from crossstrip_testing.verdicts import add_quick_option, quiet_logs, report, Table, \
     verdict  # noqa: E402
@@ -52,7 +52,7 @@ def tracking(lab, velocity, duration, start):
     start = lab.joints[-1]
     moving = lab.stream(*velocity, duration)
     lab.settle(0.4)
-    off, _ = line_check(moving, MODEL.tip(*start.position[:2]), velocity)
+    off, _ = line_check(tips(moving), MODEL.tip(*start.position[:2]), velocity)
     stamps, path = _stamps(moving), tips(moving)
     steady = stamps >= stamps[0] + 0.25             # past the start's acceleration and lag
     unit = np.array(velocity) / np.hypot(*velocity)
@@ -114,7 +114,8 @@ def testbed_rows(cases, closed_loop, trials):
                 reason = values(end)['reason']
                 assert end.message == 'succeeded' or reason.startswith('no convergence'), \
                     reason
-                off, gone = line_check_true(streamer.stream(velocity, duration), velocity)
+                path = streamer.stream(velocity, duration)
+                off, gone = line_check(path, path[0], velocity)
                 offs.append(off)
                 shares.append(gone / (np.hypot(*velocity) * duration))
             yield velocity, max(offs), shares

@@ -13,7 +13,7 @@ from crossstrip_interfaces.action import MoveTip
 from crossstrip_ros.kinematics import CrossStripModel
 from crossstrip_ros.nodes import qos
 from crossstrip_ros.trajectory.tip_path import deviation
-from crossstrip_testing import FAST_MOTION, values
+from crossstrip_testing import call, FAST_MOTION, values
 from crossstrip_testing.client_lab import ClientLab
 from crossstrip_testing.processes import driver_on_hub, ros_args, start_node, start_slide_sim
 import numpy as np
@@ -209,10 +209,7 @@ def test_a_new_goal_preempts_the_running_one(action_lab):
 
 def test_goals_are_rejected_at_once_while_the_driver_is_halted(action_lab):
     lab = action_lab()
-    halt = lab.client.service(Trigger, 'crossstrip_driver/halt')
-    assert lab.until(halt.service_is_ready, 10.0)
-    future = halt.call_async(Trigger.Request())
-    assert lab.until(future.done, 30.0) and future.result().success
+    assert call(lab, Trigger, 'crossstrip_driver/halt', Trigger.Request(), 30.0).success
     lab.wait_state('halted')
     x, z = (float(v) for v in MODEL.tip(0.001, 0.03))
     deadline = time.monotonic() + 20.0

@@ -9,7 +9,7 @@ measured joints (the ideal plant).
 
 import math
 
-from crossstrip_testing import FAST_MOTION, values
+from crossstrip_testing import call, FAST_MOTION, values
 from crossstrip_testing.twist_lab import commanded_tip_speeds, line_check, MODEL, START, tips, \
     TwistLab
 import numpy as np
@@ -43,7 +43,7 @@ def test_a_streamed_twist_moves_the_tip_along_its_line_then_brakes_to_a_hold(twi
         moving = lab.stream(*velocity, 1.0)
         assert len(moving) > 30                    # joint_states at 50 Hz
         stopped = lab.settle(0.6)
-        lateral, along = line_check(moving + stopped, start_tip, velocity)
+        lateral, along = line_check(tips(moving + stopped), start_tip, velocity)
         # Within 0.5 mm of the commanded line, at about the commanded speed.
         assert lateral <= 0.5e-3, (velocity, lateral)
         assert along == pytest.approx(math.hypot(*velocity) * 1.0, rel=0.25), velocity
@@ -113,10 +113,7 @@ def test_a_twist_preempts_a_goal_and_a_goal_ends_the_stream(twist_lab):
 
 def test_servoing_while_the_driver_is_halted_is_refused_with_its_reason(twist_lab):
     lab = twist_lab()
-    halt = lab.client.service(Trigger, 'crossstrip_driver/halt')
-    assert lab.until(halt.service_is_ready, 10.0)
-    future = halt.call_async(Trigger.Request())
-    assert lab.until(future.done, 30.0) and future.result().success
+    assert call(lab, Trigger, 'crossstrip_driver/halt', Trigger.Request(), 30.0).success
     lab.wait_state('halted')
     q = lab.joints[-1].position[:2]
     assert lab.until(lambda: (lab.publish(0.002, 0.0) or True) and any(

@@ -336,8 +336,9 @@ class TrajectoryNode(Node):
         now = time.monotonic()
         # The frame's age by the ROS clock, on the monotonic clock the executor runs on.
         age = (self.get_clock().now() - Time.from_msg(msg.header.stamp)).nanoseconds * 1e-9
-        self._tracked = (point[0], point[2], now - max(age, 0.0))
-        self._apply(self.goals.on_tip_measured(*point, now - max(age, 0.0), now))
+        taken = now - max(age, 0.0)
+        self._tracked = (point[0], point[2], taken)
+        self._apply(self.goals.on_tip_measured(*point, taken, now))
 
     def _on_driver_state(self, msg):
         values = {kv.key: kv.value for kv in msg.values}

@@ -216,7 +216,8 @@ class Servo:
             ahead *= leash / np.hypot(*ahead)
             self._reference = tip + ahead
         wanted = velocity + (TRACKED_GAIN if tracked is not None else GAIN) * ahead
-        rates, smallest = damped_rates(self.model.tip_jacobian(*q), wanted)
+        jacobian = self.model.tip_jacobian(*q)
+        rates, smallest = damped_rates(jacobian, wanted)
         velocities, accelerations = (np.asarray(p, dtype=float) for p in profile)
         scale, why = 1.0, ''
         for i, name in enumerate(('q1', 'q2')):
@@ -246,7 +247,7 @@ class Servo:
         self._rates = rates
         self._smallest = smallest
         commanded = float(np.hypot(*velocity))
-        achieved = float(np.hypot(*(self.model.tip_jacobian(*q) @ rates)))
+        achieved = float(np.hypot(*(jacobian @ rates)))
         self._advance = velocity * (min(achieved / commanded, 1.0) if commanded > 0.0 else 0.0)
         target = np.clip(q + rates * horizon, lows, highs)
         path = TipPath(np.array([0.0, horizon]), np.stack((q, target)))

@@ -137,9 +137,9 @@ def commanded_tip_speeds(msgs):
     return np.array(speeds)
 
 
-def line_check(states, start_tip, velocity):
-    """Return (largest distance from the line, distance gone along it) of the model tip (m)."""
-    relative = tips(states) - start_tip
+def line_check(path, start_tip, velocity):
+    """Return (largest distance from the line, distance gone along it) of tips (x, z) (m)."""
+    relative = np.asarray(path) - start_tip
     unit = np.array(velocity) / math.hypot(*velocity)
     lateral = np.abs(relative[:, 0] * unit[1] - relative[:, 1] * unit[0])
     return float(lateral.max()), float(relative[-1] @ unit)
@@ -193,11 +193,3 @@ class RigStream:
         self.rig.until(lambda: False, settle)
         self._sample()
         return np.array(self.true_tips[mark:])
-
-
-def line_check_true(path, velocity):
-    """Return (largest distance from the line m, distance gone along it m) of tips (x, z)."""
-    unit = np.array(velocity) / np.hypot(*velocity)
-    relative = path - path[0]
-    off = np.abs(relative[:, 0] * unit[1] - relative[:, 1] * unit[0]).max()
-    return float(off), float(relative[-1] @ unit)
