@@ -183,9 +183,11 @@ def main():
                   'true in-plane error (mean)', 'target: sweep within the bound')
     for bound, loop, sweep, mean, worst, error in dither_rows(poses, bounds, loops):
         shown = verdict(sweep <= bound * 1.0001) if bound else '(baseline)'
-        table.add('none' if not bound else f'{bound * 1e3:.0f} mm',
-                  'closed' if loop else 'open', f'{sweep * 1e3:.2f} mm', f'{mean * 1e3:.2f} mm',
-                  f'{worst * 1e3:.2f} mm', f'{error * 1e3:.2f} mm', shown)
+        row = ('none' if not bound else f'{bound * 1e3:.0f} mm', 'closed' if loop else 'open',
+               f'{sweep * 1e3:.2f} mm', f'{mean * 1e3:.2f} mm', f'{worst * 1e3:.2f} mm',
+               f'{error * 1e3:.2f} mm', shown)
+        print('  row:', ' | '.join(str(v) for v in row), flush=True)   # kept if a later one fails
+        table.add(*row)
     print()
     table.show()
 

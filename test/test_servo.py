@@ -171,6 +171,23 @@ def test_bad_commands_are_ignored_and_said_fast_ones_clamped():
     assert speed == pytest.approx(0.01, rel=0.05)
 
 
+def test_catching_up_with_drives_that_lag_never_takes_the_tip_past_servo_max_speed():
+    # Drives whose feedback lags (a loaded machine): the measured joints stay at the start,
+    # so the stream is held back by its joint leash and its tip falls behind the reference.
+    settings = Settings()
+    servo = Servo(MODEL, settings)
+    start, horizon = (0.002, 0.025), settings.servo_timeout * HORIZON_SHARE
+    speeds = []
+    for k in range(100):
+        now = k * PERIOD
+        _, motion = servo.command(Twist('', (0.05, 0.0, 0.0), (0.0, 0.0, 0.0)),
+                                  (*start, 0.0, 0.0, now), '', PROFILE, now)
+        begin, end = (MODEL.tip(*q) for q in motion.joints)
+        speeds.append(np.hypot(*(end - begin)) / horizon)
+    assert max(speeds) <= settings.servo_max_speed * (1 + 1e-6)
+    assert np.median(speeds) == pytest.approx(settings.servo_max_speed, rel=0.02)
+
+
 def test_a_command_while_the_driver_is_not_ready_is_refused_with_its_reason():
     stream = Stream((0.002, 0.025))
     stream.send(0.002, 0.0, 0.1, ready='driver not ready: halted; call enable or recover')
