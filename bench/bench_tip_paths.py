@@ -1,28 +1,32 @@
 """
 The tip's path between goals and the dither's sweep, through the testbed (issue 22).
 
-- straight against joint moves on the ideal plant: for three goal pairs, how far the model tip
-  of the measured joints leaves the segment from start to goal, and how long the move takes
-  (by the joint states' stamps: from the first motion to the arrival), straight / joint;
+- straight against joint moves on the ideal plant: for three goal pairs, how far the plant's
+  true tip (sampled at 500 Hz from the simulated slides) and the model tip of the measured
+  joints (joint_states: their two positions may come from feedback frames of different
+  times) leave the segment from start to goal, and how long the move takes (by the joint
+  states' stamps: from the first motion to the arrival), straight / joint;
 - the bounded dither on the physical plant: for dither_max_sweep none, 4, 2 and 1 mm, goals at
-  the paper's configurations, each approached from the previous goal, from 2 mm below and from
-  2 mm above in q1: the dither's sweep (the model tip of the measured joints during the
-  dither, from the goal's), the repeatability (how far apart the plant's true tips of one
-  configuration land over the three approaches) and the mean true in-plane error, open loop
-  and closed loop.
+  the paper's configurations inside the q1 limits and bent (q1 -2 and 2 mm), each approached
+  from the previous goal, from 2 mm below and from 2 mm above in q1: the dither's sweep (the
+  model tip of the measured joints during the dither, from the goal's), the repeatability (how
+  far apart the plant's true tips of one configuration land over the three approaches) and the
+  mean true in-plane error, open loop and closed loop.
 
-Run: python bench/bench_tip_paths.py [--poses 8] [--quick]
+Run: python bench/bench_tip_paths.py [--poses 8] [--moves-only] [--quick]
 (after source install/setup.bash: the interfaces)
 """
 
 import argparse
 import os
+import threading
+import time
 import uuid
 
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 import _source_tree  # noqa: E402, F401 - the package and test/ on sys.path
-from crossstrip_ros.clients.grid import configurations, PAPER_Q1, PAPER_Q2  # noqa: E402
+from crossstrip_ros.clients.grid import PAPER_Q1, PAPER_Q2  # noqa: E402
 from crossstrip_ros.demo.experiment import DEMO_PARAMETERS  # noqa: E402
 from crossstrip_ros.kinematics import CrossStripModel  # noqa: E402
 from crossstrip_ros.trajectory.tip_path import deviation, joint_move_time, \
@@ -68,6 +72,29 @@ def _goal(rig, q, timeout=60.0, lead=False):
     return end
 
 
+class TipSampler:
+    """The plant's true tip (x, z), sampled on a thread of its own while in the block."""
+
+    def __init__(self, rig, period=0.002):
+        self.link, self.period, self.tips = rig.testbed.tracker.link, period, []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self):
+        while not self._stop.is_set():
+            tip = self.link.tip()
+            self.tips.append((tip[0], tip[2]))
+            time.sleep(self.period)
+
+    def __enter__(self):
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        self._stop.set()
+        self._thread.join()
+
+
 def _states(rig, mark):
     """Return (stamps s, joints) of the joint states since ``mark``."""
     states = rig.client.joint_states_since(mark)
@@ -76,7 +103,7 @@ def _states(rig, mark):
 
 
 def move_rows(pairs):
-    """Yield (pair, mode, deviation m, move time s) on the ideal plant."""
+    """Yield (pair, mode, true tip's deviation m, measured joints' deviation m, move time s)."""
     for mode in ('joint', 'straight'):
         rig = _rig(plant='ideal', dither_enabled=False, tip_path=mode)
         try:
@@ -89,15 +116,25 @@ def move_rows(pairs):
                 _goal(rig, start)
                 _set(rig, tip_path=mode)
                 mark = rig.client.joint_state_count
-                _goal(rig, goal)
+                with TipSampler(rig) as true:
+                    _goal(rig, goal)
                 stamps, joints = _states(rig, mark)
                 moving = np.flatnonzero(np.abs(joints - start).max(axis=1) > 1e-5)
                 there = np.flatnonzero(np.abs(joints - goal).max(axis=1) <= 1e-5)
                 seconds = stamps[there[0]] - stamps[moving[0]] if len(moving) and len(there) \
                     else float('nan')
-                yield number, mode, deviation(MODEL, joints, tip(start), tip(goal)), seconds
+                off = segment_distance(true.tips, tip(start), tip(goal))
+                yield number, mode, off, deviation(MODEL, joints, tip(start), tip(goal)), seconds
         finally:
             rig.close()
+
+
+def segment_distance(points, start, goal):
+    """Return the largest distance (m) of the points (x, z) from the segment start-goal."""
+    points, a, b = np.asarray(points, float), np.asarray(start, float), np.asarray(goal, float)
+    direction = b - a
+    along = np.clip(((points - a) @ direction) / float(direction @ direction), 0.0, 1.0)
+    return float(np.max(np.hypot(*(points - a - np.multiply.outer(along, direction)).T)))
 
 
 def dither_rows(poses, bounds, loops):
@@ -145,20 +182,24 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--poses', type=int, default=8,
-                        help="the paper's configurations used, spread over the grid (default 8)")
+                        help="the paper's configurations used (those inside the q1 limits), "
+                             'spread over the grid (default 8)')
+    parser.add_argument('--moves-only', action='store_true',
+                        help='the straight and joint moves only (about 4 minutes)')
     add_quick_option(parser)
     args = parser.parse_args()
     quiet_logs()
     pairs = PAIRS[:1] if args.quick else PAIRS
-    moves = Table('goal pair', 'move', 'tip off the segment (max)', 'move time (measured)',
+    moves = Table('goal pair', 'move', 'true tip off the segment (max)',
+                  'model tip of joint_states', 'move time (measured)',
                   'straight / joint time: measured', 'planned',
                   'target: straight within 0.5 mm, planned time <= 1.3x')
     rows = list(move_rows(pairs))
-    joint_time = {n: s for n, mode, _, s in rows if mode == 'joint'}
+    joint_time = {n: s for n, mode, _, _, s in rows if mode == 'joint'}
     worst_ratio, worst_deviation = 0.0, 0.0
     velocity, acceleration = DEMO_PARAMETERS['profile_velocity'], \
         DEMO_PARAMETERS['profile_acceleration']
-    for number, mode, off, seconds in rows:
+    for number, mode, off, measured, seconds in rows:
         ratio = seconds / joint_time[number]
         start, goal = pairs[number]
         planned = plan_straight(MODEL, start, tip(goal), (-0.004, 0.004), (0.020, 0.050),
@@ -168,15 +209,23 @@ def main():
             worst_ratio, worst_deviation = max(worst_ratio, planned), max(worst_deviation, off)
         shown = verdict(off <= 0.5e-3 and planned <= 1.3) if mode == 'straight' \
             else '(baseline)'
-        moves.add(number + 1, mode, f'{off * 1e3:.2f} mm', f'{seconds:.2f} s',
+        moves.add(number + 1, mode, f'{off * 1e3:.2f} mm', f'{measured * 1e3:.2f} mm',
+                  f'{seconds:.2f} s',
                   f'{ratio:.2f}', f'{planned:.2f}' if mode == 'straight' else '-', shown)
-    report(f'straight moves on the ideal plant: the tip within {worst_deviation * 1e3:.2f} mm '
-           f'of the segment, planned {worst_ratio:.2f}x the time of the joint move',
+    report(f'straight moves on the ideal plant: the true tip within {worst_deviation * 1e3:.2f} '
+           f'mm of the segment, planned {worst_ratio:.2f}x the time of the joint move',
            '0.5 mm, 1.3x', worst_deviation <= 0.5e-3 and worst_ratio <= 1.3)
     moves.show()
-    grid = configurations(PAPER_Q1, PAPER_Q2)
+    if args.moves_only:
+        return
+    # Inside the q1 limits: at q1 = +/-4 mm an approach from beyond the limit is the goal
+    # itself, and the closed loop's correction has no room (it aborts at its best pose).
+    # q2 spread over the paper's values, q1 taking -2 and 2 mm in turn (at q1 = 0 the tip
+    # does not depend on q2: each approach would end at a q2 of its own).
     count = 1 if args.quick else args.poses
-    poses = [tuple(grid[i]) for i in np.linspace(0, len(grid) - 1, count).astype(int)]
+    inside = PAPER_Q1[[1, 3]]
+    poses = [(float(inside[i % len(inside)]), float(PAPER_Q2[j])) for i, j in
+             enumerate(np.linspace(0, len(PAPER_Q2) - 1, count).round().astype(int))]
     bounds = (0.0, 0.001) if args.quick else BOUNDS
     loops = (False,) if args.quick else (False, True)
     table = Table('dither_max_sweep', 'loop', 'sweep (max)', 'repeatability: mean', 'worst',

@@ -107,9 +107,15 @@ class TrajectoryPlayer:
     (the delay from a set-point to the drive moving on it), plus, per joint, the distance a
     profile-position drive trails a set-point moving at u: u |u| / (2 deceleration) (it
     approaches every set-point on its braking curve), never past the segment's end.
+
+    The trajectory's time advances by at most ``max_step`` per call: a control cycle that
+    comes late (a loaded machine stalls it for tens of milliseconds) slows the trajectory down
+    instead of making the set-points jump: the rest plays at its own speed, late by the time
+    lost. Each drive would take a jump at its own profile speed, and the joints would leave
+    the path between them; this way the slides keep to the path and arrive late.
     """
 
-    def __init__(self, plan, start_time, start, lead=0.0, decelerations=None):
+    def __init__(self, plan, start_time, start, lead=0.0, decelerations=None, max_step=None):
         self._times = [0.0] + [seconds for seconds, _ in plan]
         self._points = [dict(start)]
         for _, target in plan:
@@ -120,13 +126,20 @@ class TrajectoryPlayer:
         self._lead = lead
         self._trail = {joint: 0.5 / decelerations[joint] for joint in joints} \
             if decelerations else dict.fromkeys(joints, 0.0)
+        self._max_step = max_step
+        self._played = None           # (the trajectory's time, the call's time) of the last call
         self.done = False
 
     def due(self, now):
         """Return the set-points (dict joint -> m) for ``now``; None once the last was given."""
         if self.done:
             return None
-        t = now - self._start + self._lead
+        t = now - self._start
+        if self._played is not None and self._max_step is not None:
+            played, then = self._played
+            t = min(t, played + min(max(now - then, 0.0), self._max_step))
+        self._played = (t, now)
+        t += self._lead
         times, points = self._times, self._points
         if t >= times[-1]:
             self.done = True

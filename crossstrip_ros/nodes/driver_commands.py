@@ -13,6 +13,10 @@ from crossstrip_ros.driver.commands import parse_joint_command, parse_trajectory
     segment_speed_violation, TrajectoryPlayer
 from crossstrip_ros.driver.state import DriverState
 
+# Control cycles' worth of a trajectory's time played at most per cycle: a cycle late by up to
+# a period plays in full; a longer stall delays the rest (the set-points never jump).
+LATE_CYCLES = 2.0
+
 
 def _seconds(stamp):
     return stamp.sec + stamp.nanosec * 1e-9
@@ -78,7 +82,8 @@ class Commands:
             decelerations = dict(zip(self.master.joints, self.values['profile_deceleration']))
             self._trajectory = TrajectoryPlayer(plan, start_time, start,
                                                 lead=self._trajectory_lead(),
-                                                decelerations=decelerations)
+                                                decelerations=decelerations,
+                                                max_step=LATE_CYCLES / self.values['state_rate'])
 
     def _trajectory_lead(self):
         # A set-point goes out in the next control cycle, the drive moves on it from its next
