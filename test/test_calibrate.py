@@ -47,10 +47,15 @@ def test_calibration_on_the_physical_plant_brings_the_open_loop_error_under_1_mm
         nominal_errors = open_loop_errors(client, NOMINAL, goals)
         calibrated_errors = open_loop_errors(client, calibrated, goals)
     printed = capsys.readouterr().out
-    assert '[35/35] q1 =  +4.000 mm, q2 = 50.000 mm' in printed
-    assert len(load_csv(out)) == 35 and set(FITTED) <= set(parameters)
-    # The plant's base is turned by 0.04 rad; the fit finds it, with the friction's bias.
-    assert parameters['base_rotation'] == pytest.approx(0.04, abs=0.015)
+    # The paper's grid without its q1 = -4 mm column (the dither cannot end those pushing q1
+    # in), reached as tip goals of the trajectory node.
+    assert '28 configurations (paper; 7 with q1 under -3 mm left out' in printed, printed
+    assert '[28/28] q1 =  +4.000 mm, q2 = 50.000 mm' in printed
+    assert 'held out of the fit (5-fold)' in printed and '<- chosen' in printed
+    assert len(load_csv(out)) == 28 and set(FITTED) <= set(parameters)
+    # The plant's base is turned by 0.04 rad; the fit's base rotation also stands in for the
+    # friction's bias, which turns the tip as it does (4 b / d).
+    assert parameters['base_rotation'] == pytest.approx(0.05, abs=0.02)
     assert nominal_errors.mean() > 2.5e-3
     assert calibrated_errors.mean() <= 1.0e-3, calibrated_errors
 
@@ -91,7 +96,8 @@ def test_unusable_frames_stop_the_run_with_what_came(rig, tmp_path, capsys, trac
     out = tmp_path / 'lab.csv'
     with spinning(bench.executor):
         status = calibrate.main(['--grid', '1x2', '--samples', '5', '--timeout', '2', '--out',
-                                 str(out), '--yaml', str(tmp_path / 'lab.yaml')])
+                                 str(out), '--yaml', str(tmp_path / 'lab.yaml'), '--via',
+                                 'joints'])
     err = capsys.readouterr().err
     assert status == 1 and message in err, err
     if 'frame' in tracker:
@@ -106,7 +112,8 @@ def test_a_tracker_that_stops_mid_run_keeps_what_was_recorded(rig, tmp_path, cap
     out = tmp_path / 'lab.csv'
     with spinning(bench.executor):
         status = calibrate.main(['--grid', '1x2', '--samples', '5', '--timeout', '2', '--out',
-                                 str(out), '--yaml', str(tmp_path / 'lab.yaml')])
+                                 str(out), '--yaml', str(tmp_path / 'lab.yaml'), '--via',
+                                 'joints'])
     captured = capsys.readouterr()
     assert status == 1 and 'the tracker stopped' in captured.err, captured.err
     assert '[ 1/2] q1 =  +0.000 mm, q2 = 20.000 mm' in captured.out
@@ -115,8 +122,38 @@ def test_a_tracker_that_stops_mid_run_keeps_what_was_recorded(rig, tmp_path, cap
     assert not (tmp_path / 'lab.yaml').exists()
 
 
-def test_bad_arguments_exit_2_without_ros(capsys):
+def test_goals_need_the_trajectory_node(rig, tmp_path, capsys):
+    bench = rig('driver').ready(30.0)
+    FakeTracker(bench.client.node, point=(0.001, 0.0005, 0.077))
+    with spinning(bench.executor):
+        status = calibrate.main(['--grid', '1x2', '--samples', '5', '--timeout', '2', '--out',
+                                 str(tmp_path / 'lab.csv'), '--yaml', str(tmp_path / 'lab.yaml')])
+    err = capsys.readouterr().err
+    assert status == 1 and 'had no outcome within 2 s: is crossstrip_trajectory running?' in err
+
+
+def test_goals_in_closed_loop_are_refused(rig, tmp_path, capsys):
+    closed = rig('system', parameters={'closed_loop': True, 'tracker_seed': 3}).ready(30.0)
+    with spinning(closed.executor):
+        status = calibrate.main(['--grid', '1x2', '--samples', '5', '--out',
+                                 str(tmp_path / 'closed.csv'), '--yaml',
+                                 str(tmp_path / 'closed.yaml')])
+    err = capsys.readouterr().err
+    assert status == 1 and 'the trajectory node runs in closed loop: calibrate measures the ' \
+        'open loop (set its closed_loop false for the run)' in err, err
+    assert not (tmp_path / 'closed.yaml').exists()
+
+
+@pytest.mark.parametrize('arguments, message', [
+    (['--grid', '5by7'], "grid '5by7': expected 'paper' or N1xN2"),
+    (['--random', '-1'], '--random must be >= 0, got -1'),
+    (['--folds', '-2'], '--folds must be >= 0, got -2'),
+    (['--dither-amplitude', 'nan'], '--dither-amplitude must be >= 0, got nan'),
+    (['--grid', '1x1', '--q1-limits', '-0.004', '-0.0035'],
+     'no configuration lies a dither amplitude above the q1 limit'),
+])
+def test_bad_arguments_exit_2_without_ros(capsys, arguments, message):
     with pytest.raises(SystemExit) as stop:
-        calibrate.main(['--grid', '5by7'])
+        calibrate.main(arguments)
     assert stop.value.code == 2
-    assert "grid '5by7': expected 'paper' or N1xN2" in capsys.readouterr().err
+    assert message in capsys.readouterr().err

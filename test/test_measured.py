@@ -4,7 +4,7 @@ import math
 from pathlib import Path
 
 from crossstrip_ros.kinematics import CrossStripModel
-from crossstrip_ros.measured.calibration import calibrate, write_yaml
+from crossstrip_ros.measured.calibration import calibrate, PAPER_FIT, write_yaml
 from crossstrip_ros.measured.cli import report_main, workspace_main
 from crossstrip_ros.measured.data import load_csv, MeasurementError, save_csv
 from crossstrip_ros.measured.report import evaluate, summarize
@@ -92,7 +92,9 @@ def test_calibration_recovers_the_parameters():
     assert values['q2_offset'] == pytest.approx(-0.0015, abs=5e-5)
     assert values['base_rotation'] == pytest.approx(0.02, abs=1e-3)
     assert values['length_change'] == pytest.approx(0.3, abs=1e-2)
-    for name in values:
+    assert set(sigma) == set(PAPER_FIT)                 # the refinements stay fixed at 0
+    assert (values['friction_bias'], values['contact_loss']) == (0.0, 0.0)
+    for name in sigma:
         assert 0.0 < sigma[name] < {'sheath_inner_diameter': 1e-5, 'q1_offset': 1e-5,
                                     'q2_offset': 5e-5, 'base_rotation': 1e-3,
                                     'length_change': 1e-2}[name]

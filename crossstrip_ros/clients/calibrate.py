@@ -1,19 +1,23 @@
 """
 ``ros2 run crossstrip_ros calibrate``: calibrate the model on the running robot.
 
-Drives a grid of joint configurations through the running driver (``joint_command``), reaches
-each with the hysteresis dither a tip goal uses, averages ``tip_measured`` over ``--samples``
-frames, writes every pose to the measurement CSV as it is measured (s = L: a tip-only
-tracker), then fits the model as ``model_report --calibrate`` does and writes the parameter
-YAML that the kinematics and trajectory nodes load. A run that stops (a move that fails, a
-tracker that stops or sends only unusable frames) says why, keeps the CSV and exits 1.
+Reaches a grid of joint configurations (plus ``--random`` more) the way goals are executed: as
+tip goals of the trajectory node (``--via goals``, the default: its path, dither and settling;
+the pose's joints are the measured ones), or by joint commands to the driver with the same
+dither (``--via joints``). At each it averages ``tip_measured`` over ``--samples`` frames and
+writes the pose to the measurement CSV as it is measured (s = L: a tip-only tracker). Then it
+fits the model as ``model_report --calibrate`` does (the parameter set chosen by the error on
+poses held out of the fit) and writes the parameter YAML that the kinematics and trajectory
+nodes load. A run that stops (a goal or move that fails, a tracker that stops or sends only
+unusable frames) says why, keeps the CSV and exits 1.
 """
 
 import argparse
 import sys
 
-from crossstrip_ros.clients.grid import parse_grid
+from crossstrip_ros.clients.grid import dithered_from_below, parse_grid, random_configurations
 from crossstrip_ros.clients.ros import client_node, split_ros_args
+from crossstrip_ros.measured.cli import add_folds_option
 
 NODE_NAME = 'crossstrip_calibrate'
 
@@ -24,20 +28,36 @@ def build_parser():
     parser = argparse.ArgumentParser(
         prog='calibrate',
         description='Calibrate the model on the running robot (the testbed or the real one): '
-                    'drive a grid of joint configurations on joint_command (driver '
-                    'crossstrip_driver ready, per driver_state), reach each with the '
-                    'hysteresis dither, average tip_measured (geometry_msgs/PointStamped in '
+                    'reach a grid of joint configurations (and --random more) as tip goals of '
+                    'crossstrip_trajectory (in open loop: its closed_loop false) or by '
+                    'joint_command with the same dither (driver crossstrip_driver ready, per '
+                    'driver_state), average tip_measured (geometry_msgs/PointStamped in '
                     'crossstrip_base), write the measurement CSV pose by pose, fit '
                     'sheath_inner_diameter, length_change, q1_offset, q2_offset and '
-                    'base_rotation, and write them as a ros__parameters YAML for the '
-                    'kinematics and trajectory nodes. Exit 0 when done, 1 when the run '
+                    'base_rotation (and friction_bias, contact_loss where poses held out of '
+                    'the fit say they help), and write them as a ros__parameters YAML for '
+                    'the kinematics and trajectory nodes. Exit 0 when done, 1 when the run '
                     'stopped (the CSV keeps what was measured), 2 for bad arguments. ROS '
                     'arguments follow --ros-args (e.g. -r __ns:=/robot).',
-        epilog='Topics: publishes joint_command (sensor_msgs/JointState); subscribes '
+        epilog='Topics: publishes tip_goal (geometry_msgs/PointStamped; --via goals) or '
+               'joint_command (sensor_msgs/JointState; --via joints); subscribes goal_status, '
                'joint_states, tip_measured, driver_state.')
     parser.add_argument('--grid', default='paper',
                         help="'paper' (the paper's 35 configurations, default) or N1xN2 (N1 "
                              'values of q1 times N2 of q2 across the joint limits)')
+    parser.add_argument('--random', type=int, default=0,
+                        help='random configurations inside the limits after the grid (default 0)')
+    parser.add_argument('--seed', type=int, default=0,
+                        help='seed of the random configurations (default 0)')
+    parser.add_argument('--via', choices=('goals', 'joints'), default='goals',
+                        help='reach each configuration as a tip goal of the trajectory node '
+                             '(default) or by joint commands to the driver')
+    add_folds_option(parser)
+    parser.add_argument('--dither-amplitude', type=float, default=0.001,
+                        help='the dither amplitude goals are executed with (m; default 0.001, '
+                             "the trajectory node's): configurations with q1 below the lower "
+                             'limit plus it are left out, since the dither cannot end them '
+                             'pushing q1 in')
     parser.add_argument('--samples', type=int, default=30,
                         help='tip_measured frames averaged per pose (default 30)')
     parser.add_argument('--out', default='calibration.csv',
@@ -71,16 +91,34 @@ def main(argv=None):
 
     try:
         poses = parse_grid(args.grid, tuple(args.q1_limits), tuple(args.q2_limits))
+        if args.random < 0:
+            raise ValueError(f'--random must be >= 0, got {args.random}')
+        poses += random_configurations(args.random, tuple(args.q1_limits),
+                                       tuple(args.q2_limits), args.seed)
+        if not args.dither_amplitude >= 0.0:
+            raise ValueError(f'--dither-amplitude must be >= 0, got {args.dither_amplitude}')
+        kept = dithered_from_below(poses, tuple(args.q1_limits), args.dither_amplitude)
+        left_out = len(poses) - len(kept)
+        poses = kept
+        if not poses:
+            raise ValueError('no configuration lies a dither amplitude above the q1 limit')
         model = CrossStripModel(args.length, args.sheath_inner_diameter)
         if args.samples < 1:
             raise ValueError(f'--samples must be >= 1, got {args.samples}')
+        if args.folds < 0:
+            raise ValueError(f'--folds must be >= 0, got {args.folds}')
         if not args.timeout > 0.0:
             raise ValueError(f'--timeout must be > 0, got {args.timeout}')
     except ValueError as error:
         parser.exit(2, f'calibrate: error: {error}\n')
-    from crossstrip_ros.clients.grid import measure_poses
+    from crossstrip_ros.clients.goal_client import GoalClient
+    from crossstrip_ros.clients.grid import measure_goal_poses, measure_poses
     from crossstrip_ros.clients.joints import JointClient
     from crossstrip_ros.measured.recording import measure_and_report
+
+    def skipped(q1, q2, reason):
+        print(f'  skipped q1 = {q1 * 1e3:+7.3f} mm, q2 = {q2 * 1e3:6.3f} mm: {reason}',
+              flush=True)
 
     def progress(number, pose):
         x, z = (float(v) for v in model.tip(pose.q1, pose.q2))
@@ -92,8 +130,13 @@ def main(argv=None):
     try:
         with client_node(NODE_NAME, ros_args) as node:
             client = JointClient(node)
-            print(f'calibrate: {len(poses)} configurations ({args.grid}), {args.samples} '
-                  f'tip_measured frames each; waiting for the driver ...', flush=True)
+            goals = GoalClient(node) if args.via == 'goals' else None
+            random = f' + {args.random} random' if args.random else ''
+            print(f'calibrate: {len(poses)} configurations ({args.grid}{random}; {left_out} '
+                  f'with q1 under {(args.q1_limits[0] + args.dither_amplitude) * 1e3:g} mm '
+                  f'left out: the dither cannot end them pushing q1 in), reached by '
+                  f'{args.via}, {args.samples} tip_measured frames each; waiting for the '
+                  'driver ...', flush=True)
             try:
                 # A late-joining subscriber may get the driver's latched state only at the
                 # writer's next DDS heartbeat (seconds): wait for it at least that long.
@@ -101,12 +144,16 @@ def main(argv=None):
             except RuntimeError as error:
                 print(f'calibrate: {error}', file=sys.stderr)
                 return 1
-            run = measure_poses(client, poses, args.samples, (0.001, 5),
-                                q1_limits=tuple(args.q1_limits), timeout=args.timeout)
+            if goals is not None:
+                run = measure_goal_poses(client, goals, poses, model, args.samples,
+                                         args.timeout, on_skip=skipped)
+            else:
+                run = measure_poses(client, poses, args.samples, (args.dither_amplitude, 5),
+                                    q1_limits=tuple(args.q1_limits), timeout=args.timeout)
             return measure_and_report(run, args.out, model, args.figures, 'calibrate',
-                                      progress, f'calibrate: grid {args.grid}, '
-                                      f'{args.samples} tip_measured frames per pose',
-                                      yaml_path=args.yaml)
+                                      progress, f'calibrate: grid {args.grid}{random}, by '
+                                      f'{args.via}, {args.samples} tip_measured frames per '
+                                      'pose', yaml_path=args.yaml, folds=args.folds)
     except KeyboardInterrupt:
         print(f'calibrate: interrupted; the poses measured so far are in {args.out}',
               file=sys.stderr)

@@ -1,10 +1,12 @@
 """
 Grids of joint configurations, and measuring the tip at each (the calibration's procedure).
 
-A pose is reached as a tip goal reaches it (move, hysteresis dither, set point; optionally
-approached from one side first) and its tip is the mean of ``samples`` tracker frames. The
-rows then go to the measurement CSV of ``model_report`` (``q1, q2, s, x, y, z``; s = L for
-the tip of a tip-only tracker).
+A pose is reached either as a tip goal through the trajectory node (:func:`measure_goal_poses`:
+its path, dither and settling, exactly as the goals the calibration is for are executed), or
+by joint commands that do the same steps (:func:`measure_poses`: move, hysteresis dither, set
+point; optionally approached from one side first). Its tip is the mean of ``samples`` tracker
+frames. The rows then go to the measurement CSV of ``model_report`` (``q1, q2, s, x, y, z``;
+s = L for the tip of a tip-only tracker).
 """
 
 from dataclasses import dataclass, field
@@ -44,6 +46,29 @@ def parse_grid(text, q1_limits=(-0.004, 0.004), q2_limits=(0.020, 0.050)):
     return configurations(values(q1_limits, count1), values(q2_limits, count2))
 
 
+def random_configurations(count, q1_limits=(-0.004, 0.004), q2_limits=(0.020, 0.050), seed=0,
+                          margin=0.05):
+    """Return ``count`` (q1, q2) drawn uniformly inside the limits, ``margin`` of each in."""
+    rng = np.random.default_rng(seed)
+    inside = [(low + margin * (high - low), high - margin * (high - low))
+              for low, high in (q1_limits, q2_limits)]
+    return [(float(rng.uniform(*inside[0])), float(rng.uniform(*inside[1])))
+            for _ in range(int(count))]
+
+
+def dithered_from_below(poses, q1_limits=(-0.004, 0.004), amplitude=0.001):
+    """
+    Return the configurations the dither ends pushing q1 in by its whole ``amplitude``.
+
+    The dither ends every goal with the move q1 - A -> q1, which leaves the friction at the
+    disc on the same side after every goal: the bias a calibration fits. Below q1_low + A the
+    excursion is clipped at the limit, the last move is short or downward, and the strip ends
+    on the other side of the friction: such poses would teach the fit a bias the goals in the
+    rest of the workspace do not have.
+    """
+    return [(q1, q2) for q1, q2 in poses if q1 >= q1_limits[0] + amplitude - 1e-12]
+
+
 @dataclass
 class Pose:
     """One measured pose: commanded joints, measured joints, tracked tip (m), time (s)."""
@@ -79,3 +104,46 @@ def measure_poses(client, poses, samples=30, dither=(0.001, 5), approach=None,
         joints = client.joints
         tip, spread = client.measure(samples, timeout)
         yield Pose(q1, q2, tuple(joints[:2]), tip, spread, time.monotonic() - start)
+
+
+class SkippedPose(Exception):
+    """A configuration whose goal the trajectory node rejected as unreachable (not an error)."""
+
+
+def measure_goal_poses(joint_client, goal_client, poses, model, samples=30, timeout=30.0,
+                       on_skip=None):
+    """
+    Reach each (q1, q2) as a tip goal of the trajectory node; yield a Pose for each.
+
+    The goal is ``model``'s tip of the configuration; the trajectory node solves it with its
+    own model, so the pose's joints are the measured ones after the goal (what the fit
+    needs). A goal rejected as outside the workspace is skipped (``on_skip(q1, q2, reason)``);
+    any other end raises RuntimeError, as does a trajectory node in closed loop (its
+    corrections would end the goals differently from the open loop being calibrated).
+    """
+    from crossstrip_ros.clients.goal_client import status_values
+
+    for q1, q2 in poses:
+        start = time.monotonic()
+        x, z = (float(v) for v in model.tip(q1, q2))
+        goal_id = goal_client.send(x, z)
+        end = goal_client.wait(goal_id, timeout)
+        if end is None:
+            raise RuntimeError(f'the goal for q1 {q1 * 1e3:.3f} mm, q2 {q2 * 1e3:.3f} mm had '
+                               f'no outcome within {timeout:g} s: is crossstrip_trajectory '
+                               'running?')
+        values = status_values(end)
+        if 'iterations' in values:
+            raise RuntimeError('the trajectory node runs in closed loop: calibrate measures '
+                               'the open loop (set its closed_loop false for the run)')
+        if end.message == 'rejected' and 'outside the workspace' in values.get('reason', ''):
+            if on_skip is not None:
+                on_skip(q1, q2, values['reason'])
+            continue
+        if end.message != 'succeeded':
+            raise RuntimeError(f'the goal for q1 {q1 * 1e3:.3f} mm, q2 {q2 * 1e3:.3f} mm '
+                               f"{end.message}: {values.get('reason', '')}")
+        joints = joint_client.joints
+        tip, spread = joint_client.measure(samples, timeout)
+        yield Pose(float(joints[0]), float(joints[1]), tuple(joints[:2]), tip, spread,
+                   time.monotonic() - start)

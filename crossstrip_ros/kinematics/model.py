@@ -2,6 +2,8 @@
 
 from crossstrip_ros.kinematics import arcs
 from crossstrip_ros.kinematics import inverse as _inverse
+from crossstrip_ros.kinematics import sections
+from crossstrip_ros.kinematics.refine import near, refine
 from crossstrip_ros.validation import finite, finite_array, limits, positive
 import numpy as np
 
@@ -31,23 +33,51 @@ class CrossStripModel:
     base_rotation : float
         Calibration: the robot leaves its base turned by this angle (rad) from +z toward +x,
         in the bending plane; every position and heading turns with it. 0 by default.
+    friction_bias : float
+        Calibration: section 2's share of the inserted strip lags eq. 2's by this much (m),
+        the same after every dithered goal; section 1 takes it (see
+        :mod:`~crossstrip_ros.kinematics.sections`). 0 by default.
+    contact_loss, contact_length : float
+        Calibration: each section's curvature falls by the fraction contact_loss at the
+        crossover disc, recovering over contact_length (m). 0 and 4 mm by default.
+
+    With friction_bias and contact_loss 0 (the defaults) the sections are the paper's equal
+    arcs, in closed form; otherwise positions are integrated and the inverse kinematics
+    refines the closed-form solutions (:mod:`~crossstrip_ros.kinematics.refine`).
 
     """
 
     def __init__(self, length=0.078, sheath_inner_diameter=0.004, length_change=0.0,
-                 q1_offset=0.0, q2_offset=0.0, base_rotation=0.0):
+                 q1_offset=0.0, q2_offset=0.0, base_rotation=0.0, friction_bias=0.0,
+                 contact_loss=0.0, contact_length=0.004):
         self.length = positive('length', length)
         self.sheath_inner_diameter = positive('sheath_inner_diameter', sheath_inner_diameter)
         self.length_change = finite('length_change', length_change)
         self.q1_offset = finite('q1_offset', q1_offset)
         self.q2_offset = finite('q2_offset', q2_offset)
         self.base_rotation = finite('base_rotation', base_rotation)
+        self.friction_bias = finite('friction_bias', friction_bias)
+        self.contact_loss = finite('contact_loss', contact_loss)
+        if not 0.0 <= self.contact_loss < 1.0:
+            raise ValueError(f'contact_loss must lie in [0, 1), got {contact_loss!r}')
+        self.contact_length = positive('contact_length', contact_length)
+        if self.contact_length < sections.MIN_CONTACT_LENGTH:
+            raise ValueError(f'contact_length must be at least {sections.MIN_CONTACT_LENGTH} m,'
+                             f' got {contact_length!r}')
         self._turn = np.exp(1j * self.base_rotation)      # P = z + i x turns by e^{i angle}
+        self.refined = bool(self.friction_bias or self.contact_loss)
+        # The paper's arcs with the same length, offsets and base: the closed-form start of
+        # the refined inverse kinematics.
+        self.arcs = CrossStripModel(length, sheath_inner_diameter, length_change, q1_offset,
+                                    q2_offset, base_rotation) if self.refined else self
 
     def __repr__(self):
         extra = ''.join(f', {name}={getattr(self, name)!r}'
-                        for name in ('length_change', 'q1_offset', 'q2_offset', 'base_rotation')
+                        for name in ('length_change', 'q1_offset', 'q2_offset', 'base_rotation',
+                                     'friction_bias', 'contact_loss')
                         if getattr(self, name))
+        if self.contact_loss:
+            extra += f', contact_length={self.contact_length!r}'
         return (f'CrossStripModel(length={self.length!r}, '
                 f'sheath_inner_diameter={self.sheath_inner_diameter!r}{extra})')
 
@@ -80,7 +110,26 @@ class CrossStripModel:
         if np.any((q2 < 0.0) | (q2 > length)):
             raise ValueError(f'q2 - q2_offset must lie in [0, length] m, got {q2!r}')
         kappa = 2.0 * (q1 - self.q1_offset) / (self.sheath_inner_diameter * length)
+        if self.friction_bias and np.any((q2 <= 0.0) | (q2 >= length)):
+            raise ValueError(f'q2 - q2_offset must lie in (0, length) m with a friction_bias, '
+                             f'got {q2!r}')
         return kappa, q2, length
+
+    def _refined_tip(self, q1, q2):
+        """Return the refined tip (..., 2) without checking the joints (the IK's hot path)."""
+        q = np.asarray(q1, dtype=float) - self.q1_offset
+        position = sections.tip_complex(
+            q, np.asarray(q2, dtype=float) - self.q2_offset, self.length + self.length_change * q,
+            self.sheath_inner_diameter, self.friction_bias, self.contact_loss,
+            self.contact_length) * self._turn
+        return np.stack((position.imag, position.real), axis=-1)
+
+    def _sections(self, q1, q2):
+        """Return the arguments of the refined sections' functions after checking the joints."""
+        _, crossover, length = self._joints(q1, q2)
+        return (finite_array('q1', q1) - self.q1_offset, crossover, length,
+                self.sheath_inner_diameter, self.friction_bias, self.contact_loss,
+                self.contact_length)
 
     # -- forward kinematics --------------------------------------------------------------------
 
@@ -99,18 +148,29 @@ class CrossStripModel:
             (x, z) of the tip in metres.
 
         """
-        kappa, q2, length = self._joints(q1, q2)
-        position = arcs.tip_complex(kappa, q2, length) * self._turn
+        if self.refined:
+            position = sections.tip_complex(*self._sections(q1, q2)) * self._turn
+        else:
+            kappa, q2, length = self._joints(q1, q2)
+            position = arcs.tip_complex(kappa, q2, length) * self._turn
         return np.stack((position.imag, position.real), axis=-1)
 
     def tip_heading(self, q1, q2):
         """Return the tip tangent angle kappa (2 q2 - L) + base_rotation, from +z to +x (rad)."""
+        if self.refined:
+            q, crossover, length, diameter, bias, loss, reach = self._sections(q1, q2)
+            kappa_1, kappa_2 = sections.curvatures(q, crossover, length, diameter, bias)
+            return sections.angle(length, crossover, kappa_1, kappa_2, loss, reach) + \
+                self.base_rotation
         kappa, q2, length = self._joints(q1, q2)
         return arcs.tip_heading(kappa, q2, length) + self.base_rotation
 
     def tip_jacobian(self, q1, q2):
         """
-        Return the analytic Jacobian of the tip with respect to the joints.
+        Return the Jacobian of the tip with respect to the joints.
+
+        Analytic for the paper's arcs; with refined sections, by central differences of
+        :meth:`tip` (1e-9 relative).
 
         Returns
         -------
@@ -118,6 +178,9 @@ class CrossStripModel:
             ``J[..., i, j] = d tip_i / d q_j`` with tip = (x, z) and q = (q1, q2).
 
         """
+        if self.refined:
+            self._joints(q1, q2)
+            return sections.central_differences(self._refined_tip, q1, q2)
         kappa, q2, length = self._joints(q1, q2)
         d_kappa, d_q2 = arcs.tip_partials(kappa, q2, length)
         epsilon = self.length_change
@@ -158,13 +221,17 @@ class CrossStripModel:
             (x, z, phi) at each s in [0, L].
 
         """
-        kappa, q2, length = self._joints(q1, q2)
-        if kappa.ndim or q2.ndim:
+        kappa, crossover, length = self._joints(q1, q2)
+        if kappa.ndim or crossover.ndim:
             raise ValueError('backbone takes one configuration: q1 and q2 must be scalars')
         s = finite_array('s', s)
         if np.any((s < 0.0) | (s > length * (1.0 + 1e-12))):
             raise ValueError(f's must lie in [0, length={float(length)}] m')
-        position, phi = arcs.backbone_complex(float(kappa), float(q2), np.atleast_1d(s))
+        if self.refined:
+            position, phi = sections.backbone_complex(np.atleast_1d(s), *self._sections(q1, q2))
+        else:
+            position, phi = arcs.backbone_complex(float(kappa), float(crossover),
+                                                  np.atleast_1d(s))
         position = position * self._turn
         return np.stack((position.imag, position.real, phi + self.base_rotation), axis=-1)
 
@@ -214,8 +281,27 @@ class CrossStripModel:
             raise ValueError(f'current must be (q1, q2), got {current!r}')
         current = (finite('current q1', current[0]),
                    finite('current q2', current[1]))
-        return _inverse.solve(
-            goal=(x, z), length=self.length, diameter=self.sheath_inner_diameter,
+        model = self.arcs
+        solution = _inverse.solve(
+            goal=(x, z), length=model.length, diameter=model.sheath_inner_diameter,
             q1_limits=q1_limits, q2_limits=q2_limits, current=current,
-            length_change=self.length_change, q1_offset=self.q1_offset,
-            q2_offset=self.q2_offset, base_rotation=self.base_rotation)
+            length_change=model.length_change, q1_offset=model.q1_offset,
+            q2_offset=model.q2_offset, base_rotation=model.base_rotation)
+        if not self.refined:
+            return solution
+        return refine(self, solution, (x, z), q1_limits, q2_limits, current)
+
+    def follow(self, x, z, q1_limits, q2_limits, previous):
+        """
+        Return the IK solution next to ``previous`` (q1, q2): a path's next point.
+
+        The same as :meth:`inverse` with ``current=previous`` for the paper's arcs; with
+        refined sections, Newton's method from ``previous`` when it reaches the point (the
+        full search otherwise), which keeps following a path fast.
+        """
+        if self.refined:
+            solution = near(self, (finite('x', x), finite('z', z)), previous, q1_limits,
+                            q2_limits)
+            if solution is not None:
+                return solution
+        return self.inverse(x, z, q1_limits, q2_limits, current=previous)

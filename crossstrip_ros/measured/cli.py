@@ -8,7 +8,8 @@ import argparse
 import sys
 
 from crossstrip_ros.kinematics import CrossStripModel
-from crossstrip_ros.measured.calibration import calibrate, format_calibration, write_yaml
+from crossstrip_ros.measured.calibration import calibrate, format_calibration, \
+    format_selection, select, write_yaml
 from crossstrip_ros.measured.data import load_csv, MeasurementError
 from crossstrip_ros.measured.report import evaluate, format_report, summarize
 
@@ -21,7 +22,9 @@ def report_parser():
                     '(mm and % of L), mean tip error and largest out-of-plane distance per q2 '
                     "(the paper's Figs. 7-9, as PNGs when matplotlib is installed); with "
                     '--calibrate, fit d, the q1 and q2 offsets, the base rotation and the '
-                    'length change, and write a parameter YAML the nodes load.')
+                    "length change (and the friction's bias and the curvature lost at the "
+                    'disc where poses held out of the fit say they help), and write a '
+                    'parameter YAML the nodes load.')
     parser.add_argument('data', help='measurement CSV')
     parser.add_argument('--length', type=float, default=0.078, help='L in metres (0.078)')
     parser.add_argument('--sheath-inner-diameter', type=float, default=0.004,
@@ -29,6 +32,7 @@ def report_parser():
     parser.add_argument('--calibrate', action='store_true', help='fit the model parameters')
     parser.add_argument('--yaml', default='calibration.yaml',
                         help='where --calibrate writes the parameters (calibration.yaml)')
+    add_folds_option(parser)
     parser.add_argument('--figures', default='model_report',
                         help="directory for the PNGs ('' for none; default model_report)")
     return parser
@@ -49,7 +53,7 @@ def report_main(argv=None):
     figure_sets = [(model, errors, summary, 'report')]
     if args.calibrate:
         try:
-            fitted_set = calibrate_and_report(data, model, args.yaml)
+            fitted_set = calibrate_and_report(data, model, args.yaml, args.folds)
         except ImportError as error:
             print(f'model_report: error: {error}', file=sys.stderr)
             return 2
@@ -58,14 +62,34 @@ def report_main(argv=None):
     return 0
 
 
-def calibrate_and_report(data, model, yaml_path):
+def add_folds_option(parser):
+    """Add --folds: how the parameter set is chosen by held-out error."""
+    parser.add_argument('--folds', type=int, default=5,
+                        help='k of the k-fold held-out errors that choose the parameter set '
+                             "(default 5; 0 fits the paper's five without choosing; needs at "
+                             'least 2k poses)')
+
+
+def calibrate_and_report(data, model, yaml_path, folds=5):
     """
     Fit the model to the data, print the fit and the calibrated error, write the YAML.
 
-    Returns the calibrated figure set (model, errors, summary, 'calibrated').
+    With ``folds`` and enough poses (2 ``folds``), the parameter set is the one whose fits
+    predict held-out poses best (:func:`~crossstrip_ros.measured.calibration.select`), and
+    the held-out errors are printed; otherwise the paper's five are fitted. Returns the
+    calibrated figure set (model, errors, summary, 'calibrated').
     """
-    result = calibrate(data, model.length, model.sheath_inner_diameter)
-    print(format_calibration(result))
+    if folds and len(data.poses()) >= 2 * folds:
+        selection = select(data, folds=folds, length=model.length,
+                           sheath_inner_diameter=model.sheath_inner_diameter)
+        result = selection.calibration
+        print(format_selection(selection))
+    else:
+        if folds:
+            print(f'{len(data.poses())} poses: too few for {folds}-fold held-out errors; '
+                  "fitting the paper's five without them")
+        result = calibrate(data, model.length, model.sheath_inner_diameter)
+        print(format_calibration(result))
     fitted = result.model()
     errors = evaluate(fitted, data)
     summary = summarize(errors, model.length)

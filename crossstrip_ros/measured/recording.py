@@ -35,7 +35,8 @@ def record(poses, writer, length, on_pose=None):
     return recorded, None
 
 
-def measure_and_report(run, out, model, figures, prog, on_pose, comment, yaml_path=None):
+def measure_and_report(run, out, model, figures, prog, on_pose, comment, yaml_path=None,
+                       folds=5):
     """
     Record the poses of ``run`` to the CSV ``out``, then report them as the paper does.
 
@@ -60,6 +61,6 @@ def measure_and_report(run, out, model, figures, prog, on_pose, comment, yaml_pa
     print(format_report(errors, summary, model.length, "Model error (the paper's model)"))
     figure_sets = [(model, errors, summary, 'report')]
     if yaml_path and error is None:
-        figure_sets.append(calibrate_and_report(data, model, yaml_path))
+        figure_sets.append(calibrate_and_report(data, model, yaml_path, folds))
     write_figures(data, figure_sets, figures)
     return 0 if error is None else 1

@@ -88,6 +88,13 @@ ROBOT_PARAMETERS = (
     ParameterSpec('q2_offset', 0.0, 'calibration: the model uses q2 - q2_offset (m)', -0.1, 0.1),
     ParameterSpec('base_rotation', 0.0, 'calibration: the base turned by this angle in the '
                   'bending plane, from +z toward +x (rad)', -0.5, 0.5),
+    ParameterSpec('friction_bias', 0.0, "calibration: section 2's share of the inserted strip "
+                  "lags eq. 2's by this much after a dithered goal (m; 0: the paper's equal "
+                  'curvatures)', -0.001, 0.001),
+    ParameterSpec('contact_loss', 0.0, "calibration: the fraction of each section's curvature "
+                  "lost at the crossover disc (0: the paper's arcs)", 0.0, 0.95),
+    ParameterSpec('contact_length', 0.004, 'calibration: the arc length over which the '
+                  'curvature lost at the disc recovers (m)', 0.001, 0.1),
 )
 
 
@@ -95,4 +102,5 @@ def model_from(values):
     """Return the CrossStripModel of the ROBOT_PARAMETERS values."""
     return CrossStripModel(values['length'], values['sheath_inner_diameter'],
                            values['length_change'], values['q1_offset'], values['q2_offset'],
-                           values['base_rotation'])
+                           values['base_rotation'], values['friction_bias'],
+                           values['contact_loss'], values['contact_length'])

@@ -19,7 +19,10 @@ them, each as small and as simple as the mechanism suggests:
   lag adds to section 2's share (the q1 dither does not wipe it).
 - **length change with q1**: inserting one strip lengthens the centreline, L + epsilon q1.
 - **sections that are not circular arcs**: near the crossover disc the strips leave the sheath
-  wall, and the curvature drops there (by ``contact_loss``, recovering over ``contact_length``).
+  wall, and the curvature drops there (by ``contact_loss``, recovering over ``contact_length``,
+  exponentially or, ``contact_shape: gaussian``, as a bell); and strips whose stiffness varies
+  along their length bend more at one end (``stiffness_taper``: the curvature times
+  1 + taper (s / L - 1/2)).
 - **an effective strip offset** other than the sheath's inner diameter (the strips' own width).
 - **a small base misalignment**: turned in the bending plane and tilted out of it.
 - **out-of-plane motion growing toward small q2**: the strips' small torque about the robot's
@@ -39,6 +42,7 @@ from crossstrip_ros.validation import finite, positive
 import numpy as np
 
 _SAMPLES = 241          # backbone integration points (about 0.3 mm apart)
+CONTACT_SHAPES = ('exponential', 'gaussian')
 
 
 @dataclass(frozen=True)
@@ -60,10 +64,17 @@ class PlantParameters:
     base_tilt: float = 0.002               # rad, out of the plane (+z toward +y)
     out_of_plane: float = 0.06             # out-of-plane per in-plane curvature at q2 = 20 mm
     out_of_plane_decay: float = 0.011      # m of q2 over which it falls by e
+    contact_shape: str = 'exponential'     # how the lost curvature recovers: or 'gaussian'
+    stiffness_taper: float = 0.0           # curvature times 1 + taper (s / L - 1/2)
 
     def __post_init__(self):
+        if self.contact_shape not in CONTACT_SHAPES:
+            raise ValueError('contact_shape must be ' + ' or '.join(
+                repr(shape) for shape in CONTACT_SHAPES) + f', got {self.contact_shape!r}')
         for item in fields(self):
             value = getattr(self, item.name)
+            if item.name == 'contact_shape':
+                continue
             if isinstance(value, tuple):
                 for element in value:
                     finite(item.name, element)
@@ -164,7 +175,10 @@ class PhysicalRobot:
         proximal = np.arange(len(s)) < proximal_count
         kappa = np.where(proximal, 2.0 * delta1 / (p.strip_offset * crossover),
                          -2.0 * delta2 / (p.strip_offset * (length - crossover)))
-        kappa *= 1.0 - p.contact_loss * np.exp(-np.abs(s - crossover) / p.contact_length)
+        distance = np.abs(s - crossover) / p.contact_length
+        kappa *= 1.0 - p.contact_loss * (np.exp(-distance) if p.contact_shape == 'exponential'
+                                         else np.exp(-distance * distance))
+        kappa *= 1.0 + p.stiffness_taper * (s / length - 0.5)
         twist = p.out_of_plane * math.exp(-(self.q2 - 0.020) / p.out_of_plane_decay)
         ds = np.diff(s)
         phi = p.base_rotation + np.concatenate(

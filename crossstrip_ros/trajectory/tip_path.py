@@ -107,7 +107,7 @@ def _follow(model, joints, tip_start, tip_goal, low, high, length, q1_limits, q2
     to SMALLEST_STEP is a change of branch: the one followed ended at a joint limit.
     """
     x, z = tip_start + high * (tip_goal - tip_start)
-    solution = model.inverse(x, z, q1_limits, q2_limits, current=tuple(joints[-1]))
+    solution = model.follow(x, z, q1_limits, q2_limits, tuple(joints[-1]))
     if not solution.reachable:
         return (f'the straight line leaves the workspace within the joint limits at '
                 f'(x={x:.6g}, z={z:.6g}) m, {high * length * 1e3:.1f} mm from the start')

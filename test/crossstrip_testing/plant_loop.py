@@ -20,8 +20,8 @@ class PlantLoop:
     """The executor, a plant moved along straight joint paths, and a noisy 60 Hz tracker."""
 
     def __init__(self, settings=Settings(closed_loop=True), plant=PlantParameters(),
-                 noise=0.00025, seed=1):
-        self.executor = GoalExecutor(MODEL, settings)
+                 noise=0.00025, seed=1, model=MODEL):
+        self.executor = GoalExecutor(model, settings)
         self.robot = PhysicalRobot(plant, 0.0, 0.035)
         self.rng = np.random.default_rng(seed)
         self.sigma = noise / np.sqrt(3.0)
@@ -51,10 +51,11 @@ class PlantLoop:
                               start[1] + (target[1] - start[1]) * t)
         self.now += 0.1
         if self.streaming:           # a tracker streams while the robot moves, too
-            self._take(self.executor.on_tip_measured(*self._frame(), self.now, self.now))
+            self._take(self.executor.on_tip_measured(*self.frame(), self.now, self.now))
         return target
 
-    def _frame(self):
+    def frame(self):
+        """Return one tracker frame of the tip (x, y, z), with its noise (m)."""
         tip = self.robot.tip() + self.rng.normal(0.0, self.sigma, 3)
         if self.outlier_at is not None and abs(self.now - self.outlier_at) < FRAME:
             tip = tip + (0.01, 0.0, 0.0)
@@ -79,7 +80,7 @@ class PlantLoop:
             self._take(self.executor.on_joint_state(self.robot.q1, self.robot.q2, 0.0, 0.0,
                                                     self.now))
             if frames:
-                set_point = self._take(self.executor.on_tip_measured(*self._frame(), self.now,
+                set_point = self._take(self.executor.on_tip_measured(*self.frame(), self.now,
                                                                      self.now))
             set_point = set_point or self._take(self.executor.tick(self.now))
         raise AssertionError('the goal did not end')
@@ -89,12 +90,12 @@ class PlantLoop:
         return float(np.hypot(tip[0] - x, tip[2] - z))
 
 
-def reachable_goals(count, plant=PlantParameters(), seed=3):
+def reachable_goals(count, plant=PlantParameters(), seed=3, model=MODEL):
     """Return goals both the plant and the model reach: plant tips at random joints."""
     rng = np.random.default_rng(seed)
     goals = []
     while len(goals) < count:
         tip = PhysicalRobot(plant, rng.uniform(-0.0035, 0.0035), rng.uniform(0.022, 0.048)).tip()
-        if MODEL.inverse(tip[0], tip[2]).reachable:
+        if model.inverse(tip[0], tip[2]).reachable:
             goals.append((float(tip[0]), float(tip[2])))
     return goals
