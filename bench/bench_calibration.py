@@ -31,6 +31,11 @@ def label(fit):
     return "paper's five" + (' + ' + ' + '.join(extra) if extra else '')
 
 
+# Per call, refined: a tip goal solves one IK, a servo command one Jacobian, a straight move
+# one Newton step per 0.2 mm sample.
+TARGETS = {'tip': 1e-3, 'tip_jacobian': 2e-3, 'inverse (per goal)': 20e-3}
+
+
 def model_cost():
     """Yield (what, closed form s, refined s) per call."""
     closed = CrossStripModel(0.078, 0.0046, 0.35, 0.0002, -0.0008, 0.04)
@@ -40,8 +45,9 @@ def model_cost():
     for what, call, number in (
             ('tip', lambda m: m.tip(0.002, 0.03), 2000),
             ('tip_jacobian', lambda m: m.tip_jacobian(0.002, 0.03), 2000),
-            ('inverse (40 goals)', lambda m: [m.inverse(*g) for g in goals], 3)):
-        yield what, *(timeit.timeit(lambda: call(m), number=number) / number
+            ('inverse (per goal)', lambda m: [m.inverse(*g) for g in goals], 3)):
+        per = len(goals) if what.startswith('inverse') else 1
+        yield what, *(timeit.timeit(lambda: call(m), number=number) / number / per
                       for m in (closed, REFINED))
 
 
@@ -50,17 +56,18 @@ def main():
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     add_quick_option(parser)
     args = parser.parse_args()
-    cost = Table('call', "paper's arcs (closed form)", 'refined sections', 'ratio')
+    cost = Table('call', 'model', 'time', 'refined / closed form', 'target')
     for what, closed, refined in model_cost():
-        cost.add(what, f'{closed * 1e6:.0f} us', f'{refined * 1e6:.0f} us',
-                 f'{refined / closed:.1f}x')
+        cost.add(what, "paper's arcs (closed form)", f'{closed * 1e6:.0f} us', '1', '(baseline)')
+        cost.add(what, 'refined sections', f'{refined * 1e6:.0f} us', f'{refined / closed:.1f}x',
+                 f'<= {TARGETS[what] * 1e3:g} ms: {verdict(refined <= TARGETS[what])}')
     cost.show()
     print()
     plants = ['testbed'] if args.quick else sorted(PLANTS)
     table = Table('plant', 'nominal', "paper's five", 'chosen set', 'chosen: open loop',
                   'held-out (chosen)', 'chosen / nominal',
                   'target: within 1.0 mm and 0.4x nominal')
-    held = Table('plant', 'parameter set', 'held-out in-plane error (5-fold)')
+    held = Table('plant', 'parameter set', 'held-out in-plane error (5-fold)', 'target')
     worst = 0.0
     for name in plants:
         plant = PLANTS[name]
@@ -76,7 +83,7 @@ def main():
                   f'{dict(selection.held_out)[selection.fit] * 1e3:.2f} mm',
                   f'{after / nominal:.2f}', verdict(after <= 1e-3 and after <= 0.4 * nominal))
         for fit, error in selection.held_out:
-            held.add(name, label(fit), f'{error * 1e3:.3f} mm')
+            held.add(name, label(fit), f'{error * 1e3:.3f} mm', '(no target)')
         for warning in selection.calibration.warnings:
             print(f'  {name}: warning: {warning}')
     report(f'calibrated open loop: worst plant {worst * 1e3:.2f} mm', '1.0 mm', worst <= 1e-3)

@@ -34,7 +34,8 @@ EXPECTED = [
      r'accepted: .*\n(.*\n)*executing \(dithering, dither cycle 5\)\n(.*\n)*succeeded .*'
      r'measured_error'),
     ('send_goal 0.2 0.0', 1, r'rejected: unreachable'),
-    ('calibrate --out lab.csv --yaml lab.yaml', 0, r'calibrate: 35 configurations'),
+    ('calibrate --out lab.csv --yaml lab.yaml', 0,
+     r'calibrate: 28 configurations(.*\n)*.*<- chosen'),
     ('testbed --ros-args --params-file config/crossstrip.yaml --params-file lab.yaml '
      '-p closed_loop:=true', 'terminal 1', None),
     ('send_goal 0.015 0.076', 0, r'\(correcting, correction 1, dither cycle 5\)(.*\n)*succeeded'),
