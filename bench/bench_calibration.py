@@ -31,9 +31,10 @@ def label(fit):
     return "paper's five" + (' + ' + ' + '.join(extra) if extra else '')
 
 
-# Per call, refined: a tip goal solves one IK, a servo command one Jacobian, a straight move
-# one Newton step per 0.2 mm sample.
-TARGETS = {'tip': 1e-3, 'tip_jacobian': 2e-3, 'inverse (per goal)': 20e-3}
+# Per call, refined: a servo command at 100 Hz computes one Jacobian; a tip goal solves one
+# IK (a tenth of a 1 s move at most; a straight move's samples are Newton steps from the
+# previous one, not full solves).
+TARGETS = {'tip': 1e-3, 'tip_jacobian': 2e-3, 'inverse (per goal)': 100e-3}
 
 
 def model_cost():

@@ -129,8 +129,12 @@ def refine(model, arcs_solution, goal, q1_limits, q2_limits, current):
     lows[1] = max(lows[1], model.q2_offset + 1e-6 * span)
     starts = list(arcs_solution.solutions) or [(arcs_solution.q1, arcs_solution.q2)]
     # The current joints too: a solution next to them is the one wanted, found even where
-    # the tip map folds (near the straight robot) and no other start is near it.
-    starts += [tuple(np.clip(current, lows, highs))] + _grid_starts(model, goal, lows, highs)
+    # the tip map folds (near the straight robot) and no other start is near it. The grid's
+    # starts only where the arcs have fewer than two solutions (the most a goal has within
+    # the limits): a fold may hide the refined model's second.
+    starts.append(tuple(np.clip(current, lows, highs)))
+    if len(arcs_solution.solutions) < 2:
+        starts += _grid_starts(model, goal, lows, highs)
     found = []
     for start in starts:
         q, distance = _newton(model, start, goal, lows, highs)
