@@ -252,7 +252,11 @@ def test_a_paused_driver_keeps_its_goals_and_still_sees_a_real_fault(lab):
         goal = lab.goal(q1, q2)
         assert lab.until(lambda: 'executing' in lab.client.states(goal))
         for pause in range(2):
-            assert lab.until(lambda: lab.client.joint_states and abs(
+            # Moving, by joint states that came after the last pause: the backlog a paused
+            # driver sends at once would put the second pause right after the first, and the
+            # two would be one pause of 0.3 s and more.
+            mark = lab.client.joint_state_count
+            assert lab.until(lambda: lab.client.joint_state_count >= mark + 10 and abs(
                 lab.client.joint_states[-1].velocity[0]) + abs(
                 lab.client.joint_states[-1].velocity[1]) > 0.0, 10.0), f'pause {pause}: at rest'
             lab.driver.send_signal(signal.SIGSTOP)
