@@ -138,7 +138,10 @@ def segment_distance(points, start, goal):
 
 
 def dither_rows(poses, bounds, loops):
-    """Yield (bound, loop, sweep m, repeatability mean m, worst m, true error mean m)."""
+    """
+    Yield (bound, loop, sweep m, repeatability mean m, worst m, true error mean m, approaches
+    that ended on the other IK solution).
+    """
     approaches = (None, -0.002, 0.002)
     for loop in loops:
         for bound in bounds:
@@ -146,8 +149,8 @@ def dither_rows(poses, bounds, loops):
                        tracker_seed=5)
             plant = rig.testbed.tracker.link
             try:
-                tips = np.zeros((len(approaches), len(poses), 2))
-                sweeps, errors = [], []
+                tips = np.full((len(approaches), len(poses), 2), np.nan)
+                sweeps, errors, elsewhere = [], [], 0
                 for a, offset in enumerate(approaches):
                     for p, q in enumerate(poses):
                         if offset is not None:
@@ -167,13 +170,21 @@ def dither_rows(poses, bounds, loops):
                             model = np.array(MODEL.tip(joints[:, 0], joints[:, 1]))
                             sweeps.append(np.hypot(*(model - tip(q)).T).max())
                         true = plant.tip()
-                        tips[a, p] = true[0], true[2]
+                        ended = np.array(rig.client.joint_states[-1].position[:2])
+                        # Only approaches that ended at the pose's joints: from a lead goal the
+                        # IK may take the other solution of the same tip, whose true tip is
+                        # elsewhere (the plant is not the model) -- a branch, not friction.
+                        if np.abs(ended - q).max() <= 1e-4:
+                            tips[a, p] = true[0], true[2]
+                        else:
+                            elsewhere += 1
                         if end.message == 'succeeded':
                             errors.append(np.hypot(true[0] - tip(q)[0], true[2] - tip(q)[1]))
-                spread = np.max(np.linalg.norm(tips[:, None] - tips[None, :], axis=-1),
-                                axis=(0, 1))
-                yield (bound, loop, max(sweeps) if sweeps else float('nan'), spread.mean(),
-                       spread.max(), float(np.mean(errors)) if errors else float('nan'))
+                spread = np.nanmax(np.linalg.norm(tips[:, None] - tips[None, :], axis=-1),
+                                   axis=(0, 1))
+                yield (bound, loop, max(sweeps) if sweeps else float('nan'), np.nanmean(spread),
+                       np.nanmax(spread), float(np.mean(errors)) if errors else float('nan'),
+                       elsewhere)
             finally:
                 rig.close()
 
@@ -229,12 +240,13 @@ def main():
     bounds = (0.0, 0.001) if args.quick else BOUNDS
     loops = (False,) if args.quick else (False, True)
     table = Table('dither_max_sweep', 'loop', 'sweep (max)', 'repeatability: mean', 'worst',
-                  'true in-plane error (mean)', 'target: sweep within the bound')
-    for bound, loop, sweep, mean, worst, error in dither_rows(poses, bounds, loops):
+                  'true in-plane error (mean)', 'approaches on the other IK solution',
+                  'target: sweep within the bound')
+    for bound, loop, sweep, mean, worst, error, elsewhere in dither_rows(poses, bounds, loops):
         shown = verdict(sweep <= bound * 1.0001) if bound else '(baseline)'
         row = ('none' if not bound else f'{bound * 1e3:.0f} mm', 'closed' if loop else 'open',
                f'{sweep * 1e3:.2f} mm', f'{mean * 1e3:.2f} mm', f'{worst * 1e3:.2f} mm',
-               f'{error * 1e3:.2f} mm', shown)
+               f'{error * 1e3:.2f} mm', f'{elsewhere} of {3 * len(poses)}', shown)
         print('  row:', ' | '.join(str(v) for v in row), flush=True)   # kept if a later one fails
         table.add(*row)
     print()
