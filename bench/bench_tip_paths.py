@@ -139,8 +139,10 @@ def segment_distance(points, start, goal):
 
 def dither_rows(poses, bounds, loops):
     """
-    Yield (bound, loop, sweep m, repeatability mean m, worst m, true error mean m, approaches
-    that ended on the other IK solution).
+    Yield a row of the dither table per bound and loop.
+
+    (bound, loop, sweep m, repeatability mean m, worst m, true error mean m, approaches that
+    ended on the other IK solution).
     """
     approaches = (None, -0.002, 0.002)
     for loop in loops:
