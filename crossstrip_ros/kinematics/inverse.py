@@ -502,14 +502,23 @@ def solve(goal, length, diameter, q1_limits, q2_limits, current, length_change=0
             tip = _scaled_tip(k, u, stretch) * turn
             nearest = (float(tip.imag * length), float(tip.real * length))
             distance = math.hypot(goal[0] - nearest[0], goal[1] - nearest[1]) / length
-            reason = (f'goal (x={goal[0]:.6g}, z={goal[1]:.6g}) m is outside the workspace '
-                      f'within q1 {list(q1_limits)} m, q2 {list(q2_limits)} m; nearest reachable '
-                      f'tip (x={nearest[0]:.6g}, z={nearest[1]:.6g}) m is '
-                      f'{distance * length:.6g} m away')
-            q1, q2 = joints(k, u)
-            return IKSolution(q1=float(q1), q2=float(q2), reachable=False,
-                              tip_error=float(distance * length), nearest=nearest, reason=reason)
-    found = _distinct(found)
+            return unreachable(goal, joints(k, u), nearest, distance * length, q1_limits,
+                               q2_limits)
+    return nearest_first(found, current)
+
+
+def unreachable(goal, joints, nearest, distance, q1_limits, q2_limits):
+    """Return the IKSolution of a goal outside the workspace: the nearest point, and why."""
+    reason = (f'goal (x={goal[0]:.6g}, z={goal[1]:.6g}) m is outside the workspace '
+              f'within q1 {list(q1_limits)} m, q2 {list(q2_limits)} m; nearest reachable '
+              f'tip (x={nearest[0]:.6g}, z={nearest[1]:.6g}) m is {distance:.6g} m away')
+    return IKSolution(q1=float(joints[0]), q2=float(joints[1]), reachable=False,
+                      tip_error=float(distance), nearest=nearest, reason=reason)
+
+
+def nearest_first(found, current, tolerance=1e-9):
+    """Return the IKSolution of (q1, q2, error) solutions: distinct, nearest ``current`` first."""
+    found = _distinct(found, tolerance)
     found.sort(key=lambda s: math.hypot(s[0] - current[0], s[1] - current[1]))
     q1, q2, error = found[0]
     return IKSolution(q1=float(q1), q2=float(q2), reachable=True, tip_error=float(error),

@@ -16,7 +16,8 @@ nearest point, on one branch.
 import math
 import weakref
 
-from crossstrip_ros.kinematics.inverse import IKSolution, REACHED_TOLERANCE
+from crossstrip_ros.kinematics.inverse import IKSolution, nearest_first, REACHED_TOLERANCE, \
+    unreachable
 from crossstrip_ros.kinematics.sections import central_differences
 import numpy as np
 
@@ -148,19 +149,9 @@ def refine(model, arcs_solution, goal, q1_limits, q2_limits, current):
             found.append((float(q[0]), float(q[1]), distance))
         else:
             nearest = tuple(float(v) for v in model._refined_tip(*q))
-            reason = (f'goal (x={goal[0]:.6g}, z={goal[1]:.6g}) m is outside the workspace '
-                      f'within q1 {list(q1_limits)} m, q2 {list(q2_limits)} m; nearest reachable '
-                      f'tip (x={nearest[0]:.6g}, z={nearest[1]:.6g}) m is {distance:.6g} m away')
-            return IKSolution(q1=float(q[0]), q2=float(q[1]), reachable=False,
-                              tip_error=float(distance), nearest=nearest, reason=reason)
-    kept = []
-    for solution in found:
-        if all(abs(solution[0] - k[0]) > 1e-8 or abs(solution[1] - k[1]) > 1e-8 for k in kept):
-            kept.append(solution)
-    kept.sort(key=lambda s: math.hypot(s[0] - current[0], s[1] - current[1]))
-    q1, q2, error = kept[0]
-    return IKSolution(q1=q1, q2=q2, reachable=True, tip_error=float(error),
-                      solutions=tuple((s[0], s[1]) for s in kept))
+            return unreachable(goal, q, nearest, distance, q1_limits, q2_limits)
+    # Newton's ends of one solution agree to about 1e-12 m; 1e-8 m keeps folds' pairs apart.
+    return nearest_first(found, current, tolerance=1e-8)
 
 
 def near(model, goal, q_near, q1_limits, q2_limits):

@@ -219,9 +219,8 @@ class Servo:
         # The correction never takes the tip past servo_max_speed: on a loaded machine the
         # drives' late feedback holds the stream's joints back (JOINT_LEASH), and the catching
         # up went 13 % past the clamp.
-        fastest = max(settings.servo_max_speed, float(np.hypot(*velocity)))
-        if np.hypot(*wanted) > fastest:
-            wanted *= fastest / np.hypot(*wanted)
+        if np.hypot(*wanted) > settings.servo_max_speed:
+            wanted *= settings.servo_max_speed / np.hypot(*wanted)
         jacobian = self.model.tip_jacobian(*q)
         rates, smallest = damped_rates(jacobian, wanted)
         velocities, accelerations = (np.asarray(p, dtype=float) for p in profile)

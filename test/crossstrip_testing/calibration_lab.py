@@ -11,9 +11,9 @@ from crossstrip_ros.clients.grid import configurations, dithered_from_below, PAP
     PAPER_Q2, random_configurations
 from crossstrip_ros.kinematics import CrossStripModel
 from crossstrip_ros.measured.data import from_rows
-from crossstrip_ros.plant import PhysicalRobot, PlantParameters
+from crossstrip_ros.plant import PlantParameters
 from crossstrip_ros.trajectory import Settings
-from crossstrip_testing.plant_loop import PlantLoop
+from crossstrip_testing.plant_loop import PlantLoop, reachable_goals
 import numpy as np
 
 NOMINAL = CrossStripModel()
@@ -68,13 +68,7 @@ def take_poses(plant, model=NOMINAL, poses=None, seed=1):
 
 def evaluation_goals(plant, models, count=30, seed=11):
     """Return goals the plant and every model reach (the plant's tips at random joints)."""
-    rng = np.random.default_rng(seed)
-    goals = []
-    while len(goals) < count:
-        tip = PhysicalRobot(plant, rng.uniform(-0.0035, 0.0035), rng.uniform(0.022, 0.048)).tip()
-        if all(model.inverse(tip[0], tip[2]).reachable for model in models):
-            goals.append((float(tip[0]), float(tip[2])))
-    return goals
+    return reachable_goals(count, plant, seed, models)
 
 
 def open_loop_error(plant, model, goals, seed=2):

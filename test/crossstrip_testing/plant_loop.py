@@ -90,12 +90,12 @@ class PlantLoop:
         return float(np.hypot(tip[0] - x, tip[2] - z))
 
 
-def reachable_goals(count, plant=PlantParameters(), seed=3, model=MODEL):
-    """Return goals both the plant and the model reach: plant tips at random joints."""
+def reachable_goals(count, plant=PlantParameters(), seed=3, models=(MODEL,)):
+    """Return goals the plant and every model reach: plant tips at random joints."""
     rng = np.random.default_rng(seed)
     goals = []
     while len(goals) < count:
         tip = PhysicalRobot(plant, rng.uniform(-0.0035, 0.0035), rng.uniform(0.022, 0.048)).tip()
-        if model.inverse(tip[0], tip[2]).reachable:
+        if all(model.inverse(tip[0], tip[2]).reachable for model in models):
             goals.append((float(tip[0]), float(tip[2])))
     return goals
