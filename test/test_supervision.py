@@ -4,7 +4,8 @@ import threading
 
 import can
 from crossstrip_ros.driver.heartbeat import PeriodicSender
-from crossstrip_ros.driver.supervision import AwakeClock, frame_time, LinkMonitor, ProgressWatch
+from crossstrip_ros.driver.supervision import AwakeClock, bus_clock_late, BusClock, frame_time, \
+    LinkMonitor, ProgressWatch
 import pytest
 
 
@@ -28,6 +29,46 @@ def test_silence_is_judged_by_bus_time():
     link.heard(10.300, feedback=True)
     assert link.silence(10.300) == (pytest.approx(0.245), 0.0)   # its heartbeat is late
     assert link.latest == 10.300
+
+
+def test_the_bus_clock_cuts_a_gap_of_the_whole_bus_to_late():
+    clock = BusClock(late=0.02)
+    assert clock.at(10.0) == 10.0                 # starts at the first frame's bus time
+    assert clock.at(10.005) == pytest.approx(10.005)
+    assert clock.at(10.155) == pytest.approx(10.025)   # nobody spoke for 0.15 s: 0.02
+    assert clock.at(10.160) == pytest.approx(10.030)
+    # A frame stamped before the newest one (received after it) falls that far back, cut too.
+    assert clock.at(10.158) == pytest.approx(10.028)
+    assert clock.at(9.0) == pytest.approx(10.010)
+    assert clock.at(10.161) == pytest.approx(10.031)   # the clock did not go back
+    assert bus_clock_late(0.005) == 0.02 and bus_clock_late(0.001) == 0.01
+
+
+def test_a_gap_of_the_whole_bus_makes_no_drive_silent_but_a_silent_drive_is_seen():
+    """
+    Two drives' TPDOs every 5 ms, then 0.15 s of nothing (their host or the hub not scheduled).
+
+    The first frame after the gap is drive 1's: by raw bus time drive 2 has been silent for
+    0.15 s at that instant, past a 0.1 s stale timeout. By the bus clock it has not; and when
+    drive 2 then really stays silent while drive 1 talks, its silence grows by the bus time.
+    """
+    clock = BusClock(bus_clock_late(0.005))
+    one, two = LinkMonitor(), LinkMonitor()
+    t = 1.0
+    for _ in range(20):
+        one.heard(clock.at(t), feedback=True)
+        two.heard(clock.at(t + 0.001), feedback=True)
+        t += 0.005
+    last_two = t - 0.005 + 0.001
+    t += 0.15
+    one.heard(clock.at(t), feedback=True)
+    assert t - last_two > 0.1                         # what raw bus time would judge
+    assert two.silence(one.latest)[1] < 0.03          # by the bus clock: no silence
+    for _ in range(19):                               # drive 2 silent, drive 1 on schedule
+        t += 0.005
+        one.heard(clock.at(t), feedback=True)
+    assert two.silence(one.latest)[1] == pytest.approx(0.02 + 19 * 0.005)
+    assert two.silence(one.latest)[1] > 0.1
 
 
 def test_a_restart_forgives_old_silence():

@@ -29,7 +29,7 @@ from crossstrip_ros.driver.config import profile_excess
 from crossstrip_ros.driver.handshakes import SetPointHandshake
 from crossstrip_ros.driver.state import Feedback
 from crossstrip_ros.driver.stopping import After, StandstillWatch
-from crossstrip_ros.driver.supervision import frame_time, LinkMonitor
+from crossstrip_ros.driver.supervision import bus_clock_late, BusClock, frame_time, LinkMonitor
 
 __all__ = ['Axis', 'AxisError', 'FAULT_RESET_PATIENCE', 'SendError', 'load_dictionary']
 
@@ -59,7 +59,8 @@ class Axis(AxisStops, AxisHoming, AxisSupervision):
 
     """
 
-    def __init__(self, config, master, network, dictionary, sync_count=lambda: 0):
+    def __init__(self, config, master, network, dictionary, sync_count=lambda: 0,
+                 bus_clock=None):
         self.config = config
         self.master = master
         self.scaling = config.scaling
@@ -73,8 +74,10 @@ class Axis(AxisStops, AxisHoming, AxisSupervision):
         self._bootup = threading.Event()
         self._started = threading.Event()
         self._restarted = False
-        # Written on the Notifier thread, read under the lock.
+        # Written on the Notifier thread, read under the lock; by the clock of the master's bus,
+        # shared by its axes (silences of the whole bus cut short).
         self.link = LinkMonitor()
+        self._bus_clock = bus_clock or BusClock(bus_clock_late(master.feedback_period))
         self.progress = self._progress_watch()
         self.stalled = ''              # why the slide stopped progressing (until a recover)
         self._statusword = None
@@ -137,7 +140,7 @@ class Axis(AxisStops, AxisHoming, AxisSupervision):
             self._statusword, self._position = statusword, position
             self.progress.update(self.scaling.to_meters(position), when,
                                  bool(statusword & sm.SW_SET_POINT_ACKNOWLEDGE))
-            self.link.heard(when, feedback=True, syncs=self._sync_count())
+            self.link.heard(self._bus_clock.at(when), feedback=True, syncs=self._sync_count())
             self._standstill.update(position, arrival)
             self._history.append((when, position))
             # Two frames at least, however far apart: late frames must not read as a stop.
@@ -149,7 +152,7 @@ class Axis(AxisStops, AxisHoming, AxisSupervision):
         when = frame_time(self.node.nmt.timestamp, arrival)
         with self._lock:
             self._last_arrival = arrival
-            self.link.heard(when, heartbeat=True)
+            self.link.heard(self._bus_clock.at(when), heartbeat=True)
             self._nmt_state = state
         if state == od.NMT_BOOT_UP:
             if self.operational or not self._reset_sent.is_set():
@@ -160,7 +163,7 @@ class Axis(AxisStops, AxisHoming, AxisSupervision):
 
     def _on_emcy(self, error):
         with self._lock:
-            self.link.heard(frame_time(error.timestamp, time.monotonic()))
+            self.link.heard(self._bus_clock.at(frame_time(error.timestamp, time.monotonic())))
             self._emcys.append((error.code, error.register))
 
     # -- feedback ---------------------------------------------------------------------------

@@ -20,7 +20,7 @@ from crossstrip_ros.driver.commands import limit_violation
 from crossstrip_ros.driver.master_bus import BusWatch, MasterBus
 from crossstrip_ros.driver.master_faults import MasterFaults
 from crossstrip_ros.driver.state import DriverState, MasterPhase
-from crossstrip_ros.driver.supervision import AwakeClock
+from crossstrip_ros.driver.supervision import AwakeClock, bus_clock_late, BusClock
 
 _LOG = logging.getLogger(__name__)
 
@@ -89,8 +89,11 @@ class SlideMaster(MasterFaults, MasterBus):
         self.heartbeat = self.sync = None
         self.axes = []
         try:
+            # One clock for the drives of this bus: a gap of the whole bus is no drive's silence.
+            bus_clock = BusClock(bus_clock_late(config.feedback_period))
             for axis, dictionary in zip(config.axes, dictionaries):
-                self.axes.append(Axis(axis, config, self.network, dictionary, self._syncs_sent))
+                self.axes.append(Axis(axis, config, self.network, dictionary, self._syncs_sent,
+                                      bus_clock))
         except Exception:
             self._disconnect()
             raise

@@ -8,14 +8,24 @@ silence of drive *i* is the newest timestamp of any frame from any drive minus t
 *i*'s last heartbeat (or TPDO): frames queue while the master is paused and arrive in order,
 so a master that was not scheduled for 0.3 s finds, once it runs, that nobody was silent.
 
-That needs somebody talking. When no frame arrives from any drive at all (both silent, a cable
-cut), the master counts how long it has itself been running on schedule since the last frame
-(:class:`AwakeClock`): a step that comes more than ``late`` after the previous one adds only
-``late``, because a master that was not running has seen nothing.
+A bus time that jumps, though, is not a drive falling silent. When the frames of all drives
+stop at once and then come again -- the simulated drives' host or the python-can-remote hub
+was not scheduled (it stamps frames as it forwards them), a USB adapter delivered a burst --
+the first frame after the gap comes from one drive, and at that instant every other drive
+looks silent for the whole gap. So silence is counted on :class:`BusClock`, the bus time with
+every gap between consecutive frames (of any drive) cut to at most ``late``: a drive is
+silent for as long as the others were heard on schedule without it.
+
+A silence of the whole bus is judged apart. When no frame arrives from any drive at all (both
+silent, a cable cut), the master counts how long it has itself been running on schedule since
+the last frame (:class:`AwakeClock`): a step that comes more than ``late`` after the previous
+one adds only ``late``, because a master that was not running has seen nothing.
 
 With TPDOs on SYNC, a drive's feedback is stale when it answered none of the last SYNCs the
 master sent; a master that sends no SYNC (because it was paused) expects no TPDO.
 """
+
+import threading
 
 
 class AwakeClock:
@@ -41,9 +51,48 @@ def frame_time(timestamp, arrival):
     return timestamp if timestamp else arrival
 
 
+def bus_clock_late(feedback_period):
+    """
+    Return the longest gap (s) between frames of a bus whose drives talk: four TPDO periods.
+
+    With every drive sending a TPDO each ``feedback_period``, a longer gap means nobody spoke.
+    """
+    return max(4.0 * feedback_period, 0.01)
+
+
+class BusClock:
+    """
+    Bus time with the silences of the whole bus cut short: the clock drive silence is judged by.
+
+    Fed the bus time of every frame from any drive of one bus, in the order they are received
+    (from the receive thread); each gap between consecutive frames advances it by at most
+    ``late``. Starts at the first frame's bus time.
+    """
+
+    def __init__(self, late):
+        self.late = late
+        self._bus = None             # bus time of the newest frame
+        self._time = None            # the same instant on this clock
+        self._lock = threading.Lock()
+
+    def at(self, bus_time):
+        """Return this clock's time of a frame at ``bus_time``, advancing the clock."""
+        with self._lock:
+            if self._bus is None:
+                self._bus = self._time = bus_time
+            elif bus_time > self._bus:
+                self._time += min(bus_time - self._bus, self.late)
+                self._bus = bus_time
+            else:                    # stamped before the newest one: that far back, cut too
+                return self._time - min(self._bus - bus_time, self.late)
+            return self._time
+
+
 class LinkMonitor:
     """
     One drive's link, by bus time: its last heartbeat, its last TPDO, its latest frame.
+
+    The times are those of the bus's :class:`BusClock` (the owner converts them).
 
     Fed from the receive thread (under the owner's lock) and judged from the master's step.
     """
