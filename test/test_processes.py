@@ -24,7 +24,11 @@ import pytest
 from std_srvs.srv import SetBool, Trigger
 
 MODEL = CrossStripModel()
-TRAJECTORY = {'goal_timeout': 30.0}
+# joint_states_timeout: beside busy processes a driver process has gone 0.8 s without a cycle
+# (around a halt, in a run of the whole suite); these tests are about the driver's state
+# reaching the trajectory node, not about lost joint states (the dead driver's test keeps the
+# default).
+TRAJECTORY = {'goal_timeout': 30.0, 'joint_states_timeout': 2.0}
 
 
 class Lab(ClientLab):
@@ -107,7 +111,7 @@ def lab(hub):
 @pytest.fixture
 def joint_lab(hub):
     """Return a lab whose goals are joint moves: one set-point each, the slides on their own."""
-    made = Lab(hub, tip_path='joint')
+    made = Lab(hub, tip_path='joint', joint_states_timeout=0.5)
     yield made
     made.close()
 
