@@ -6,6 +6,7 @@ from crossstrip_ros.trajectory import Settings, TipGoal
 from crossstrip_ros.trajectory.closed_loop import approach_from_below, limit_step, retarget, \
     TipAverager
 from crossstrip_ros.trajectory.goals import GoalState
+from crossstrip_ros.trajectory.tip_path import TipPath
 from crossstrip_testing import values, wait_terminal
 from crossstrip_testing.plant_loop import FRAME, PlantLoop, reachable_goals
 import numpy as np
@@ -35,6 +36,13 @@ def test_retarget_and_approach_from_below():
     assert approach_from_below(-0.0035, 0.0205, 0.001, *limits) == [
         (-0.004, 0.020), (-0.0035, 0.0205)]
     assert approach_from_below(-0.004, 0.020, 0.001, *limits) == [(-0.004, 0.020)]
+    # A bounded dither's excursion: q2 may move against q1 (the direction that moves the tip
+    # least), within the q2 limits.
+    assert np.allclose(approach_from_below(0.002, 0.03, 0.0004, *limits, q2_amplitude=-0.0007),
+                       [(0.0016, 0.0307), (0.002, 0.03)])
+    assert np.allclose(approach_from_below(0.002, 0.0498, 0.0004, *limits,
+                                           q2_amplitude=-0.0007),
+                       [(0.0016, 0.05), (0.002, 0.0498)])
 
 
 def test_limit_step_bounds_each_joint_and_keeps_the_direction():
@@ -101,6 +109,37 @@ def test_without_a_tracker_open_loop_succeeds_and_closed_loop_aborts_naming_the_
     closed_end = PlantLoop().run(x, z, frames=False)
     assert closed_end.state is GoalState.ABORTED
     assert 'no fresh tip_measured for 1.0' in closed_end.reason
+
+
+def test_with_a_bounded_dither_the_corrections_keep_the_tip_within_the_bound():
+    bound = 0.002
+    bench = PlantLoop(Settings(closed_loop=True, dither_max_sweep=bound))
+    moves, move = [], bench._move
+
+    def recorded(target):
+        moves.append(target)
+        return move(target)
+
+    bench._move = recorded
+    corrected = 0
+    for x, z in reachable_goals(6):
+        moves.clear()
+        end = bench.run(x, z)
+        assert end.state is GoalState.SUCCEEDED, end.reason
+        corrected += end.values['iterations']
+        # After the approach: the dither's lines, then per correction a line to its approach
+        # point and one on to the corrected pose; each pose's approach point within the
+        # bound's planned share of the pose's model tip (the old approach, 1 mm below in both
+        # joints, went up to 4.2 mm on these goals).
+        assert all(isinstance(m, TipPath) for m in moves[1:]), moves
+        ends = [tuple(m.joints[-1]) for m in moves[1:]]
+        corrections = ends[11:]                      # ten excursions and the return first
+        assert len(corrections) == 2 * end.values['iterations']
+        for below, pose in zip(corrections[0::2], corrections[1::2]):
+            assert below[0] < pose[0]                  # q1 arrives moving up, every time
+            sweep = np.hypot(*(np.asarray(MODEL.tip(*below)) - MODEL.tip(*pose)))
+            assert sweep <= 0.8 * bound * 1.001, (below, pose, sweep)
+    assert corrected >= 6                            # the loop had corrections to make
 
 
 def test_an_outlier_does_not_move_the_robot():

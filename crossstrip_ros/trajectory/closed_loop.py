@@ -131,13 +131,17 @@ def jacobian_step(model, q1, q2, goal, measured, q_limits, damping=0.05):
     return float(target[0]), float(target[1]), True
 
 
-def approach_from_below(q1, q2, amplitude, q1_limits, q2_limits):
+def approach_from_below(q1, q2, amplitude, q1_limits, q2_limits, q2_amplitude=None):
     """
-    Return the set-points of a correction: from (q1 - A, q2 - A) (within the limits) to (q1, q2).
+    Return the set-points of a correction: from (q1 - A, q2 - A2) (within the limits) to (q1, q2).
 
-    Both joints arrive moving up, whatever the correction's direction: the play in the strip's
-    share (q1) and in the disc's drag (q2) then sits on the same branch at every iteration.
+    A2 is A unless given. Both joints arrive from the same side at every iteration, whatever
+    the correction's direction (by default moving up): the play in the strip's share (q1) and
+    in the disc's drag (q2) then sits on the same branch each time. A bounded dither gives its
+    own excursion (A, A2), so that the approach keeps the tip within its bound too.
     """
-    below = (max(q1 - amplitude, q1_limits[0]), max(q2 - amplitude, q2_limits[0]))
+    q2_amplitude = amplitude if q2_amplitude is None else q2_amplitude
+    below = (max(q1 - amplitude, q1_limits[0]),
+             min(max(q2 - q2_amplitude, q2_limits[0]), q2_limits[1]))
     points = [below] if below != (q1, q2) else []
     return points + [(q1, q2)]

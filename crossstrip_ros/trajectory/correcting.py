@@ -69,12 +69,26 @@ class Correcting:
         return [self._status(active.goal, EXECUTING, active.note)], self._go_to(q1, q2)
 
     def _go_to(self, q1, q2):
-        """Make (q1, q2), approached from below, the active goal's set-points; return the first."""
+        """
+        Make (q1, q2), approached from below, the active goal's set-points; return the first.
+
+        With ``dither_max_sweep`` the approach is the bounded dither's excursion at (q1, q2),
+        and the joints go there and on together (joint lines): the tip keeps within the bound
+        through the corrections as through the dither.
+        """
         active, settings = self._active, self.settings
+        came_from = (active.q1, active.q2)
         active.q1, active.q2 = q1, q2
-        active.set_points = approach_from_below(q1, q2, settings.dither_amplitude,
-                                                settings.q1_limits, settings.q2_limits)
+        if settings.dither_max_sweep > 0.0:
+            a1, a2 = self._bounded_excursion(q1, q2)
+            active.set_points = approach_from_below(q1, q2, a1, settings.q1_limits,
+                                                    settings.q2_limits, q2_amplitude=a2)
+        else:
+            active.set_points = approach_from_below(q1, q2, settings.dither_amplitude,
+                                                    settings.q1_limits, settings.q2_limits)
         active.index = 0
+        if settings.dither_max_sweep > 0.0:
+            return self._joint_line(came_from, active.set_points[0])
         return active.set_points[0]
 
     def _give_up(self, why):

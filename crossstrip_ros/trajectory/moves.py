@@ -69,24 +69,37 @@ class Moves:
             return [(q1, q2)], (0.0, 0.0)
         amplitudes = (settings.dither_amplitude, 0.0)
         if settings.dither_max_sweep > 0.0:
-            amplitudes = bounded_excursion(
-                self.model, q1, q2, settings.dither_amplitude,
-                SWEEP_PLANNED * settings.dither_max_sweep, settings.q1_limits,
-                settings.q2_limits)[:2]
+            amplitudes = self._bounded_excursion(q1, q2)
         plan = plan_dither(q1, q2, amplitudes[0], settings.dither_cycles, settings.q1_limits,
                            q2_amplitude=amplitudes[1], q2_limits=settings.q2_limits)
         return [(q1, q2)] + [(float(a), float(b)) for a, b in plan], \
             tuple(float(a) for a in amplitudes)
 
+    def _bounded_excursion(self, q1, q2):
+        """Return the (q1, q2) amplitudes of the bounded dither at (q1, q2)."""
+        settings = self.settings
+        return tuple(float(a) for a in bounded_excursion(
+            self.model, q1, q2, settings.dither_amplitude,
+            SWEEP_PLANNED * settings.dither_max_sweep, settings.q1_limits,
+            settings.q2_limits)[:2])
+
+    def _joint_line(self, start, end):
+        """
+        Return the command that moves both joints together from ``start`` to ``end``.
+
+        A bounded dither moves q2 with q1, and a correction's approach keeps within the bound:
+        both joints go together, so the tip keeps within the bound between the set-points too
+        (not each slide on its own profile). An excursion clipped onto the last is no motion:
+        the set-point itself.
+        """
+        velocity, acceleration = self.profile()
+        line = joint_line(start, end, [DITHER_LINE_SPEED * v for v in velocity], acceleration)
+        return sent(line) if line.duration > 0.0 else tuple(end)
+
     def _dither_step(self, active):
         """Return the command of the active goal's set-point ``index``: a point or a line."""
         target = active.set_points[active.index]
-        if active.dither[1] and not active.iterations:
-            # A bounded dither moves q2 with q1: both go together, so the tip keeps within
-            # the bound between the excursions too (not each slide on its own profile).
-            velocity, acceleration = self.profile()
-            line = joint_line(active.set_points[active.index - 1], target,
-                              [DITHER_LINE_SPEED * v for v in velocity], acceleration)
-            if line.duration > 0.0:           # an excursion clipped onto the last: no motion
-                return sent(line)
+        lines = self.settings.dither_max_sweep > 0.0 if active.iterations else active.dither[1]
+        if lines:
+            return self._joint_line(active.set_points[active.index - 1], target)
         return target
