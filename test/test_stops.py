@@ -30,8 +30,10 @@ import yaml
 def lab(tmp_path_factory):
     with Hub() as hub:
         made = StopLab(hub, ros_home=tmp_path_factory.mktemp('ros_home'))
-        yield made.ready()
-        made.close()
+        try:                    # a lab that never got ready leaves no process behind
+            yield made.ready()
+        finally:
+            made.close()
 
 
 @pytest.fixture
@@ -163,8 +165,10 @@ def other_domain():
 def own_lab(hub):
     """Yield a lab of the test's own (its driver is stopped or replaced by the test)."""
     made = StopLab(hub, domain=other_domain())
-    yield made.ready()
-    made.close()
+    try:
+        yield made.ready()
+    finally:
+        made.close()
 
 
 def test_halt_says_so_when_the_drives_cannot_hold(hub, fixed_code_2):
