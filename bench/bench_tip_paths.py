@@ -11,9 +11,11 @@ The tip's path between goals and the dither's sweep, through the testbed (issue 
   from the previous goal, from 2 mm below and from 2 mm above in q1: the dither's sweep (the
   model tip of the measured joints during the dither, from the goal's), the repeatability (how
   far apart the plant's true tips of one configuration land over the three approaches) and the
-  mean true in-plane error, open loop and closed loop.
+  mean true in-plane error, open loop and closed loop (in closed loop the sweep includes the
+  corrections' own travel toward the goal, about the nominal model's error).
 
-Run: python bench/bench_tip_paths.py [--poses 8] [--moves-only] [--quick]
+Run: python bench/bench_tip_paths.py [--poses 8] [--moves-only | --dither-only]
+     [--loop open|closed|both] [--quick]
 (after source install/setup.bash: the interfaces)
 """
 
@@ -137,6 +139,15 @@ def segment_distance(points, start, goal):
     return float(np.max(np.hypot(*(points - a - np.multiply.outer(along, direction)).T)))
 
 
+def on_the_poses_branch(ended, q, closed_loop):
+    """Return True if joints ``ended`` are the pose ``q``'s (not the other IK solution's)."""
+    if not closed_loop:
+        return bool(np.abs(ended - q).max() <= 1e-4)
+    solutions = MODEL.inverse(*tip(q)).solutions or [tuple(q)]
+    nearest = min(solutions, key=lambda s: np.hypot(*(ended - s)))
+    return bool(np.hypot(*(np.array(nearest) - q)) <= 1e-6)
+
+
 def dither_rows(poses, bounds, loops):
     """
     Yield a row of the dither table per bound and loop.
@@ -175,8 +186,10 @@ def dither_rows(poses, bounds, loops):
                         ended = np.array(rig.client.joint_states[-1].position[:2])
                         # Only approaches that ended at the pose's joints: from a lead goal the
                         # IK may take the other solution of the same tip, whose true tip is
-                        # elsewhere (the plant is not the model) -- a branch, not friction.
-                        if np.abs(ended - q).max() <= 1e-4:
+                        # elsewhere (the plant is not the model) -- a branch, not friction. In
+                        # closed loop the corrections move the joints (by a millimetre or
+                        # so): there, nearer the pose's joints than the other solution's.
+                        if on_the_poses_branch(ended, q, loop):
                             tips[a, p] = true[0], true[2]
                         else:
                             elsewhere += 1
@@ -199,6 +212,10 @@ def main():
                              'spread over the grid (default 8)')
     parser.add_argument('--moves-only', action='store_true',
                         help='the straight and joint moves only (about 4 minutes)')
+    parser.add_argument('--dither-only', action='store_true',
+                        help='the dither table only')
+    parser.add_argument('--loop', choices=('open', 'closed', 'both'), default='both',
+                        help="the dither table's rows: open loop, closed loop or both")
     add_quick_option(parser)
     args = parser.parse_args()
     quiet_logs()
@@ -207,7 +224,7 @@ def main():
                   'model tip of joint_states', 'move time (measured)',
                   'straight / joint time: measured', 'planned',
                   'target: straight within 0.5 mm, planned time <= 1.3x')
-    rows = list(move_rows(pairs))
+    rows = [] if args.dither_only else list(move_rows(pairs))
     joint_time = {n: s for n, mode, _, _, s in rows if mode == 'joint'}
     worst_ratio, worst_deviation = 0.0, 0.0
     velocity, acceleration = DEMO_PARAMETERS['profile_velocity'], \
@@ -225,10 +242,12 @@ def main():
         moves.add(number + 1, mode, f'{off * 1e3:.2f} mm', f'{measured * 1e3:.2f} mm',
                   f'{seconds:.2f} s',
                   f'{ratio:.2f}', f'{planned:.2f}' if mode == 'straight' else '-', shown)
-    report(f'straight moves on the ideal plant: the true tip within {worst_deviation * 1e3:.2f} '
-           f'mm of the segment, planned {worst_ratio:.2f}x the time of the joint move',
-           '0.5 mm, 1.3x', worst_deviation <= 0.5e-3 and worst_ratio <= 1.3)
-    moves.show()
+    if rows:
+        report(f'straight moves on the ideal plant: the true tip within '
+               f'{worst_deviation * 1e3:.2f} mm of the segment, planned {worst_ratio:.2f}x the '
+               f'time of the joint move', '0.5 mm, 1.3x',
+               worst_deviation <= 0.5e-3 and worst_ratio <= 1.3)
+        moves.show()
     if args.moves_only:
         return
     # Inside the q1 limits: at q1 = +/-4 mm an approach from beyond the limit is the goal
@@ -240,12 +259,17 @@ def main():
     poses = [(float(inside[i % len(inside)]), float(PAPER_Q2[j])) for i, j in
              enumerate(np.linspace(0, len(PAPER_Q2) - 1, count).round().astype(int))]
     bounds = (0.0, 0.001) if args.quick else BOUNDS
-    loops = (False,) if args.quick else (False, True)
+    loops = (False,) if args.quick else \
+        {'open': (False,), 'closed': (True,), 'both': (False, True)}[args.loop]
     table = Table('dither_max_sweep', 'loop', 'sweep (max)', 'repeatability: mean', 'worst',
                   'true in-plane error (mean)', 'approaches on the other IK solution',
                   'target: sweep within the bound')
     for bound, loop, sweep, mean, worst, error, elsewhere in dither_rows(poses, bounds, loops):
-        shown = verdict(sweep <= bound * 1.0001) if bound else '(baseline)'
+        # In closed loop the sweep (from the goal's model tip) includes the corrections' own
+        # travel, about the model's error: each correction's approach keeps within the bound
+        # of its pose (test_closed_loop), the table shows what a user sees.
+        shown = '(no target)' if loop else \
+            verdict(sweep <= bound * 1.0001) if bound else '(baseline)'
         row = ('none' if not bound else f'{bound * 1e3:.0f} mm', 'closed' if loop else 'open',
                f'{sweep * 1e3:.2f} mm', f'{mean * 1e3:.2f} mm', f'{worst * 1e3:.2f} mm',
                f'{error * 1e3:.2f} mm', f'{elsewhere} of {3 * len(poses)}', shown)
