@@ -11,15 +11,17 @@ client streams TwistStamped at 100 Hz (:mod:`crossstrip_testing.twist_lab`). Mea
   tip's largest distance from the commanded line and its speed over the stream's steady part;
 - the drift of the tip while a zero twist holds it;
 - the stop: how far the tip goes after the last twist, and how long until it is at rest;
-- on the testbed's physical robot (friction hysteresis, a stiffer robot than the model, the
-  nominal model's Jacobian): the true tip's distance from the commanded line and how far it
-  went of what was commanded.
+- on the testbed's physical robot (friction hysteresis, a stiffer robot than the model): the
+  true tip's distance from the commanded line and how far it went of what was commanded, with
+  the nominal model's Jacobian and (``--calibrated``) with the model calibrated on this plant
+  (fitted here, without ROS, from poses taken as goals: what ``calibrate`` does on the robot).
 
-Run: python bench/bench_servo.py [--quick]
+Run: python bench/bench_servo.py [--quick] [--calibrated]
 (after source install/setup.bash: the interfaces)
 """
 
 import argparse
+import itertools
 import os
 import uuid
 
@@ -98,10 +100,19 @@ def hold_and_stop(lab, hold):
     return drift, float(np.hypot(*(tips(after)[-1] - start))), at_rest
 
 
-def testbed_rows(cases, closed_loop, trials):
+def calibrated_model():
+    """Return the parameters (name -> value) calibrated on the testbed's plant, as goals."""
+    from crossstrip_ros.measured.calibration import select
+    from crossstrip_testing.calibration_lab import PLANTS, take_poses
+
+    selection = select(take_poses(PLANTS['testbed']))
+    return {name: selection.calibration.values[name] for name in selection.fit}
+
+
+def testbed_rows(cases, closed_loop, trials, model=None):
     """Yield (velocity, true tip off the line m, [gone / commanded]) on the physical plant."""
     rig = Rig(f'servo-{uuid.uuid4().hex[:8]}', 'system', parameters=dict(
-        DEMO_PARAMETERS, dither_enabled=False, closed_loop=closed_loop),
+        DEMO_PARAMETERS, dither_enabled=False, closed_loop=closed_loop, **(model or {})),
         fast_supervision=False)
     try:
         rig.ready(30.0)
@@ -127,6 +138,8 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     add_quick_option(parser)
+    parser.add_argument('--calibrated', action='store_true',
+                        help="the physical robot's rows also with the model calibrated on it")
     args = parser.parse_args()
     quiet_logs()
     cases = CASES[:1] if args.quick else CASES
@@ -159,17 +172,20 @@ def main():
         finally:
             lab.close()
     trials = 1 if args.quick else 5
-    table = Table('twist for 1 s (physical robot, nominal model)', 'feedback',
+    table = Table('twist for 1 s (physical robot)', 'model', 'feedback',
                   'true tip off the line (max)', f'gone / commanded: mean of {trials}',
                   'range', 'target (closed loop): within 0.5 mm, mean 0.8-1.2')
-    for closed_loop in (False, True):
+    models = [('nominal', None)] + ([('calibrated', calibrated_model())] if args.calibrated
+                                    else [])
+    for (name, model), closed_loop in itertools.product(models, (False, True)):
         for velocity, off, shares in testbed_rows(cases[:1] if args.quick else
-                                                  [CASES[0], CASES[2]], closed_loop, trials):
+                                                  [CASES[0], CASES[2]], closed_loop, trials,
+                                                  model):
             commanded = float(np.hypot(*velocity))
             axis = 'x' if velocity[0] else 'z'
             mean = float(np.mean(shares))
             table.add(f'{commanded * 1e3:.0f} mm/s along '
-                      f'{"+" if sum(velocity) > 0 else "-"}{axis}',
+                      f'{"+" if sum(velocity) > 0 else "-"}{axis}', name,
                       'tip_measured' if closed_loop else 'model', f'{off * 1e3:.3f} mm',
                       f'{mean:.2f}', f'{min(shares):.2f}-{max(shares):.2f}',
                       verdict(off <= 0.5e-3 and 0.8 <= mean <= 1.2)
