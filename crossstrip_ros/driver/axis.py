@@ -29,7 +29,7 @@ from crossstrip_ros.driver.config import profile_excess
 from crossstrip_ros.driver.handshakes import SetPointHandshake
 from crossstrip_ros.driver.state import Feedback
 from crossstrip_ros.driver.stopping import After, StandstillWatch
-from crossstrip_ros.driver.supervision import bus_clock_late, BusClock, frame_time, LinkMonitor
+from crossstrip_ros.driver.supervision import frame_time, LinkMonitor
 
 __all__ = ['Axis', 'AxisError', 'FAULT_RESET_PATIENCE', 'SendError', 'load_dictionary']
 
@@ -59,8 +59,7 @@ class Axis(AxisStops, AxisHoming, AxisSupervision):
 
     """
 
-    def __init__(self, config, master, network, dictionary, sync_count=lambda: 0,
-                 bus_clock=None):
+    def __init__(self, config, master, network, dictionary, sync_count, bus_clock):
         self.config = config
         self.master = master
         self.scaling = config.scaling
@@ -77,7 +76,7 @@ class Axis(AxisStops, AxisHoming, AxisSupervision):
         # Written on the Notifier thread, read under the lock; by the clock of the master's bus,
         # shared by its axes (silences of the whole bus cut short).
         self.link = LinkMonitor()
-        self._bus_clock = bus_clock or BusClock(bus_clock_late(master.feedback_period))
+        self._bus_clock = bus_clock
         self.progress = self._progress_watch()
         self.stalled = ''              # why the slide stopped progressing (until a recover)
         self._statusword = None
