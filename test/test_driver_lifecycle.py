@@ -329,3 +329,37 @@ def test_before_autostart_configures_the_driver_says_it_is_starting(context, cha
         client.destroy_node()
         driver.close()
         driver.destroy_node()
+
+
+def test_a_signal_while_autostart_waits_for_the_drives_ends_the_process_at_once(tmp_path):
+    # No drive on the channel: the boot waits boot_timeout after each NMT reset, and configure
+    # waits for the boot up to service_timeout. A SIGTERM meanwhile ends both waits.
+    import signal
+    import threading
+    import uuid
+    from crossstrip_testing.processes import start_node, stop
+
+    driver = start_node('driver', '-p', 'can_interface:=virtual', '-p',
+                        f'can_channel:=nobody-{uuid.uuid4().hex[:8]}', '-p', 'boot_timeout:=30.0',
+                        env={'ROS_HOME': str(tmp_path)})
+    lines, booting = [], threading.Event()
+
+    def read():
+        for line in driver.stderr:
+            lines.append(line)
+            if 'booting drives' in line:
+                booting.set()
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    try:
+        assert booting.wait(30.0), lines
+        signalled = time.monotonic()
+        driver.send_signal(signal.SIGTERM)
+        assert driver.wait(30.0) == 0, lines
+        assert time.monotonic() - signalled < 10.0, lines    # not 30 s after each of 3 resets
+        reader.join(5.0)
+        assert any('stopped: drives quick-stopped, disabled at standstill and pre-operational '
+                   '(no drive heard)' in line for line in lines), lines
+    finally:
+        stop(driver)

@@ -2,6 +2,7 @@
 
 import random
 import struct
+import time
 
 import can
 from crossstrip_ros.canbus import BusError, open_bus
@@ -172,6 +173,20 @@ def test_a_drive_that_never_boots_is_named(rig):
     setup.inject(1, lambda drive, now: (setattr(drive.faults, 'refuse_boot', False),
                                         drive.power_cycle(now)))
     assert_recovers(setup)
+
+
+def test_a_stop_while_a_drive_is_awaited_ends_its_boot_at_once(rig):
+    # A drive that does not answer keeps its boot waiting boot_timeout after each reset; the
+    # stop at the end of the process must not wait with it (the SDO worker ends its job).
+    def silence(made):
+        made.drives[1].faults.refuse_boot = True
+
+    setup = rig(master={'boot_timeout': 30.0}, before_start=silence)
+    assert setup.until(lambda: setup.master.axes[0].operational, 10.0)
+    assert setup.master.axes[1].busy                     # q2's boot waits for its boot-up
+    started = time.monotonic()
+    setup.master.shutdown()
+    assert time.monotonic() - started < 5.0              # not 30 s after each of 3 resets
 
 
 def test_sdo_timeout_during_configuration(rig):

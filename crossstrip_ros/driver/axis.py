@@ -72,6 +72,7 @@ class Axis(AxisStops, AxisHoming, AxisSupervision):
         self._lock = threading.Lock()
         self._bootup = threading.Event()
         self._started = threading.Event()
+        self._closing = threading.Event()     # close(): a boot under way gives up
         self._restarted = False
         # Written on the Notifier thread, read under the lock; by the clock of the master's bus,
         # shared by its axes (silences of the whole bus cut short).
@@ -251,7 +252,8 @@ class Axis(AxisStops, AxisHoming, AxisSupervision):
         self._homing = None
         self._stop = None
         setup = self._setup = DriveSetup(self.node, self.config, self.master, self._bootup,
-                                         self._started, self._warn, self._reset_sent)
+                                         self._started, self._warn, self._reset_sent,
+                                         self._closing)
         self._submit('boot', setup.run)
 
     def set_profile(self, config):
@@ -429,5 +431,6 @@ class Axis(AxisStops, AxisHoming, AxisSupervision):
         self._follow(self._set_point.step(acknowledged, now - self._controlword_time), now)
 
     def close(self):
-        """Stop the SDO worker (after the owner stopped the drive)."""
+        """Stop the SDO worker (after the owner stopped the drive); a boot under way ends."""
+        self._closing.set()
         self._worker.shutdown(wait=True, cancel_futures=True)

@@ -9,6 +9,7 @@ stops the driver with one error naming the parameter, the object and both values
 """
 
 import logging
+import time
 
 import canopen
 from canopen.objectdictionary import ODVariable
@@ -21,6 +22,7 @@ _LOG = logging.getLogger(__name__)
 
 NO_HOMING = 0            # homing_method 0: absolute position, nothing to home
 ZEROING_METHODS = (35, 37)   # homing methods that make zero wherever the slide stands
+CLOSING_POLL = 0.05      # s: how soon a boot waiting for its drive sees the axis close
 
 
 class AxisError(Exception):
@@ -59,12 +61,16 @@ class DriveSetup:
         ``warn(message)`` reports a skipped optional object once.
     reset_sent : threading.Event, optional
         Set just before the NMT reset goes out (a boot-up before it was not ours).
+    closing : threading.Event, optional
+        Set when the axis closes: a boot that waits for the drive gives up at once.
 
     """
 
-    def __init__(self, node, config, master, bootup, started, warn, reset_sent=None):
+    def __init__(self, node, config, master, bootup, started, warn, reset_sent=None,
+                 closing=None):
         self.node = node
         self._reset_sent = reset_sent
+        self._closing = closing
         self.config = config
         self.master = master
         self._bootup = bootup
@@ -82,7 +88,7 @@ class DriveSetup:
             if self._reset_sent is not None:
                 self._reset_sent.set()
             self.node.nmt.send_command(od.NMT_RESET_COMMUNICATION)
-            if self._bootup.wait(master.boot_timeout):
+            if self._wait(self._bootup, master.boot_timeout):
                 break
         else:
             raise AxisError(f'{joint}: drive node {node_id} did not answer: no boot-up message '
@@ -93,6 +99,7 @@ class DriveSetup:
         # which the reset would then have wiped. So configure until no boot-up arrived during it.
         for _ in range(master.boot_retries + 2):
             self._bootup.clear()
+            self._give_up_if_closing()
             self._check_device_type()
             self.configure()
             if not self._bootup.is_set():
@@ -105,9 +112,23 @@ class DriveSetup:
         self._started.clear()
         self.node.nmt.send_command(od.NMT_START)
         # Operational once its own heartbeat says so (the drive's last one said pre-operational).
-        if not self._started.wait(master.boot_timeout):
+        if not self._wait(self._started, master.boot_timeout):
             raise AxisError(f'{joint}: drive node {node_id} did not report NMT operational '
                             f'within {master.boot_timeout} s after NMT start')
+
+    def _wait(self, event, timeout):
+        """Wait for ``event`` up to ``timeout``; raise AxisError at once if the axis closes."""
+        deadline = time.monotonic() + timeout
+        while not event.wait(min(CLOSING_POLL, max(deadline - time.monotonic(), 0.0))):
+            self._give_up_if_closing()
+            if time.monotonic() >= deadline:
+                return False
+        return True
+
+    def _give_up_if_closing(self):
+        if self._closing is not None and self._closing.is_set():
+            raise AxisError(f'{self.config.joint}: drive node {self.config.node_id}: the boot '
+                            f'was given up, the driver is stopping')
 
     def _check_device_type(self):
         """Read 0x1000 until the drive answers; warn if it is not a CiA 402 device."""

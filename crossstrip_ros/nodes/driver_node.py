@@ -88,6 +88,7 @@ class DriverNode(Commands, Services, Reports, LiveParameters, LifecycleNode):
             self._rejections = 0
             self._last_rejection = ''
             self._calls = []                        # the verbs of the service calls waiting
+            self._stopping = False                  # release_waiting: nothing waits any more
             self._halts_waiting = 0
             self._halt_at_start = False             # halt came while autostart was configuring
             self._halts = 0                         # halts done (one in activate: no failure)

@@ -48,12 +48,14 @@ class Services:
     """The services of the driver node (a part of DriverNode)."""
 
     def _wait(self, done, timeout):
-        """Wait (lock held) until ``done()`` returns (success, message) or the time is up."""
+        """Wait (lock held) for ``done()``'s (success, message), the timeout or the stop."""
         deadline = time.monotonic() + timeout
         while True:
             result = done()
             if result is not None:
                 return result
+            if self._stopping:             # a transition must not hold the process's exit
+                return False, 'the driver is stopping'
             remaining = deadline - time.monotonic()
             if remaining <= 0.0:
                 return False, (f'not done within service_timeout {timeout} s: '
@@ -181,6 +183,8 @@ class Services:
     def _until_locked(self, verb, done, timeout):
         answer = Answer()
         result = done()
+        if result is None and self._stopping:
+            result = False, f'{verb}: the driver is stopping'
         if result is not None:
             answer.give(result)
         else:
@@ -211,9 +215,15 @@ class Services:
         self._waiters = waiting
 
     def release_waiting(self):
-        """Answer every waiting call at once: the process stops (no wait for their timeouts)."""
+        """
+        Answer every waiting call and transition at once, and every call after: we stop.
+
+        The process ends without waiting for their timeouts.
+        """
         with self._lock:
+            self._stopping = True
             waiting, self._waiters = self._waiters, []
+            self._stepped.notify_all()
         for _, _, verb, _, answer in waiting:
             answer.give((False, f'{verb}: the driver is stopping'))
 
