@@ -17,7 +17,7 @@ os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 import _source_tree  # noqa: E402, F401 - the package and test/ on sys.path
 import canopen  # noqa: E402
-from crossstrip_testing.soak import soak  # noqa: E402
+from crossstrip_testing.soak import soak, stalled_into_a_fault  # noqa: E402
 from crossstrip_testing.verdicts import add_quick_option, detail, report  # noqa: E402
 
 canopen.Network.NOTIFIER_CYCLE = 0.05
@@ -49,6 +49,12 @@ def main():
            f'{result["memory_end"]:.1f} MB at the end', f'growth <= {MEMORY_GROWTH:g} MB',
            growth <= MEMORY_GROWTH)
     detail(f'CAN frames: {result["frame_rate"]:.0f} per second')
+    detail(f'longest control-cycle gap: {result["longest_cycle_gap"]:.3f} s (the drives fault '
+           f'after {result["consumer_timeout"]:g} s without our heartbeat)')
+    if not result['driver_ready']:
+        detail(f'the driver ended in fault: {result["driver_fault"]}'
+               + (' (a stall of this process longer than the consumer time)'
+                  if stalled_into_a_fault(result) else ''))
     return 1 if failed else 0
 
 

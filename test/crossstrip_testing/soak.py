@@ -130,6 +130,8 @@ def soak(seconds, seed=1, progress=print):
             arrived.wait_for(lambda: ended(sent), 20.0)
         memory_end, frame_rate = resident_mb(), (frames.count - frames_start) / elapsed
         driver_state, driver_fault = rig.master.state, rig.master.fault
+        longest_gap, consumer_timeout = rig.master.awake.longest_gap, \
+            rig.master.config.consumer_timeout
     finally:
         running.clear()
         thread.join(5.0)
@@ -143,4 +145,17 @@ def soak(seconds, seed=1, progress=print):
             'terminal': dict(by_state), 'lost': [g for g, end in ends.items() if not end],
             'doubled': [g for g, end in ends.items() if len(end) > 1], 'crashes': crashes,
             'memory_start': memory_start, 'memory_end': memory_end, 'frame_rate': frame_rate,
-            'driver_ready': driver_state is DriverState.READY, 'driver_fault': driver_fault}
+            'driver_ready': driver_state is DriverState.READY, 'driver_fault': driver_fault,
+            'longest_cycle_gap': longest_gap, 'consumer_timeout': consumer_timeout}
+
+
+def stalled_into_a_fault(result):
+    """
+    Return True if the driver faulted because this whole process stalled.
+
+    The drives are simulated in the soak's process: a stall of it longer than their heartbeat
+    consumer time (seen once on a loaded machine) faults them on the missing heartbeat,
+    as a stalled master faults real drives. That is the right reaction, not a lost driver.
+    """
+    return 'heartbeat' in (result['driver_fault'] or '') and \
+        result['longest_cycle_gap'] > result['consumer_timeout']
