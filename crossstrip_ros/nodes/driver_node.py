@@ -64,7 +64,9 @@ class DriverNode(Commands, Services, Reports, LiveParameters, LifecycleNode):
         super().__init__('crossstrip_driver', **node_kwargs)
         # What destroy_node needs, before anything can fail.
         self._lock = threading.Lock()
+        self._stepped = threading.Condition(self._lock)    # notified after every step
         self._waiters = []                      # (done, deadline, verb, timeout, Answer)
+        self._stopping = False                  # release_waiting: nothing waits any more
         self._cycle = None                      # started last
         with destroyed_if_it_fails(self):
             self.values = declare_all(self, PARAMETERS)
@@ -78,7 +80,6 @@ class DriverNode(Commands, Services, Reports, LiveParameters, LifecycleNode):
             self._autostarting = False
             self.transition_error = 'a transition failed'    # what the last one raised
             self.finished = False                   # lifecycle shutdown: the process may end
-            self._stepped = threading.Condition(self._lock)    # notified after every step
             self._trajectory = None
             self._published_state = None
             self._asserted = -float('inf')
@@ -88,7 +89,6 @@ class DriverNode(Commands, Services, Reports, LiveParameters, LifecycleNode):
             self._rejections = 0
             self._last_rejection = ''
             self._calls = []                        # the verbs of the service calls waiting
-            self._stopping = False                  # release_waiting: nothing waits any more
             self._halts_waiting = 0
             self._halt_at_start = False             # halt came while autostart was configuring
             self._halts = 0                         # halts done (one in activate: no failure)
