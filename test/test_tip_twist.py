@@ -58,11 +58,8 @@ def test_a_streamed_twist_moves_the_tip_along_its_line_then_brakes_to_a_hold(twi
 
 def test_bad_commands_are_ignored_a_fast_one_clamped_and_the_tip_stops_at_a_limit(twist_lab):
     lab = twist_lab()
-    # Bad commands: ignored (nothing moves), said on diagnostics. The reference is a state at
-    # rest: the last joint state in when the goal's result comes may predate its arrival.
-    rest = lab.settle(0.3)[-1]
-    assert max(abs(v) for v in rest.velocity[:2]) <= 1e-4
-    q = rest.position[:2]
+    # Bad commands: ignored (nothing moves), said on diagnostics.
+    q = lab.rest_position()
     lab.stream(math.nan, 0.0, 0.3)
     lab.stream(-0.002, 0.0, 0.3, frame='world')
     after = lab.settle(0.3)[-1].position[:2]
@@ -118,9 +115,7 @@ def test_servoing_while_the_driver_is_halted_is_refused_with_its_reason(twist_la
     lab = twist_lab()
     assert call(lab, Trigger, 'crossstrip_driver/halt', Trigger.Request(), 30.0).success
     lab.wait_state('halted')
-    rest = lab.settle(0.3)[-1]                     # as above: a state at rest, not the last in
-    assert max(abs(v) for v in rest.velocity[:2]) <= 1e-4
-    q = rest.position[:2]
+    q = lab.rest_position()
     assert lab.until(lambda: (lab.publish(0.002, 0.0) or True) and any(
         s.message.endswith('refused: driver not ready: halted; call enable or recover')
         for s in lab.servo), 10.0), [s.message for s in lab.servo]

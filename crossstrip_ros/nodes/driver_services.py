@@ -19,6 +19,8 @@ from crossstrip_ros.driver.state import DriverState
 from crossstrip_ros.nodes.driver_parameters import MAX_WAITING_CALLS, MAX_WAITING_HALTS
 from crossstrip_ros.nodes.logs import BACKGROUND
 
+STOPPING = 'the driver is stopping'     # the answer of every wait once release_waiting ran
+
 
 class Answer:
     """A service call's (success, message), given by the control cycle, awaited by the call."""
@@ -55,7 +57,7 @@ class Services:
             if result is not None:
                 return result
             if self._stopping:             # a transition must not hold the process's exit
-                return False, 'the driver is stopping'
+                return False, STOPPING
             remaining = deadline - time.monotonic()
             if remaining <= 0.0:
                 return False, (f'not done within service_timeout {timeout} s: '
@@ -184,7 +186,7 @@ class Services:
         answer = Answer()
         result = done()
         if result is None and self._stopping:
-            result = False, f'{verb}: the driver is stopping'
+            result = False, f'{verb}: {STOPPING}'
         if result is not None:
             answer.give(result)
         else:
@@ -225,7 +227,7 @@ class Services:
             waiting, self._waiters = self._waiters, []
             self._stepped.notify_all()
         for _, _, verb, _, answer in waiting:
-            answer.give((False, f'{verb}: the driver is stopping'))
+            answer.give((False, f'{verb}: {STOPPING}'))
 
     def _on_enable(self, request, response):
         verb = 'enable' if request.data else 'disable'

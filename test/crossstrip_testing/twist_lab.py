@@ -121,6 +121,16 @@ class TwistLab(ClientLab):
         self.until(lambda: False, seconds)
         return self.joints[mark:]
 
+    def rest_position(self, seconds=0.3):
+        """
+        Settle, assert the slides are at rest, and return where (q1, q2).
+
+        Not the last joint state in when a goal's result comes: that one may predate its arrival.
+        """
+        rest = self.settle(seconds)[-1]
+        assert max(abs(v) for v in rest.velocity[:2]) <= 1e-4, rest.velocity
+        return rest.position[:2]
+
 
 def tips(states):
     return np.array([MODEL.tip(*s.position[:2]) for s in states])
