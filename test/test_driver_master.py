@@ -144,6 +144,62 @@ def test_homing_again_on_the_current_position_says_how_far_the_frame_shifts(rig)
     assert setup.master.feedback()[0].position == 0.0           # the frame did move
 
 
+HOMING_MODE_WRITE = (0x6060, 0, 6)
+# Method 17 finds a switch 50 mm away: at 0.05 m/s homing lasts about a second.
+SWITCH_HOMING = {'homing_method': 17, 'homing_speed': 0.05}
+
+
+def homing_writes(setup):
+    return [sdo_writes(setup.recorder, node).count(HOMING_MODE_WRITE) for node in (1, 2)]
+
+
+def test_a_halt_holds_against_home_until_enable(rig):
+    setup = rig().ready()
+    assert setup.master.halt()[0]
+    before = homing_writes(setup)
+    # A home call that comes after the halt (sent before it, perhaps) starts nothing.
+    assert setup.master.home() == (False, 'cannot home: halted; call enable or recover')
+    setup.for_bus_time(0.1)
+    assert homing_writes(setup) == before
+    assert all(drive.state is State.QUICK_STOP_ACTIVE for drive in setup.drives)
+    assert setup.master.enable(True)[0]
+    setup.ready()
+    assert setup.master.home()[0]
+    setup.ready()
+    assert homing_writes(setup) == [count + 1 for count in before]
+
+
+def test_a_homing_that_a_halt_interrupts_waits_for_home_after_enable(rig):
+    setup = rig(axes=slide_axes(q1=SWITCH_HOMING, q2=SWITCH_HOMING))
+    assert setup.until(lambda: setup.master.state is DriverState.HOMING)
+    assert setup.until(lambda: abs(setup.drives[0].position_actual) > 1000)    # under way
+    assert setup.master.halt()[0]
+    assert setup.master.enable(True)[0]
+    assert setup.until(lambda: setup.master.reason.startswith('not homed'))
+    assert setup.master.state is DriverState.HALTED
+    interrupted = 'its homing was interrupted by a halt'
+    assert setup.master.reason == (f'not homed (q1: {interrupted}; q2: {interrupted}); check '
+                                   f'where the slides stand, then call home')
+    accepted, message = setup.master.move({'q1': 0.001})
+    assert not accepted and message.startswith('motion refused: not homed (q1: its homing')
+    assert setup.master.home()[0]
+    setup.ready()
+    assert [axis.homed for axis in setup.master.axes] == [True, True]
+    assert not any(axis.unreferenced for axis in setup.master.axes)
+
+
+@pytest.mark.parametrize('stop', ['halt', 'enable false'])
+def test_a_stop_before_a_due_homing_begins_cancels_it(rig, stop):
+    setup = rig().ready()
+    before = homing_writes(setup)
+    assert setup.master.home()[0]                   # due at the next step: not begun
+    assert setup.master.halt()[0] if stop == 'halt' else setup.master.enable(False)[0]
+    assert setup.master.enable(True)[0]
+    setup.ready()                                   # both homed before: their frame holds
+    setup.for_bus_time(0.1)
+    assert homing_writes(setup) == before
+
+
 # (drive, fault switch, reason, detection bound s, command that makes it show)
 FAULT_SWITCHES = {
     'heartbeat loss': (0, 'silent_heartbeat', 'q1: heartbeat lost', 0.15 + 0.1, None),

@@ -132,9 +132,11 @@ class SlideMaster(MasterFaults, MasterBus):
         if self._phase is MasterPhase.NOT_HOMED:
             lost = '; '.join(f'{a.config.joint}: {a.unreferenced}' for a in self.axes
                              if a.unreferenced)
-            return (f'not homed ({lost}); check where the slides stand, then call home '
-                    f'(homing method {self.config.axes[0].homing_method} zeroes the current '
-                    f'position)')
+            zeroing = sorted({a.config.homing_method for a in self.axes if a.unreferenced
+                              and a.config.homing_method in ZEROING_METHODS})
+            said = f' (homing method {zeroing[0]} zeroes the current position)' \
+                if len(zeroing) == 1 else ''
+            return f'not homed ({lost}); check where the slides stand, then call home{said}'
         return self._phase.value
 
     def describe(self):
@@ -215,6 +217,8 @@ class SlideMaster(MasterFaults, MasterBus):
         if self._phase is MasterPhase.BOOTING:
             return False, f'cannot {verb} yet: {self.reason}'
         now = time.monotonic()
+        if not on:
+            self._interrupt_homing('enable false')
         for axis in self.axes:
             if on:
                 axis.enable()
@@ -257,9 +261,10 @@ class SlideMaster(MasterFaults, MasterBus):
         """Run the configured homing on both axes."""
         if not self._homes:
             return False, 'no homing configured (homing_method 0: absolute positions)'
-        if self._phase not in (MasterPhase.READY, MasterPhase.HALTED, MasterPhase.DISABLED,
-                               MasterPhase.CONFIGURED, MasterPhase.ENABLING,
-                               MasterPhase.NOT_HOMED):
+        # Not while halted: a halt holds until enable or recover, so a home call that reaches
+        # us after it (one sent before it, say) starts no motion.
+        if self._phase not in (MasterPhase.READY, MasterPhase.DISABLED, MasterPhase.CONFIGURED,
+                               MasterPhase.ENABLING, MasterPhase.NOT_HOMED):
             return False, f'cannot home: {self.reason}'
         shifts = self._zeroing_shifts()
         self._home_pending = True
@@ -267,6 +272,21 @@ class SlideMaster(MasterFaults, MasterBus):
             axis.enable()
         self._phase = MasterPhase.ENABLING
         return True, '; '.join(['homing'] + shifts)
+
+    def _interrupt_homing(self, by):
+        """
+        End a homing under way or due: its axes not yet homed wait for ``home``.
+
+        Enable after the stop leaves them not homed with the reason, instead of homing by
+        itself (motion nobody asked for after a stop) or reporting ready in a frame no homing
+        has set.
+        """
+        if not (self._home_pending or any(axis.homing for axis in self.axes)):
+            return
+        self._home_pending = False
+        for axis in self.axes:
+            if not axis.homed:
+                axis.unreferenced = f'its homing was interrupted by {by}'
 
     def _zeroing_shifts(self):
         """
@@ -300,6 +320,7 @@ class SlideMaster(MasterFaults, MasterBus):
         if self._phase in (MasterPhase.STOPPED, MasterPhase.STOPPING):
             return False, f'the driver is {self.reason}'
         now = time.monotonic()
+        self._interrupt_homing('a halt')
         for axis in self.axes:
             axis.quick_stop(now)
         if self._phase is not MasterPhase.FAULT:
