@@ -28,6 +28,11 @@ except ImportError as missing:
                 f'`make interfaces && source install/crossstrip_interfaces/share/'
                 f'crossstrip_interfaces/package.bash` before pytest', returncode=4)
 
+# A test that failed while the machine froze (the host ran none of its CPUs) runs once more.
+# Imported after the check above: crossstrip_testing needs the interfaces.
+from crossstrip_testing.freeze_reruns import pytest_configure, pytest_runtest_protocol, \
+    pytest_terminal_summary, pytest_unconfigure  # noqa: E402, F401, I100 - this file's hooks
+
 # The property tests draw the same examples every run (a run that fails, fails again); the
 # cases that ever failed are kept as @example. HYPOTHESIS_PROFILE=explore draws afresh.
 settings.register_profile('deterministic', derandomize=True, print_blob=True)
