@@ -58,6 +58,10 @@ class StopLab(ClientLab):
     def start_driver(self):
         """Start a driver; its log goes on to stderr and is kept in ``driver_log``."""
         extra = {'eds_files': [self.eds, self.eds]} if self.eds else {}
+        # The drives wait out a busy machine's stall of the driver process (0.34 s beside two
+        # busy processes, as it boots, faulted them once): the stops are judged here, not
+        # supervision.
+        extra['consumer_timeout'] = 1.5
         self.driver = driver_on_hub(self.hub.url, *ros_args(extra), env=self.env)
         self.driver_log = []
         threading.Thread(target=self._read_driver_log, args=(self.driver, self.driver_log),
