@@ -70,18 +70,28 @@ def test_bad_commands_are_ignored_a_fast_one_clamped_and_the_tip_stops_at_a_limi
     assert "idle: ignored: frame 'world' is not 'crossstrip_base' (or empty)" in said, said
     # Too fast, with an angular part: clamped to servo_max_speed, the rest ignored.
     sent = len(lab.trajectory_msgs)
-    moving = lab.stream(0.05, 0.0, 0.6, angular_z=0.3)
+    lab.stream(0.05, 0.0, 0.6, angular_z=0.3)
     said = [s.message.split(': ', 1)[1] for s in lab.servo if ': ' in s.message]
     assert 'clamped: 0.05 m/s is faster than servo_max_speed 0.01 m/s' in said, said
     assert 'only linear x and z move the tip: linear y and the angular components are ' \
         'ignored' in said, said
     # The set-points streamed to the driver move the model tip at 10 mm/s (past the start's
-    # acceleration); the measured tip went about as far (joint states come in bursts).
-    speeds = commanded_tip_speeds(lab.trajectory_msgs[sent:])
+    # acceleration).
+    streamed = [msg for msg in lab.trajectory_msgs[sent:] if len(msg.points) == 2]
+    speeds = commanded_tip_speeds(streamed)
     assert np.median(speeds[len(speeds) // 3:]) == pytest.approx(0.01, rel=0.05)
-    gone = np.hypot(*(tips(moving)[-1] - tips(moving)[0]))
-    assert gone == pytest.approx(0.01 * 0.6, rel=0.3)
     assert lab.states()[-1] == 'active'             # never limited on the way
+    # The slides went where the set-points took them: the end of the last one (sent until the
+    # servo's timeout), reached before the timeout's brake. Judged against what was sent, not
+    # the stream's 0.6 s of wall time: a busy machine sends fewer set-points, and the slides
+    # go as far as those (a busy run measured 4.1 mm for 6).
+    rest = lab.rest_position(0.5)
+    last = [msg for msg in lab.trajectory_msgs[sent:] if len(msg.points) == 2][-1]
+    end = MODEL.tip(*last.points[-1].positions)
+    start, stop = MODEL.tip(*q), MODEL.tip(*rest)
+    commanded, gone = np.hypot(*(end - start)), np.hypot(*(stop - start))
+    assert commanded > 0.002, commanded            # a third of the stream's 6 mm at least
+    assert gone == pytest.approx(commanded, abs=2e-4), (gone, commanded)
     # Toward a joint limit: the tip slows and stops there; no fault, no refused command.
     lab.stream(0.0, -0.005, 1.5)                   # q1 runs to its upper limit, 4 mm
     held = lab.settle(0.3)
