@@ -78,6 +78,7 @@ def test_only_a_failure_in_a_machine_freeze_runs_again(tmp_path):
     assert 'FAILED test_inner.py::test_fails_in_a_freeze_and_again' in out
     assert ('test_inner.py::test_fails_once_in_a_freeze: the machine froze 0.25 s (97% steal); '
             'first failure: AssertionError: tripped in the freeze') in out, out
+    assert 'machine freezes: 3; ' in out, out          # the three written by hand
 
 
 def test_a_stalled_process_of_ours_is_no_freeze(tmp_path):
@@ -94,5 +95,7 @@ def test_a_stalled_process_of_ours_is_no_freeze(tmp_path):
         late = [float(line.split()[1]) for line in probe.path.read_text().splitlines()]
         assert late and max(late) > 0.4, late          # the probe saw its own stall ...
         assert probe.during(start - 1.0, time.monotonic()) == []    # ... and took it for none
+        assert probe.summary().startswith(f'machine freezes: 0; {len(late)} wake-ups of the '
+                                          f'probe at least 0.1 s late, the longest ')
     finally:
         probe.close()

@@ -64,7 +64,9 @@ def pytest_runtest_protocol(item, nextitem):
 
 
 def pytest_terminal_summary(terminalreporter, exitstatus, config):
-    """Name every test that ran again, with the freeze and its first failure."""
+    """Say what the probe saw; name every test that ran again, with the freeze and failure."""
+    if PROBE in config.stash:
+        terminalreporter.line(config.stash[PROBE].summary())
     reruns = config.stash.get(_RERUNS, [])
     if not reruns:
         return

@@ -1,8 +1,8 @@
 """
 Machine freezes: spans in which the hypervisor ran none of this machine's CPUs.
 
-A virtual machine's CPUs are threads of its host: a busy host can hold them all at once for a
-second or more, and the time shows as steal in /proc/stat. Nothing runs then, not the driver's
+A virtual machine's CPUs are threads of its host: a busy host can hold them all at once, and
+the time shows as steal in /proc/stat. Nothing runs then, not the driver's
 control cycle nor the simulated drives, and supervision trips as it must when a computer stands
 still for that long. :class:`FreezeProbe` runs a process of its own that sleeps 10 ms at a time
 and writes down each wake-up that came late; a freeze is one at least ``FREEZE_S`` late whose
@@ -53,15 +53,26 @@ class FreezeProbe:
         self.path.write_text('')
         self._process = subprocess.Popen([sys.executable, __file__, str(self.path)])
 
+    def late_wake_ups(self):
+        """Return every (start, seconds late, steal share) written down so far."""
+        return [tuple(float(value) for value in line.split())
+                for line in self.path.read_text().splitlines()]
+
     def during(self, start, end):
         """Return the (start, seconds, steal share) of the freezes that overlap [start, end]."""
-        freezes = []
-        for line in self.path.read_text().splitlines():
-            begun, seconds, share = (float(value) for value in line.split())
-            if seconds >= FREEZE_S and share >= STEAL_SHARE and \
-                    begun <= end and begun + seconds >= start:
-                freezes.append((begun, seconds, share))
-        return freezes
+        return [(begun, seconds, share) for begun, seconds, share in self.late_wake_ups()
+                if seconds >= FREEZE_S and share >= STEAL_SHARE
+                and begun <= end and begun + seconds >= start]
+
+    def summary(self):
+        """Say in a line what the probe saw: late wake-ups, the longest, the freezes."""
+        late = self.late_wake_ups()
+        if not late:
+            return f'machine freezes: none (no wake-up of the probe {RECORDED_S} s late)'
+        _, seconds, share = max(late, key=lambda wake_up: wake_up[1])
+        freezes = sum(s >= FREEZE_S and f >= STEAL_SHARE for _, s, f in late)
+        return (f'machine freezes: {freezes}; {len(late)} wake-ups of the probe at least '
+                f'{RECORDED_S} s late, the longest {seconds:.2f} s ({share:.0%} steal)')
 
     def close(self):
         """Stop the probe."""
