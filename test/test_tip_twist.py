@@ -77,8 +77,7 @@ def test_bad_commands_are_ignored_a_fast_one_clamped_and_the_tip_stops_at_a_limi
         'ignored' in said, said
     # The set-points streamed to the driver move the model tip at 10 mm/s (past the start's
     # acceleration).
-    streamed = [msg for msg in lab.trajectory_msgs[sent:] if len(msg.points) == 2]
-    speeds = commanded_tip_speeds(streamed)
+    speeds = commanded_tip_speeds(lab.trajectory_msgs[sent:])
     assert np.median(speeds[len(speeds) // 3:]) == pytest.approx(0.01, rel=0.05)
     assert lab.states()[-1] == 'active'             # never limited on the way
     # The slides went where the set-points took them: the end of the last one (sent until the

@@ -31,6 +31,11 @@ def _ticks():
     return fields[7], sum(fields)
 
 
+def is_freeze(seconds_late, steal_share):
+    """Return whether a late wake-up was a freeze of the machine."""
+    return seconds_late >= FREEZE_S and steal_share >= STEAL_SHARE
+
+
 def probe(path):
     """Record the machine's freezes in ``path`` until killed."""
     with open(path, 'a', buffering=1) as out:
@@ -61,8 +66,7 @@ class FreezeProbe:
     def during(self, start, end):
         """Return the (start, seconds, steal share) of the freezes that overlap [start, end]."""
         return [(begun, seconds, share) for begun, seconds, share in self.late_wake_ups()
-                if seconds >= FREEZE_S and share >= STEAL_SHARE
-                and begun <= end and begun + seconds >= start]
+                if is_freeze(seconds, share) and begun <= end and begun + seconds >= start]
 
     def summary(self):
         """Say in a line what the probe saw: late wake-ups, the longest, the freezes."""
@@ -70,7 +74,7 @@ class FreezeProbe:
         if not late:
             return f'machine freezes: none (no wake-up of the probe {RECORDED_S} s late)'
         _, seconds, share = max(late, key=lambda wake_up: wake_up[1])
-        freezes = sum(s >= FREEZE_S and f >= STEAL_SHARE for _, s, f in late)
+        freezes = sum(is_freeze(late_by, steal) for _, late_by, steal in late)
         return (f'machine freezes: {freezes}; {len(late)} wake-ups of the probe at least '
                 f'{RECORDED_S} s late, the longest {seconds:.2f} s ({share:.0%} steal)')
 
