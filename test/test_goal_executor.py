@@ -48,6 +48,11 @@ class Plant:
         return self.take(self.executor.on_joint_state(self.q[0], self.q[1], velocity, 0.0,
                                                       self.now))
 
+    def feed_until_seen_at_rest(self, dt=0.01):
+        """Feed the state where the last jump took the joints, then STOP_REST_STATES there."""
+        for _ in range(1 + STOP_REST_STATES):
+            self.feed(dt)
+
     def run(self, steps=100):
         for _ in range(steps):
             self.feed()
@@ -133,8 +138,7 @@ def test_cancel_driver_fault_timeout_and_lost_joint_states():
     plant.submit(*MODEL.tip(0.002, 0.03))
     plant.take(plant.executor.cancel(plant.now))
     assert plant.stops == 1 and plant.states()[-1] == 'executing'    # braking first
-    for _ in range(STOP_REST_STATES):
-        plant.feed()
+    plant.feed_until_seen_at_rest()
     assert plant.states()[-1] == 'canceled' and plant.statuses[-1].level == 1
     plant.submit(*MODEL.tip(0.002, 0.03), goal_id='2.000000000')
     plant.take(plant.executor.on_driver_state(False, 'fault: q1: heartbeat lost', plant.now))
@@ -154,8 +158,7 @@ def test_cancel_driver_fault_timeout_and_lost_joint_states():
     slow.executor.on_joint_state(0.0, 0.035, 0.0, 0.0, slow.now + 0.04)   # not arrived
     slow.take(slow.executor.tick(slow.now + 0.06))
     assert slow.stops == 1 and slow.states()[-1] == 'executing'
-    for _ in range(STOP_REST_STATES):
-        slow.feed(0.07)
+    slow.feed_until_seen_at_rest(0.07)
     assert slow.states()[-1] == 'aborted' and 'timeout' in slow.statuses[-1].reason
 
 
@@ -270,6 +273,23 @@ def test_cancel_mid_move_ends_once_the_joints_are_at_rest_saying_where():
     assert plant.executor.stopping is None
 
 
+def test_a_stop_ends_at_rest_by_place_not_by_a_velocity_that_reads_zero_while_moving():
+    # Bunched frames can make the driver's velocity read 0 for a few states while a slide
+    # brakes (seen beside busy processes): the goal ended 64 um before the slides stopped.
+    plant = Plant()
+    plant.submit(*MODEL.tip(0.002, 0.03))
+    plant.take(plant.executor.cancel(plant.now))
+    for step in range(1, 6):                        # braking, q2 14 um per state, reads v = 0
+        plant.q = (0.002, 0.03 + 14e-6 * step)
+        plant.feed()
+        assert plant.states()[-1] == 'executing'
+    for _ in range(STOP_REST_STATES):
+        plant.feed()                                 # then in one place
+    end = plant.statuses[-1]
+    assert end.state == 'canceled' and end.reason == (
+        'canceled by request; stopped at q1 2.000 mm, q2 30.070 mm')
+
+
 def test_a_stop_not_seen_at_rest_ends_the_goal_after_its_timeout():
     plant = Plant()
     plant.submit(*MODEL.tip(0.002, 0.03))
@@ -287,8 +307,7 @@ def test_a_preemption_by_a_goal_that_does_not_move_stops_the_slides_first():
     plant.submit(0.03, 0.076, goal_id='2.000000000')             # unreachable: rejected
     assert plant.states('2.000000000') == ['rejected'] and plant.stops == 1
     assert plant.states()[-1] == 'executing'
-    for _ in range(STOP_REST_STATES):
-        plant.feed()
+    plant.feed_until_seen_at_rest()
     assert plant.states()[-1] == 'preempted'
     assert plant.statuses[-1].reason.startswith('preempted by goal 2.000000000; stopped at')
     moving = Plant()

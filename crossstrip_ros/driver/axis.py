@@ -22,7 +22,7 @@ from crossstrip_ros.driver.axis_homing import AxisHoming
 from crossstrip_ros.driver.axis_stops import AxisStops
 from crossstrip_ros.driver.axis_supervision import AxisSupervision
 from crossstrip_ros.driver.axis_words import _HOLD_SET_POINT, _LOG, _RESEND_AFTER, \
-    _VELOCITY_WINDOW, FAULT_RESET_PATIENCE
+    FAULT_RESET_PATIENCE
 from crossstrip_ros.driver.boot import AxisError, DriveSetup, load_dictionary, NO_HOMING
 from crossstrip_ros.driver.callbacks import CallbackGuard
 from crossstrip_ros.driver.config import profile_excess
@@ -30,6 +30,7 @@ from crossstrip_ros.driver.handshakes import SetPointHandshake
 from crossstrip_ros.driver.state import Feedback
 from crossstrip_ros.driver.stopping import After, StandstillWatch
 from crossstrip_ros.driver.supervision import frame_time, LinkMonitor
+from crossstrip_ros.driver.velocity import VelocityEstimate
 
 __all__ = ['Axis', 'AxisError', 'FAULT_RESET_PATIENCE', 'SendError', 'load_dictionary']
 
@@ -84,7 +85,7 @@ class Axis(AxisStops, AxisHoming, AxisSupervision):
         self._position = None
         self._nmt_state = None
         self._emcys = deque()
-        self._history = deque()        # (bus time, counts) of the last _VELOCITY_WINDOW
+        self._velocity = VelocityEstimate()     # counts/s, from the TPDOs
         self._standstill = StandstillWatch(master.feedback_period)
         self.malformed_frames = 0
         self._reset_sent = threading.Event()    # our NMT reset of this boot went out
@@ -142,10 +143,7 @@ class Axis(AxisStops, AxisHoming, AxisSupervision):
                                  bool(statusword & sm.SW_SET_POINT_ACKNOWLEDGE))
             self.link.heard(self._bus_clock.at(when), feedback=True, syncs=self._sync_count())
             self._standstill.update(position, arrival)
-            self._history.append((when, position))
-            # Two frames at least, however far apart: late frames must not read as a stop.
-            while len(self._history) > 2 and when - self._history[0][0] > _VELOCITY_WINDOW:
-                self._history.popleft()
+            self._velocity.add(when, position)
 
     def _on_heartbeat(self, state):
         arrival = time.monotonic()
@@ -178,16 +176,13 @@ class Axis(AxisStops, AxisHoming, AxisSupervision):
         """Return the axis's Feedback; ages are by the bus's clock at ``bus_now``."""
         with self._lock:
             statusword, position = self._statusword, self._position
-            history = list(self._history)
+            counts_per_second = self._velocity.velocity()
             heard = (self.link.feedback, self.link.heartbeat)
         feedback_age, heartbeat_age = (None if t is None or bus_now is None else bus_now - t
                                        for t in heard)
         if position is None:
             return Feedback(statusword, None, None, feedback_age, heartbeat_age)
-        velocity = 0.0
-        if len(history) >= 2 and history[-1][0] > history[0][0]:
-            velocity = ((history[-1][1] - history[0][1]) / (history[-1][0] - history[0][0])
-                        / self.scaling.counts_per_meter)
+        velocity = counts_per_second / self.scaling.counts_per_meter
         return Feedback(statusword, self.scaling.to_meters(position), velocity, feedback_age,
                         heartbeat_age)
 

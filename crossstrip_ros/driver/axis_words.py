@@ -15,7 +15,6 @@ _HOLD_SET_POINT = sm.ENABLE_OPERATION | sm.CW_CHANGE_SET_IMMEDIATELY            
 _HOMING_START = sm.ENABLE_OPERATION | sm.CW_HOMING_START                                 # 0x1F
 _RESEND_AFTER = 0.1       # s before an unanswered controlword is sent again
 FAULT_RESET_PATIENCE = 0.5   # s of fault resets that leave the drive in fault: its cause stays
-_VELOCITY_WINDOW = 0.01   # s of feedback the velocity estimate spans (two TPDOs at 5 ms)
 _PROGRESS_COUNTS = 5      # counts a slide must move to count as moving
 _NMT_NAMES = {od.NMT_BOOT_UP: 'booting (it restarted)', od.NMT_STOPPED: 'stopped',
               od.NMT_PRE_OPERATIONAL_STATE: 'pre-operational'}

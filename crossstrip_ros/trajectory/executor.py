@@ -73,6 +73,7 @@ class GoalExecutor(Correcting, DriverLink, Moves, StatusReports):
         self.settings = settings
         self._active = None
         self._joints = None          # (q1, q2, v1, v2, time) of the last joint state
+        self._still = False          # the last joint state showed both slides at rest
         self._at_rest_count = 0      # joint states in a row with both slides at rest
         self._driver_ready = False
         self._driver_heard = False   # a driver_state has come
@@ -270,10 +271,21 @@ class GoalExecutor(Correcting, DriverLink, Moves, StatusReports):
 
     def _at_rest(self):
         """Return True if the last joint state shows both slides at rest (or none came)."""
-        if self._joints is None:
-            return True
-        limit = self.settings.velocity_tolerance
-        return abs(self._joints[2]) <= limit and abs(self._joints[3]) <= limit
+        return self._joints is None or self._still
+
+    def _shows_rest(self, joints):
+        """
+        Return True if ``joints`` show both slides at rest: slow, and where the last state was.
+
+        The velocity alone is not enough: frames bunched by a busy bus can read as a stop
+        while a slide moves, and a moving slide is never twice at the same place.
+        """
+        velocity_limit = self.settings.velocity_tolerance
+        if abs(joints[2]) > velocity_limit or abs(joints[3]) > velocity_limit:
+            return False
+        last, limit = self._joints, self.settings.position_tolerance
+        return last is not None and abs(joints[0] - last[0]) <= limit \
+            and abs(joints[1] - last[1]) <= limit
 
     def _stop(self, state, reason, now):
         """End the active goal in ``state``: at once if nothing moves, else once at rest."""
@@ -295,8 +307,10 @@ class GoalExecutor(Correcting, DriverLink, Moves, StatusReports):
 
     def on_joint_state(self, q1, q2, v1, v2, now):
         """Take a measured joint state; advance the active goal when its set-point is reached."""
-        self._joints = (q1, q2, v1, v2, now)
-        self._at_rest_count = self._at_rest_count + 1 if self._at_rest() else 0
+        joints = (q1, q2, v1, v2, now)
+        self._still = self._shows_rest(joints)
+        self._joints = joints
+        self._at_rest_count = self._at_rest_count + 1 if self._still else 0
         if self._waiting is not None:
             return self._retry_waiting(now)
         active = self._active
