@@ -2,7 +2,8 @@
 
 import os
 
-from crossstrip_ros.demo.testbed import Testbed
+# As a module: a class named Test* among a test's globals is one pytest tries to collect.
+from crossstrip_ros.demo import testbed as testbed_module
 from crossstrip_ros.driver.session import SessionRecord
 
 
@@ -11,7 +12,7 @@ def test_testbed_runs_share_one_record_and_start_clean(context, tmp_path, monkey
     path = tmp_path / 'crossstrip_ros' / 'crossstrip_driver@virtual-testbed.session.yaml'
     SessionRecord(str(path)).mark_running()          # a testbed killed last time
     for _ in range(2):
-        testbed = Testbed(context=context, with_tracker=False)
+        testbed = testbed_module.Testbed(context=context, with_tracker=False)
         try:
             # Its simulated drives are new: the record says clean, and homing is not held.
             assert SessionRecord(str(path)).unclean_stop() == ''
