@@ -71,19 +71,24 @@ def test_bad_commands_are_ignored_a_fast_one_clamped_and_the_tip_stops_at_a_limi
     # Too fast, with an angular part: clamped to servo_max_speed, the rest ignored.
     sent = len(lab.trajectory_msgs)
     lab.stream(0.05, 0.0, 0.6, angular_z=0.3)
+    released = len(lab.trajectory_msgs)
+    # Then released, as a joystick is: a zero twist holds the set-points while the slides,
+    # trailing them, arrive. (Ended at speed, the timeout's brake cut a busy run's tail:
+    # 6.24 mm gone for 6.58 sent.)
+    lab.stream(0.0, 0.0, 0.4)
     said = [s.message.split(': ', 1)[1] for s in lab.servo if ': ' in s.message]
     assert 'clamped: 0.05 m/s is faster than servo_max_speed 0.01 m/s' in said, said
     assert 'only linear x and z move the tip: linear y and the angular components are ' \
         'ignored' in said, said
     # The set-points streamed to the driver move the model tip at 10 mm/s (past the start's
     # acceleration).
-    speeds = commanded_tip_speeds(lab.trajectory_msgs[sent:])
+    speeds = commanded_tip_speeds(lab.trajectory_msgs[sent:released])
     assert np.median(speeds[len(speeds) // 3:]) == pytest.approx(0.01, rel=0.05)
     assert lab.states()[-1] == 'active'             # never limited on the way
-    # The slides went where the set-points took them: the end of the last one (sent until the
-    # servo's timeout), reached before the timeout's brake. Judged against what was sent, not
-    # the stream's 0.6 s of wall time: a busy machine sends fewer set-points, and the slides
-    # go as far as those (a busy run measured 4.1 mm for 6).
+    # The slides went where the set-points took them: the end of the last one, held by the
+    # zero twist. Judged against what was sent, not the stream's 0.6 s of wall time: a busy
+    # machine sends fewer set-points, and the slides go as far as those (a busy run measured
+    # 4.1 mm for 6).
     rest = lab.rest_position(0.5)
     last = [msg for msg in lab.trajectory_msgs[sent:] if len(msg.points) == 2][-1]
     end = MODEL.tip(*last.points[-1].positions)
