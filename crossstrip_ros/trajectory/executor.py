@@ -73,7 +73,6 @@ class GoalExecutor(Correcting, DriverLink, Moves, StatusReports):
         self.settings = settings
         self._active = None
         self._joints = None          # (q1, q2, v1, v2, time) of the last joint state
-        self._still = False          # the last joint state showed both slides at rest
         self._at_rest_count = 0      # joint states in a row with both slides at rest
         self._driver_ready = False
         self._driver_heard = False   # a driver_state has come
@@ -271,7 +270,7 @@ class GoalExecutor(Correcting, DriverLink, Moves, StatusReports):
 
     def _at_rest(self):
         """Return True if the last joint state shows both slides at rest (or none came)."""
-        return self._joints is None or self._still
+        return self._joints is None or self._at_rest_count > 0
 
     def _shows_rest(self, joints):
         """
@@ -308,9 +307,8 @@ class GoalExecutor(Correcting, DriverLink, Moves, StatusReports):
     def on_joint_state(self, q1, q2, v1, v2, now):
         """Take a measured joint state; advance the active goal when its set-point is reached."""
         joints = (q1, q2, v1, v2, now)
-        self._still = self._shows_rest(joints)
+        self._at_rest_count = self._at_rest_count + 1 if self._shows_rest(joints) else 0
         self._joints = joints
-        self._at_rest_count = self._at_rest_count + 1 if self._still else 0
         if self._waiting is not None:
             return self._retry_waiting(now)
         active = self._active
