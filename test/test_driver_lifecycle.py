@@ -6,6 +6,7 @@ and homes them, deactivate quick-stops and disables, cleanup leaves them pre-ope
 the bus closed; commands and services are refused, with the reason, unless active.
 """
 
+import re
 import time
 
 from crossstrip_ros.cia402.statemachine import State
@@ -124,7 +125,9 @@ def test_configure_fails_when_the_drives_do_not_boot(rig):
     assert lifecycle_state(run).id == LifecycleState.PRIMARY_STATE_UNCONFIGURED
     reason = driver_state(run, 'stopped', 'unconfigured (lifecycle): configure failed: ')[
         'reason']
-    assert 'q1' in reason, reason
+    # Both boots time out together: either may be the one that fails first and trips.
+    assert re.search(r'configure failed: fault: (q1: drive node 5|q2: drive node 6) did not '
+                     r'answer: no boot-up message within 0\.3 s', reason), reason
 
 
 def test_autostart_configures_and_activates_by_itself(rig):

@@ -231,6 +231,25 @@ def test_a_drive_that_never_boots_is_named(rig):
     assert_recovers(setup)
 
 
+def test_when_neither_drive_boots_both_are_named(rig):
+    # Both boots time out; whichever fails first trips, the other must not pass silently.
+    def silence(made):
+        for drive in made.drives:
+            drive.faults.refuse_boot = True
+
+    setup = rig(master={'boot_retries': 0}, before_start=silence)
+    assert_tripped(setup, 'did not answer: no boot-up message', timeout=3.0)
+    first = setup.master.fault
+    other = 'q1: drive node 1' if first.startswith('q2') else 'q2: drive node 2'
+    assert setup.until(lambda: any(other in text for _, text in setup.events), 3.0)
+    [note] = [(level, text) for level, text in setup.events if other in text]
+    assert note == ('error', f'{other} did not answer: no boot-up message within '
+                             f'{setup.master.config.boot_timeout} s after each of 1 NMT reset '
+                             f'communication commands (while in fault: {first})')
+    setup.for_bus_time(0.2)                              # and once: the fault still holds
+    assert [text for _, text in setup.events if other in text] == [note[1]]
+
+
 def test_a_stop_while_a_drive_is_awaited_ends_its_boot_at_once(rig):
     # A drive that does not answer keeps its boot waiting boot_timeout after each reset; the
     # stop at the end of the process must not wait with it (the SDO worker ends its job).

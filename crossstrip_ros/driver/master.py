@@ -99,6 +99,7 @@ class SlideMaster(MasterFaults, MasterBus):
             raise
         self._phase = MasterPhase.BOOTING
         self.fault = ''
+        self._also_reported = set()    # errors reported while the fault in force held
         self.tripped_at = None
         self.fatal = ''                # a configuration that does not fit the drives
         self._homes = any(axis.homing_method != NO_HOMING for axis in config.axes)
@@ -409,8 +410,10 @@ class SlideMaster(MasterFaults, MasterBus):
                     self._trip(str(error))
                     self.fatal = str(error)
                     events.append(('fatal', self.fatal))
+            except SendError as error:
+                events += self._trip(str(error), True)
             except AxisError as error:
-                events += self._trip(str(error), isinstance(error, SendError))
+                events += self._trip(str(error)) or self._report_in_fault(str(error))
         if self._phase is MasterPhase.BOOTING and all(axis.operational and not axis.busy
                                                       for axis in self.axes):
             target = State.OPERATION_ENABLED if self.enable_after_boot else \

@@ -82,7 +82,20 @@ class MasterFaults:
                       f'{self.config.can_channel} failed ({reason})')
         self._phase = MasterPhase.FAULT
         self.fault = reason
+        self._also_reported = set()
         self.tripped_at = time.time()      # on the bus's clock (python-can stamps frames so)
         for axis in self.axes:
             axis.quick_stop()
         return [('error', f'{reason}; both axes quick-stopped, motion refused until recover')]
+
+    def _report_in_fault(self, reason):
+        """
+        Report, once per fault, an axis's own error that the fault in force would hide.
+
+        Both drives that do not boot, say: the first to fail trips, the other fails a moment
+        later and must be heard too (no error passes silently).
+        """
+        if self._phase is not MasterPhase.FAULT or reason in (self.fault, *self._also_reported):
+            return []
+        self._also_reported.add(reason)
+        return [('error', f'{reason} (while in fault: {self.fault})')]
