@@ -12,6 +12,7 @@ from contextlib import contextmanager
 import threading
 import time
 
+from crossstrip_ros.driver.state import DriverState
 from crossstrip_ros.nodes import qos
 from crossstrip_ros.trajectory.closed_loop import in_plane_error  # noqa: F401 - re-exported
 from crossstrip_ros.trajectory.dither import plan_dither
@@ -20,6 +21,10 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PointStamped
 import numpy as np
 from sensor_msgs.msg import JointState
+
+# driver_state messages after which no commanded motion goes on
+_MOTION_ENDED = tuple(str(s) for s in (DriverState.HALTED, DriverState.FAULT,
+                                       DriverState.STOPPED))
 
 
 class TrackerError(RuntimeError):
@@ -157,13 +162,27 @@ class JointClient:
             and abs(joints[2]) <= self.velocity_tolerance \
             and abs(joints[3]) <= self.velocity_tolerance
 
+    def _stopped_by_driver(self):
+        state = self.driver_state
+        return state is not None and state[0] in _MOTION_ENDED
+
     def move(self, q1, q2, timeout=30.0):
-        """Command (q1, q2) and wait until the slides are there; raise RuntimeError if not."""
+        """
+        Command (q1, q2) and wait until the slides are there; raise RuntimeError if not.
+
+        A driver that leaves ``ready`` for a state that ends motion (a fault, a halt, a stop)
+        ends the wait at once, and the error gives its state and reason.
+        """
         self.commands.publish(JointState(name=self.joint_names, position=[float(q1), float(q2)]))
-        if not self._wait(lambda: self._arrived(q1, q2), timeout):
-            raise RuntimeError(f'the slides did not reach q1 {q1 * 1e3:.3f} mm, q2 '
-                               f'{q2 * 1e3:.3f} mm within {timeout} s (last joint state '
-                               f'{self.joints}); is the driver ready?')
+        target = f'q1 {q1 * 1e3:.3f} mm, q2 {q2 * 1e3:.3f} mm'
+        if not self._wait(lambda: self._arrived(q1, q2) or self._stopped_by_driver(), timeout):
+            raise RuntimeError(f'the slides did not reach {target} within {timeout} s (last '
+                               f'joint state {self.joints}); is the driver ready?')
+        with self._changed:
+            arrived, (state, reason) = self._arrived(q1, q2), self.driver_state or ('', '')
+        if not arrived:
+            raise RuntimeError(f'the driver ended the move: {reason or state}; the slides '
+                               f'stopped short of {target} (last joint state {self.joints})')
 
     def reach(self, q1, q2, dither=(0.001, 5), q1_limits=(-0.004, 0.004), approach=None,
               timeout=30.0):
