@@ -179,10 +179,11 @@ class JointClient:
             raise RuntimeError(f'the slides did not reach {target} within {timeout} s (last '
                                f'joint state {self.joints}); is the driver ready?')
         with self._changed:
-            arrived, (state, reason) = self._arrived(q1, q2), self.driver_state or ('', '')
-        if not arrived:
-            raise RuntimeError(f'the driver ended the move: {reason or state}; the slides '
-                               f'stopped short of {target} (last joint state {self.joints})')
+            if self._arrived(q1, q2):
+                return
+            state, reason = self.driver_state      # the wait ended on it: it is set
+        raise RuntimeError(f'the driver ended the move: {reason or state}; the slides '
+                           f'stopped short of {target} (last joint state {self.joints})')
 
     def reach(self, q1, q2, dither=(0.001, 5), q1_limits=(-0.004, 0.004), approach=None,
               timeout=30.0):

@@ -95,7 +95,8 @@ class MasterFaults:
         Both drives that do not boot, say: the first to fail trips, the other fails a moment
         later and must be heard too (no error passes silently).
         """
-        if self._phase is not MasterPhase.FAULT or reason in (self.fault, *self._also_reported):
+        if self._phase is not MasterPhase.FAULT or reason == self.fault or \
+                reason in self._also_reported:
             return []
         self._also_reported.add(reason)
         return [('error', f'{reason} (while in fault: {self.fault})')]
