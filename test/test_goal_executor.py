@@ -301,15 +301,19 @@ def test_a_stop_not_seen_at_rest_ends_the_goal_after_its_timeout():
     assert f'not seen at rest within {STOP_TIMEOUT} s' in plant.statuses[-1].reason
 
 
-def test_a_preemption_by_a_goal_that_does_not_move_stops_the_slides_first():
-    plant = Plant()
-    plant.submit(*MODEL.tip(0.002, 0.03))
-    plant.submit(0.03, 0.076, goal_id='2.000000000')             # unreachable: rejected
-    assert plant.states('2.000000000') == ['rejected'] and plant.stops == 1
-    assert plant.states()[-1] == 'executing'
-    plant.feed_until_seen_at_rest()
-    assert plant.states()[-1] == 'preempted'
-    assert plant.statuses[-1].reason.startswith('preempted by goal 2.000000000; stopped at')
+def test_a_rejected_goal_never_disturbs_the_moving_one():
+    for rejected in ((0.03, 0.076, 0.0, 'crossstrip_base'),           # unreachable
+                     (math.nan, 0.07, 0.0, 'crossstrip_base'),        # not finite
+                     (0.0, 0.07, 0.0, 'world')):                      # another frame
+        plant = Plant()
+        plant.submit(*MODEL.tip(0.002, 0.03))
+        sent = list(plant.sent)
+        plant.submit(rejected[0], rejected[1], rejected[2], frame=rejected[3],
+                     goal_id='2.000000000')
+        assert plant.states('2.000000000') == ['rejected'] and plant.stops == 0
+        assert plant.states()[-1] == 'executing' and plant.sent == sent     # nothing new
+        plant.run()
+        assert plant.states()[-1] == 'succeeded'        # the first goal ends as it would
     moving = Plant()
     moving.submit(*MODEL.tip(0.002, 0.03))
     moving.submit(*MODEL.tip(-0.002, 0.04), goal_id='2.000000000')

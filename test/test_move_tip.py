@@ -264,3 +264,31 @@ def test_a_goal_that_waits_for_a_driver_that_never_comes_ends_rejected_in_its_re
                                  'driver running?) (waited 0.5 s)')
     finally:
         lab.close()
+
+
+def test_a_goal_moves_only_once_accepted_and_a_rejected_one_never(context):
+    # rclpy.action's convention (and joint_trajectory_controller's): the goal callback judges,
+    # the execution begins once the goal is accepted. Before, the goal callback started it.
+    from crossstrip_ros.nodes.trajectory_node import TrajectoryNode
+    from rclpy.action import GoalResponse
+
+    node = TrajectoryNode(context=context)
+    try:
+        published = []
+        for publisher in (node.joint_command, node.joint_trajectory):
+            publisher.publish = published.append
+        node.goals.on_driver_state(True, '', time.monotonic())
+        node.goals.on_joint_state(0.0, 0.035, 0.0, 0.0, time.monotonic())
+        goal = MoveTip.Goal()
+        goal.target.header.frame_id = 'crossstrip_base'
+        goal.target.point.x, goal.target.point.z = MODEL.tip(0.002, 0.030)
+        assert node.move_tip._on_goal(goal) is GoalResponse.ACCEPT
+        assert node.goals.active is None and published == []        # judged, not begun
+        far = MoveTip.Goal()
+        far.target.header.frame_id = 'crossstrip_base'
+        far.target.point.x, far.target.point.z = 0.2, 0.0
+        node.move_tip._taking = None
+        assert node.move_tip._on_goal(far) is GoalResponse.REJECT
+        assert node.goals.active is None and published == []
+    finally:
+        node.destroy_node()

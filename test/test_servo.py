@@ -5,7 +5,7 @@ import math
 from crossstrip_ros.kinematics import CrossStripModel
 from crossstrip_ros.trajectory import Settings
 from crossstrip_ros.trajectory.executor import STOP
-from crossstrip_ros.trajectory.servo import HORIZON_SHARE, Servo, ServoState, SPEED_SHARE, \
+from crossstrip_ros.trajectory.servo import HORIZON, Servo, ServoState, SPEED_SHARE, \
     Twist
 import numpy as np
 import pytest
@@ -21,7 +21,7 @@ class Stream:
     def __init__(self, q, **settings):
         self.settings = Settings(**settings)
         self.servo = Servo(MODEL, self.settings)
-        self.horizon = self.settings.servo_timeout * HORIZON_SHARE
+        self.horizon = HORIZON
         self.q = np.array(q, dtype=float)
         self.now = 0.0
         self.reports, self.targets, self.tips, self.rates = [], [], [], []
@@ -176,7 +176,7 @@ def test_catching_up_with_drives_that_lag_never_takes_the_tip_past_servo_max_spe
     # so the stream is held back by its joint leash and its tip falls behind the reference.
     settings = Settings()
     servo = Servo(MODEL, settings)
-    start, horizon = (0.002, 0.025), settings.servo_timeout * HORIZON_SHARE
+    start, horizon = (0.002, 0.025), HORIZON
     speeds = []
     for k in range(100):
         now = k * PERIOD
@@ -258,12 +258,53 @@ def test_in_closed_loop_the_tracker_takes_up_the_play_the_model_cannot_see(close
     stream.q2_true = start[1] + Played.PLAY            # the play on the far side of +x
     begin = np.array(stream.true_tip())
     stream.send_measured(0.002, 0.0, 1.0)
-    stream.send_measured(0.0, 0.0, 1.0)                 # a zero twist holds the reference
+    stream.send_measured(0.0, 0.0, 1.0)                 # a zero twist holds where it is
     lateral, along = line_error(stream.tips, begin, (1.0, 0.0))
     assert stream.reports[0].values['feedback'] == ('tip_measured' if closed_loop else 'model')
     if closed_loop:
-        # The tip gets where the stream commanded, on the line.
-        assert along == pytest.approx(0.002, abs=0.1e-3) and lateral <= 0.1e-3
+        # The tip follows the commanded line and gets most of the way: the 0.4 mm of play
+        # is taken up as it goes, all but the 0.2 mm the loop had not yet made up when the
+        # stream stopped (a zero twist holds; it does not chase the tracker).
+        assert 0.0017 < along <= 0.002 + 0.05e-3 and lateral <= 0.1e-3
     else:
         # 0.8 mm of q2 went into the play: the tip falls short by what it would have moved.
         assert along < 0.002 - 0.5e-3
+
+
+@pytest.mark.parametrize('closed_loop', [False, True])
+def test_a_stream_of_zero_twists_holds_the_slides_whatever_the_trackers_noise(closed_loop):
+    # The tracker's noise (0.25 mm, the testbed's) must never become motion: 5 s of zero
+    # twists, from rest and after a move, move the joints by less than 0.05 mm.
+    rng = np.random.default_rng(3)
+    for moved in (False, True):
+        stream = Played((0.002, 0.030), closed_loop=closed_loop)
+        if moved:
+            stream.send_measured(0.002, 0.0, 0.5)
+        held = stream.q.copy()
+        for _ in range(int(round(5.0 / PERIOD))):
+            x, z = np.asarray(stream.true_tip()) + rng.normal(0.0, 0.25e-3, 2)
+            stream.take(*stream.servo.command(Twist('', (0.0, 0.0, 0.0)),
+                                              (*stream.q, 0.0, 0.0, stream.now), '', PROFILE,
+                                              stream.now, measured=(x, z, stream.now)))
+            stream.step()
+        # After a move the rates ramp down within the profile's acceleration first.
+        assert np.abs(stream.q - held).max() < (0.05e-3 if not moved else 0.1e-3), \
+            (moved, stream.q - held)
+        settled = stream.q.copy()
+        for _ in range(100):
+            x, z = np.asarray(stream.true_tip()) + rng.normal(0.0, 0.25e-3, 2)
+            stream.take(*stream.servo.command(Twist('', (0.0, 0.0, 0.0)),
+                                              (*stream.q, 0.0, 0.0, stream.now), '', PROFILE,
+                                              stream.now, measured=(x, z, stream.now)))
+            stream.step()
+        assert np.abs(stream.q - settled).max() < 1e-6
+
+
+def test_the_horizon_is_the_servos_own_whatever_the_timeout():
+    # Each command's trajectory goes HORIZON ahead: with servo_timeout 10 s the slides still
+    # run on 0.05 s past the last command at most (before: half the timeout, 5 s of motion).
+    stream = Stream((0.002, 0.030), servo_timeout=10.0)
+    _, motion = stream.servo.command(Twist('', (0.002, 0.0, 0.0)),
+                                     (*stream.q, 0.0, 0.0, 0.0), '', PROFILE, 0.0)
+    assert HORIZON == 0.05 and list(motion.times) == [0.0, HORIZON]
+    assert np.abs(motion.joints[1] - motion.joints[0]).max() < 0.02 * HORIZON

@@ -19,7 +19,7 @@ import time
 from crossstrip_ros.resources import shared_file
 from crossstrip_testing import values
 from crossstrip_testing.processes import command, Hub
-from crossstrip_testing.stop_lab import allowed, MODEL, PROFILE_DECELERATION, \
+from crossstrip_testing.stop_lab import allowed, CRUISE, MODEL, PROFILE_DECELERATION, \
     QUICK_STOP_DECELERATION, StopLab
 import pytest
 from std_srvs.srv import SetBool, Trigger
@@ -65,6 +65,51 @@ def test_cancel_of_a_tip_goal_brakes_to_a_hold_and_ends_at_rest(ready_lab):
     follow = lab.client.send_goal(*MODEL.tip(0.001, 0.035))
     assert lab.until(lambda: lab.client.terminal(follow) is not None, 30.0)
     assert lab.client.terminal(follow).message == 'succeeded'
+
+
+def test_a_cancel_through_the_move_tip_action_brakes_as_the_cancel_service_does(ready_lab):
+    from crossstrip_interfaces.action import MoveTip
+    from rclpy.action import ActionClient
+
+    lab = ready_lab
+    action = ActionClient(lab.client.node, MoveTip, 'move_tip')
+    try:
+        assert lab.until(action.server_is_ready, 20.0)
+        q = lab.at_rest()
+        if abs(q[0]) < 0.001:
+            lab.client.send_joints(['q1'], [0.002])
+            assert lab.until(lambda: abs(lab.joints()[0][0] - 0.002) < 1e-6, 10.0)
+            q = lab.at_rest()
+        target = 0.020 if q[1] > 0.035 else 0.050
+        goal = MoveTip.Goal()
+        goal.target.header.frame_id = 'crossstrip_base'
+        goal.target.point.x, goal.target.point.z = MODEL.tip(q[0], target)
+        sent = action.send_goal_async(goal)
+        assert lab.until(sent.done, 10.0) and sent.result().accepted
+        assert lab.until(lambda: abs(lab.joints()[1][1]) >= 0.95 * CRUISE, 10.0)
+        before = lab.joints()[0]
+        canceled = sent.result().cancel_goal_async()
+        assert lab.until(canceled.done, 5.0) and len(canceled.result().goals_canceling) == 1
+        lab.check_stop(before, target, PROFILE_DECELERATION)
+        result = sent.result().get_result_async()
+        assert lab.until(result.done, 5.0) and result.result().result.state == 'canceled'
+    finally:
+        action.destroy()
+    assert lab.state() == 'ready'
+
+
+def test_sigterm_and_sigint_to_the_trajectory_node_mid_goal_brake_the_slides(ready_lab):
+    lab = ready_lab
+    for signum in (signal.SIGTERM, signal.SIGINT):
+        target, goal = lab.cruise_q2(goal=True)
+        before = lab.joints()[0]
+        lab.trajectory.send_signal(signum)
+        assert lab.trajectory.wait(20.0) == 0
+        lab.check_stop(before, target, PROFILE_DECELERATION)
+        assert lab.until(lambda: lab.client.terminal(goal) is not None, 5.0)
+        assert values(lab.client.terminal(goal))['reason'] == 'the trajectory node stopped'
+        lab.start_trajectory()
+    assert lab.state() == 'ready'
 
 
 def test_an_empty_joint_trajectory_brakes_a_joint_command_to_a_hold(ready_lab):

@@ -6,10 +6,13 @@ there is one goal at a time and a new goal of either kind preempts the running o
 goal_status reports it as every goal. This part maps the executor's statuses onto the action's
 goal handles:
 
-- a goal the executor refuses at once (the driver not ready, a bad frame, unreachable) is
+- a goal is judged in the goal callback and executed once accepted (rclpy.action's and
+  joint_trajectory_controller's convention: nothing moves before the client heard
+  ``accepted``). One the executor refuses (the driver not ready, a bad frame, unreachable) is
   rejected by the action server; the reason is logged and on goal_status (a rejected action
-  goal has no result). One that must wait for the driver's first state is accepted and ends
-  ``rejected`` in its result if the driver does not come;
+  goal has no result), and the goal that runs is not disturbed. One that must wait for the
+  driver's first state is accepted and ends ``rejected`` in its result if the driver does not
+  come;
 - feedback at each change of phase and at most every ``FEEDBACK_PERIOD`` while it runs;
 - cancel: the slides brake to a hold and the goal ends CANCELED once they stand still;
 - the result is the goal's terminal status: SUCCEEDED for ``succeeded``, CANCELED for a
@@ -24,7 +27,7 @@ import time
 
 from crossstrip_interfaces.action import MoveTip
 from crossstrip_ros.trajectory import goal_id_from_stamp, TipGoal
-from crossstrip_ros.trajectory.goals import CANCELED, EXECUTING, REJECTED, SUCCEEDED
+from crossstrip_ros.trajectory.goals import CANCELED, EXECUTING, SUCCEEDED
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.task import Future
 
@@ -37,6 +40,7 @@ class _Tracked:
     def __init__(self, goal_id):
         self.goal_id = goal_id
         self.handle = None
+        self.goal = None                  # the TipGoal, executed once accepted
         self.ended = Future()
         self.last_feedback = -math.inf
 
@@ -57,25 +61,25 @@ class MoveTipServer:
     # -- the action server's callbacks --------------------------------------------------------
 
     def _on_goal(self, request):
-        goal_id = self._new_goal_id(request.target.header.stamp)
         point = request.target.point
-        tracked = self._tracked[goal_id] = _Tracked(goal_id)
-        self._node.submit(TipGoal(goal_id, point.x, point.y, point.z,
-                                  request.target.header.frame_id))
-        if tracked.ended.done() and tracked.ended.result().state is REJECTED:
-            del self._tracked[goal_id]       # logged and on goal_status by _apply
+        goal = TipGoal(self._new_goal_id(request.target.header.stamp), point.x, point.y,
+                       point.z, request.target.header.frame_id)
+        reason = self._node.goals.judge(goal, time.monotonic())
+        if reason:
+            self._node.reject(goal, reason)        # logged and on goal_status
             return GoalResponse.REJECT
-        self._taking = (request, goal_id)
+        self._taking = (request, goal)
         return GoalResponse.ACCEPT
 
     def _on_accepted(self, handle):
-        request, goal_id = self._taking
+        request, goal = self._taking
         self._taking = None
         if handle.request is not request:     # rclpy calls this right after _on_goal
             self._node.get_logger().error('move_tip: an accepted goal without its request')
             return
-        self._tracked[goal_id].handle = handle
-        self._by_uuid[bytes(handle.goal_id.uuid)] = goal_id
+        tracked = self._tracked[goal.goal_id] = _Tracked(goal.goal_id)
+        tracked.handle, tracked.goal = handle, goal
+        self._by_uuid[bytes(handle.goal_id.uuid)] = goal.goal_id
         handle.execute()
 
     def _on_cancel(self, handle):
@@ -90,6 +94,7 @@ class MoveTipServer:
     async def _execute(self, handle):
         goal_id = self._by_uuid.get(bytes(handle.goal_id.uuid))
         tracked = self._tracked[goal_id]
+        self._node.submit(tracked.goal)           # accepted: now it moves
         status = await tracked.ended
         del self._tracked[goal_id], self._by_uuid[bytes(handle.goal_id.uuid)]
         if status.state is SUCCEEDED:
@@ -131,17 +136,12 @@ class MoveTipServer:
         rclpy calls the accept callback right after the goal callback, unless sending the
         answer failed: the server had not yet discovered the client (rmw_fastrtps waits
         100 ms for it). The client sees no answer and sends again; the goal it never heard
-        of must not move the slides.
+        of never moved the slides (it executes only once accepted) and is dropped.
         """
-        _, goal_id = self._taking
+        _, goal = self._taking
         self._taking = None
-        self._tracked.pop(goal_id, None)
-        self._node.get_logger().warning(
-            f'move_tip: the answer to goal {goal_id} could not be sent (its client is not '
-            f'discovered yet); the goal is canceled')
-        goals = self._node.goals
-        if goal_id in (goals.active, goals.waiting):
-            self._node._apply(goals.cancel(time.monotonic()))
+        self._node.reject(goal, 'the answer to its client could not be sent (the client is '
+                                'not discovered yet); the goal is dropped')
 
     def _feedback(self, tracked, status):
         if tracked.handle is None or tracked.ended.done():

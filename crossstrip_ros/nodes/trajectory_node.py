@@ -23,6 +23,7 @@ from crossstrip_ros.trajectory.tip_path import TipPath
 from crossstrip_ros.validation import is_finite_number
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped, TwistStamped
+from rclpy.duration import Duration
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.time import Time
@@ -106,11 +107,13 @@ PARAMETERS = ROBOT_PARAMETERS + (
              'the goal (m): the q1 amplitude (and a q2 motion with it) chosen per goal; '
              "0: unbounded, the paper's +/-dither_amplitude", 0.0, 0.1),
     settable('servo_timeout', 0.1, 'no tip_twist for this long: the slides brake to a hold '
-             '(s); each command moves the joints for this long at most', 0.01, 10.0),
+             "(s); each command's trajectory reaches 0.05 s ahead, whatever this is", 0.01,
+             10.0),
     settable('servo_max_speed', 0.01, 'a tip_twist faster than this is clamped to it (m/s)',
              1e-5, 1.0),
 )
 _LEVELS = {0: DiagnosticStatus.OK, 1: DiagnosticStatus.WARN, 2: DiagnosticStatus.ERROR}
+STOP_ACK_TIMEOUT = 1.0      # s the node waits at its end for the driver to have its stop
 
 
 RUN_TIME = tuple(spec.name for spec in PARAMETERS if not spec.read_only)
@@ -267,6 +270,10 @@ class TrajectoryNode(Node):
                        msg.point.x, msg.point.y, msg.point.z, msg.header.frame_id)
         self.submit(goal)
 
+    def reject(self, goal, reason):
+        """Reject a goal that was judged and not taken (move_tip): on goal_status, logged."""
+        self._apply(self.goals.rejected(goal, reason))
+
     def submit(self, goal):
         """Take a tip goal (from tip_goal or move_tip); one that is taken ends a servo stream."""
         self._apply(self.goals.submit(goal, time.monotonic()))
@@ -389,20 +396,37 @@ class TrajectoryNode(Node):
         super().destroy_node()
 
     def close(self):
-        """Say that the node stops, and what became of a goal still running (or stopping)."""
+        """
+        Stop what the node set moving, and say what became of the goal still running.
+
+        At SIGINT, SIGTERM or the end of a test: a goal or a stream that moves the slides
+        gets its stop (an empty joint_trajectory, the driver brakes to a hold), and the node
+        waits, up to ``STOP_ACK_TIMEOUT``, for the driver to have it before it goes.
+        """
         active = self.goals.active or self.goals.stopping
-        if self.servo.active:
-            try:
+        moving = self.servo.active
+        try:
+            if moving:
                 self._report(self.servo.end('the trajectory node stopped'))
+            if active is not None:
+                braking = self.goals.stopping is not None        # its stop was sent: again
+                statuses, set_point = self.goals.abort('the trajectory node stopped')
+                self._apply((statuses, None))
+                moving = moving or braking or set_point is STOP
+            if moving:
                 self._apply(([], STOP))
-            except Exception:       # noqa: B902 - the context may be shut down by a signal
-                pass
-        if active is not None:
-            try:
-                self._apply(self.goals.abort('the trajectory node stopped'))
-            except Exception:       # noqa: B902 - the context may be shut down by a signal
-                pass
-        self.get_logger().info('stopped' + (f' (goal {active} aborted)' if active else ''))
+                if not self.joint_trajectory.wait_for_all_acked(
+                        Duration(seconds=STOP_ACK_TIMEOUT)):
+                    self.get_logger().error(
+                        f'the stop was not acknowledged within {STOP_ACK_TIMEOUT} s: the '
+                        f'driver may not have it (is it running?)')
+            if active is not None:          # its end, for the clients that wait for it
+                self.goal_status.wait_for_all_acked(Duration(seconds=STOP_ACK_TIMEOUT))
+        except Exception as error:      # noqa: B902 - said, and the process still ends
+            self.get_logger().error(f'the stop at the end could not be sent: '
+                                    f'{type(error).__name__}: {error}')
+        self.get_logger().info('stopped' + (f' (goal {active} aborted)' if active else '')
+                               + (', the slides told to stop' if moving else ''))
 
 
 def main(argv=None):

@@ -10,10 +10,11 @@ tracker (``tip_measured`` seen lately) the tip is then measured -- the mean of t
 tolerance. Every goal ends in exactly one terminal state: succeeded, rejected, aborted,
 preempted or canceled.
 
-A goal canceled or aborted while the slides move (or preempted by a goal that does not move
-them) first stops them: the executor asks for :data:`STOP` -- the owner sends an empty
-joint_trajectory, on which the driver brakes on the profile deceleration and holds -- and the
-terminal state comes once the joint states show them at rest, saying where they stopped.
+A goal canceled or aborted while the slides move first stops them: the executor asks for
+:data:`STOP` -- the owner sends an empty joint_trajectory, on which the driver brakes on the
+profile deceleration and holds -- and the terminal state comes once the joint states show
+them at rest, saying where they stopped. A new goal preempts the active one only once it is
+taken (its move takes the slides on); a goal that is rejected never disturbs the one running.
 """
 
 from dataclasses import dataclass
@@ -150,58 +151,35 @@ class GoalExecutor(Correcting, DriverLink, Moves, StatusReports):
     # -- inputs -------------------------------------------------------------------------------
 
     def submit(self, goal, now):
-        """Take a new goal (preempting the active one)."""
+        """
+        Take a new goal: judged first; only a goal that is taken preempts the active one.
+
+        A goal that is rejected (malformed, unreachable, no straight path) never disturbs the
+        goal that runs. One that cannot be judged yet (the driver not heard, its joint states
+        late by a moment) waits a little when no goal runs.
+        """
         statuses = []
-        stop = None
-        if self._active is not None and self._active.stopping is not None:
-            state, why = self._active.stopping[:2]
-            statuses.append(self._end(state, why))           # ends as it was ending, at once
-        elif self._active is not None:
-            preempted = f'preempted by goal {goal.goal_id}'
-            if self._invalid(goal, now) or not self._moves(goal):
-                # The new goal will not move the slides: stop them, end this goal at rest.
-                stop = self._stop(PREEMPTED, preempted, now)
-            else:
-                statuses.append(self._end(PREEMPTED, preempted))
-        if self._waiting is not None:
-            statuses.append(self._status(self._waiting[0], REJECTED, f'superseded by goal '
-                                         f'{goal.goal_id} while waiting for the driver'))
-            self._waiting = None
         reason = self._invalid(goal, now)
         if reason and not self._malformed(goal) and self._active is None \
                 and self._passing(now) and self.settings.ready_wait > 0.0:
             # Not yet heard, or its joint states late by a moment (a busy machine, DDS): the
             # goal waits a little for them, as an action server would before accepting.
+            statuses += self._supersede_waiting(goal)
             self._waiting = (goal, now + self.settings.ready_wait)
             return statuses, None
         if reason:
-            statuses.append(self._status(goal, REJECTED, reason))
-            return statuses + stop[0] if stop else statuses, stop[1] if stop else None
-        q1_now, q2_now = self._joints[0], self._joints[1]
-        try:
-            result = self.model.inverse(goal.x, goal.z, self.settings.q1_limits,
-                                        self.settings.q2_limits, current=(q1_now, q2_now))
-        except Exception as error:      # noqa: B902 - a goal must end, whatever went wrong
-            statuses.append(self._status(goal, REJECTED, f'inverse kinematics failed: '
-                                                         f'{type(error).__name__}: {error}'))
-            return statuses, None
-        note = ''
-        if not result.reachable:
-            if self.settings.unreachable_policy == 'reject':
-                statuses.append(self._status(goal, REJECTED, f'unreachable: {result.reason}'))
-                return statuses + stop[0] if stop else statuses, stop[1] if stop else None
-            note = f'unreachable; moving to the nearest point: {result.reason}'
-        q1, q2, path = result.q1, result.q2, None
-        if self.settings.tip_path == 'straight':
-            path = self._straight(goal, (q1_now, q2_now), (q1, q2))
-            if path.reason and self.settings.tip_path_fallback == 'reject':
-                statuses.append(self._status(goal, REJECTED, f'no straight path: {path.reason}'))
-                return statuses + stop[0] if stop else statuses, stop[1] if stop else None
-            if path.reason:
-                note = '; '.join(n for n in (note, f'joint move: {path.reason}') if n)
-                path = None
-            else:
-                q1, q2 = (float(v) for v in path.joints[-1])   # the branch it followed
+            return [self._status(goal, REJECTED, reason)], None
+        planned = self._plan(goal)
+        if isinstance(planned, str):
+            return [self._status(goal, REJECTED, planned)], None
+        q1, q2, path, note = planned
+        # Taken: the goal before it ends (its slides go on to the new goal's set-points).
+        if self._active is not None and self._active.stopping is not None:
+            state, why = self._active.stopping[:2]
+            statuses.append(self._end(state, why))           # ends as it was ending, at once
+        elif self._active is not None:
+            statuses.append(self._end(PREEMPTED, f'preempted by goal {goal.goal_id}'))
+        statuses += self._supersede_waiting(goal)
         set_points, amplitudes = self._dithered_set_points(q1, q2)
         self._active = _Active(goal, q1, q2, set_points, now, note=note,
                                virtual=(goal.x, goal.z),
@@ -212,6 +190,62 @@ class GoalExecutor(Correcting, DriverLink, Moves, StatusReports):
         if path is not None and path.duration > 0.0:
             return statuses, sent(path)
         return statuses, set_points[0]
+
+    def judge(self, goal, now):
+        """
+        Return why ``goal`` would be rejected now ('' if it would be taken, or wait).
+
+        Changes nothing: an action server asks this before it accepts a goal.
+        """
+        reason = self._invalid(goal, now)
+        if reason:
+            if not self._malformed(goal) and self._active is None and self._passing(now) \
+                    and self.settings.ready_wait > 0.0:
+                return ''                                    # it would wait
+            return reason
+        planned = self._plan(goal)
+        return planned if isinstance(planned, str) else ''
+
+    def rejected(self, goal, reason):
+        """Return the rejection of a goal judged and not taken (an action server's refusal)."""
+        return [self._status(goal, REJECTED, reason)], None
+
+    def _supersede_waiting(self, goal):
+        if self._waiting is None:
+            return []
+        waiting, self._waiting = self._waiting[0], None
+        return [self._status(waiting, REJECTED, f'superseded by goal {goal.goal_id} while '
+                                                f'waiting for the driver')]
+
+    def _plan(self, goal):
+        """
+        Return (q1, q2, straight path or None, note) for a valid goal, or why it is rejected.
+
+        The inverse kinematics from the measured joints, the unreachable policy, the straight
+        tip path (or its fallback).
+        """
+        q1_now, q2_now = self._joints[0], self._joints[1]
+        try:
+            result = self.model.inverse(goal.x, goal.z, self.settings.q1_limits,
+                                        self.settings.q2_limits, current=(q1_now, q2_now))
+        except Exception as error:      # noqa: B902 - a goal must end, whatever went wrong
+            return f'inverse kinematics failed: {type(error).__name__}: {error}'
+        note = ''
+        if not result.reachable:
+            if self.settings.unreachable_policy == 'reject':
+                return f'unreachable: {result.reason}'
+            note = f'unreachable; moving to the nearest point: {result.reason}'
+        q1, q2, path = result.q1, result.q2, None
+        if self.settings.tip_path == 'straight':
+            path = self._straight(goal, (q1_now, q2_now), (q1, q2))
+            if path.reason and self.settings.tip_path_fallback == 'reject':
+                return f'no straight path: {path.reason}'
+            if path.reason:
+                note = '; '.join(n for n in (note, f'joint move: {path.reason}') if n)
+                path = None
+            else:
+                q1, q2 = (float(v) for v in path.joints[-1])   # the branch it followed
+        return q1, q2, path, note
 
     def _passing(self, now):
         """Return True if goals are refused only for a reason that passes by itself."""
@@ -236,17 +270,6 @@ class GoalExecutor(Correcting, DriverLink, Moves, StatusReports):
     def waiting(self):
         """Return the id of the goal waiting for the driver's state, or None."""
         return None if self._waiting is None else self._waiting[0].goal_id
-
-    def _moves(self, goal):
-        """Return False for a goal the IK rejects outright (it will not move the slides)."""
-        if self.settings.unreachable_policy == 'nearest' or self._joints is None:
-            return True
-        try:
-            return bool(self.model.inverse(goal.x, goal.z, self.settings.q1_limits,
-                                           self.settings.q2_limits,
-                                           current=self._joints[:2]).reachable)
-        except Exception:       # noqa: B902 - submit() reports the failure itself
-            return False
 
     def cancel(self, now):
         """Cancel the active goal: the slides brake to a hold, the goal ends at rest."""

@@ -11,8 +11,9 @@ all joints by one factor so the tip keeps its direction, within the driver's pro
 and acceleration and so that each joint can stop before its limit: the tip slows and stops at
 a limit.
 
-The rates go to the driver as a two-point timed trajectory: the stream's joints at time 0 (a
-plain set-point) and where the rates take them in half ``servo_timeout``. The next command
+The rates go to the driver as a two-point timed trajectory, stamped when it was planned: the
+stream's joints at time 0 (a plain set-point) and where the rates take them in
+:data:`HORIZON`. The next command
 replaces it; when none comes for ``servo_timeout`` the servo asks for
 :data:`~crossstrip_ros.trajectory.executor.STOP` and the slides brake to a hold.
 """
@@ -45,9 +46,12 @@ JOINT_LEASH = 2e-3
 FRESH = 0.1                   # s: measured joints this recent hold the stream's joints back
 SINGULAR = 0.05               # m/m: below this smallest singular value, damping
 DAMPING = 0.05                # m/m: the damping at the singularity itself
-# Of servo_timeout: how far ahead each command's trajectory goes. A command late by up to
-# this much keeps the slides going; when the stream ends they are this far from stopping.
-HORIZON_SHARE = 0.5
+# s: how far ahead each command's trajectory goes, a constant of its own: a command late by up
+# to this much keeps the slides going; when the stream ends they run on this long at most,
+# and the timeout's stop follows (a horizon that grew with servo_timeout ran the slides 5 s
+# past a 10 s timeout). Five periods of the 100 Hz stream: a stream late by a few periods on
+# a busy machine does not stop the slides between commands.
+HORIZON = 0.05
 REPORT_AGAIN = 1.0            # s: an ignored command's reason is said again at most this often
 
 
@@ -190,12 +194,13 @@ class Servo:
         measured, seen = np.array(joints[:2], dtype=float), joints[4]
         lows = np.array([settings.q1_limits[0], settings.q2_limits[0]])
         highs = np.array([settings.q1_limits[1], settings.q2_limits[1]])
-        horizon = settings.servo_timeout * HORIZON_SHARE
+        horizon = HORIZON
         dt = 0.0
         if self._joints is None:                # a new stream: from where the joints are
             self._joints = np.clip(measured, lows, highs)
             self._reference = tracked.copy() if tracked is not None else \
                 np.asarray(self.model.tip(*self._joints), dtype=float)
+            self.feedback = 'tip_measured' if tracked is not None else 'model'
         else:
             # No further than the last trajectory went: the slides stopped at its end.
             dt = min(now - self._last, horizon)
@@ -206,10 +211,18 @@ class Servo:
                 # The drives do not follow (held, refused): the stream goes on from them.
                 self._joints = measured + gap * (JOINT_LEASH / np.abs(gap).max())
         q = self._joints
+        if not velocity.any():
+            # A zero twist holds the joints: the tracker's noise must never become motion.
+            tracked = None
         # The tip corrected toward the reference: the tracker's (closed loop: the friction's
         # play and the model's error are taken up) or the model's of the stream's joints.
         tip = tracked if tracked is not None else np.asarray(self.model.tip(*q), dtype=float)
-        self.feedback = 'tip_measured' if tracked is not None else 'model'
+        feedback = 'tip_measured' if tracked is not None else 'model'
+        if feedback != self.feedback:
+            # The reference is kept in the frame of what corrects it: the tracker's tip and the
+            # model's differ by the model's error. Another feedback restarts it where the tip is.
+            self._reference = tip.copy()
+        self.feedback = feedback
         ahead = self._reference - tip
         leash = TRACKED_LEASH if tracked is not None else LEASH
         if np.hypot(*ahead) > leash:        # held back (a limit, a singularity): not wound up

@@ -46,10 +46,16 @@ class StopLab(ClientLab):
         self.sim_log = []
         threading.Thread(target=self._read_sim_log, daemon=True).start()
         super().__init__('stop_client', domain)
-        self.trajectory = start_node('trajectory', *ros_args(TRAJECTORY), stderr=None,
-                                     env=self.env)
+        self.trajectory = None
+        self.start_trajectory()
         self.driver = None
         self.start_driver()
+
+    def start_trajectory(self):
+        """Start a trajectory node (again, after a test stopped it); return its process."""
+        self.trajectory = start_node('trajectory', *ros_args(TRAJECTORY), stderr=None,
+                                     env=self.env)
+        return self.trajectory
 
     def _read_sim_log(self):
         for line in self.sim.stderr:
