@@ -2,7 +2,7 @@
 
 import logging
 
-from crossstrip_ros.driver import axis as axis_module
+from crossstrip_ros.driver import axis_inbox
 from crossstrip_ros.driver.callbacks import CallbackGuard, REPEAT_EVERY
 from crossstrip_ros.driver.state import DriverState
 
@@ -41,16 +41,16 @@ def test_the_first_failure_is_logged_with_its_traceback_later_ones_counted(caplo
 
 def test_a_failing_tpdo_callback_on_the_bus_shows_in_the_axis_and_the_log(rig, monkeypatch,
                                                                           caplog):
-    real = axis_module.Axis._on_tpdo
+    real = axis_inbox.AxisInbox.on_tpdo
     calls = {'q1': 0, 'q2': 0}
 
     def sometimes_broken(self, pdo):
-        calls[self.config.joint] += 1
-        if self.config.joint == 'q2' and calls['q2'] == 40:
+        calls[self.joint] += 1
+        if self.joint == 'q2' and calls['q2'] == 40:
             raise ZeroDivisionError('injected')
         real(self, pdo)
 
-    monkeypatch.setattr(axis_module.Axis, '_on_tpdo', sometimes_broken)
+    monkeypatch.setattr(axis_inbox.AxisInbox, 'on_tpdo', sometimes_broken)
     with caplog.at_level(logging.ERROR, logger='crossstrip_ros.driver.callbacks'):
         bench = rig('master')
         assert bench.until(lambda: bench.master.state is DriverState.READY, 10.0)

@@ -366,3 +366,17 @@ def test_a_signal_while_autostart_waits_for_the_drives_ends_the_process_at_once(
                    '(no drive heard)' in line for line in lines), lines
     finally:
         stop(driver)
+
+
+def test_a_failed_deactivate_leaves_the_node_active_and_halt_working(rig, monkeypatch):
+    setup = rig('driver', parameters={'service_timeout': 0.5}).ready()
+    # A disable the drives never show (answered 'disabling', nothing happens): deactivate
+    # waits for 'disabled' until its timeout and fails; rclpy takes the node back to active.
+    monkeypatch.setattr(setup.master, 'enable', lambda on: (True, 'disabling at standstill'))
+    assert not transition(setup, Transition.TRANSITION_DEACTIVATE)
+    assert lifecycle_state(setup).id == LifecycleState.PRIMARY_STATE_ACTIVE
+    answer = call(setup, Trigger, 'crossstrip_driver/halt', Trigger.Request())
+    # Before: "halt: nothing to stop, the drives are disabled (inactive ...)" -- they were not.
+    assert answer.success and answer.message == 'halt: both drives quick stop active', \
+        answer.message
+    assert all(drive.state is State.QUICK_STOP_ACTIVE for drive in setup.drives)

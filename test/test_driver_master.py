@@ -30,6 +30,10 @@ def test_boot_configures_the_drives_over_sdo(rig):
         (0x6098, 0, 35), (0x6099, 1, 2000), (0x6099, 2, 500), (0x609A, 0, 50000),
         (0x6085, 0, 500000),                      # quick stop deceleration 0.5 m/s^2
         (0x605A, 0, 6),                           # a quick stop brakes, then holds
+        (0x605E, 0, 2),                           # a fault brakes on the quick stop ramp
+        (0x6007, 0, 1),                           # losing our heartbeat is a fault
+        (0x605B, 0, 1), (0x605C, 0, 1),           # a shutdown, a disable brake first
+        (0x605D, 0, 1),                           # the halt bit brakes on the profile's
         (0x6060, 0, 1),
         (0x6060, 0, 6), (0x6060, 0, 1),       # homing, then back to profile position
     ]
@@ -422,9 +426,11 @@ def test_random_can_traffic_kills_nothing(rig, channel):
         rng.shuffle(frames)
         for frame in frames:
             noise.send(frame)
-        # Every error frame counted, every short TPDO (lengths 0 ... 5 per drive) set aside.
+        # Every error frame counted, every short TPDO (lengths 0 ... 5 per drive) and EMCY
+        # (lengths 0 ... 2) set aside.
         assert setup.until(lambda: setup.master.bus_watch.count == 50 and [
-            axis.malformed_frames for axis in setup.master.axes] == [6, 6], 3.0)
+            (axis.malformed_frames, axis.malformed_emcys) for axis in setup.master.axes] == [
+            (6, 3), (6, 3)], 3.0)
         assert setup.master.state is READY, setup.master.reason
         assert setup.master.move({'q1': -0.0035, 'q2': 0.049})[0]
         assert setup.until(lambda: setup.drives[0].position_actual == -3500)
@@ -452,3 +458,57 @@ def test_heartbeat_send_errors_trip_the_master_and_are_kept(rig):
     assert setup.master.fault.startswith('our heartbeat has not gone out for ')
     assert 'CanOperationError: Transmit buffer full' in setup.master.fault
     assert heartbeat.running and heartbeat.errors > 0          # still trying
+
+
+def test_a_reversed_axis_boots_and_moves_the_right_way(rig):
+    # counts_per_meter < 0: the drive counts down as the joint goes up (a slide mounted the
+    # other way round). Before: configure failed, "profile_velocity 0.02 exceeds the drive's
+    # 0x607F max profile velocity (-0.2 in SI units)".
+    axes = slide_axes(q2={'counts_per_meter': -1e6})
+    setup = rig(axes=axes).ready()
+    assert setup.master.state is READY, setup.master.reason
+    writes = {(index, sub): value for index, sub, value in sdo_writes(setup.recorder, 2)}
+    assert writes[(0x6081, 0)] == 20000                          # speeds keep their sign
+    assert (writes[(0x607D, 1)], writes[(0x607D, 2)]) == ((-15000) & 0xFFFFFFFF, 15000)
+    assert setup.master.move({'q2': 0.040})[0]
+    assert setup.until(lambda: setup.drives[1].position_actual == -5000)
+    assert setup.until(lambda: setup.master.feedback()[1].position == pytest.approx(0.040))
+    assert setup.master.state is READY
+
+
+def test_a_malformed_emcy_is_reported_as_an_error_and_counted(rig, channel):
+    setup = rig().ready()
+    noise = can.Bus(interface='virtual', channel=channel)
+    try:
+        noise.send(can.Message(arbitration_id=0x81, data=b'\x30\x81\x11',
+                               is_extended_id=False))
+        assert setup.until(lambda: setup.master.axes[0].malformed_emcys == 1, 3.0)
+        assert setup.until(lambda: any(level == 'error' and 'EMCY' in text
+                                       for level, text in setup.events), 3.0)
+    finally:
+        noise.shutdown()
+    # Before: canopen's consumer logged the parse error, which our bridge demoted to DEBUG.
+    assert ('error', 'q1: drive node 1 sent an EMCY frame of 3 bytes (30 81 11; CiA 301 EMCY '
+                     'has 8): what it said is unknown') in setup.events
+    assert setup.master.state is READY        # counted and said; the statusword tells faults
+
+
+def test_a_stop_drops_the_sdo_work_still_queued_for_its_axis(rig):
+    import dataclasses
+
+    from crossstrip_ros.cia402 import objects as od
+
+    setup = rig().ready()
+    q2 = setup.master.axes[1]
+    setup.set_fault(1, 'sdo_delay', 0.2)
+    reads = [q2.read_object(0x1000) for _ in range(3)]          # the worker is busy 0.6 s
+    faster = [dataclasses.replace(axis.config, velocity=0.015) for axis in setup.master.axes]
+    writes = setup.master.set_profile(faster)
+    assert setup.master.halt()[0]                               # before q2's write began
+    assert setup.until(lambda: all(w.done.done() for w in writes), 5.0)
+    assert str(writes[1].done.exception()) == ('q2: a stop came first; the profile write was '
+                                               'dropped')
+    assert any(read.cancelled() for read in reads)
+    setup.for_bus_time(0.7)
+    assert (od.PROFILE_VELOCITY, 0, 15000) not in sdo_writes(setup.recorder, 2)
+    assert q2.config.velocity == 0.02

@@ -124,6 +124,59 @@ def test_joint_trajectory_reaches_each_point_at_its_time(node_rig):
     assert len(q1) > 20 and q1[-1] == -1000 and max(q1) <= 2000 and min(q1) == -1000
 
 
+def _seconds(msg):
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
+def test_a_trajectory_that_ended_in_the_past_is_refused_and_nothing_moves(node_rig):
+    from rclpy.duration import Duration
+
+    rig = node_rig().ready()
+    assert rig.until(lambda: bus_status(rig))
+    before = rejections(rig)
+    stamp = rig.client.node.get_clock().now() - Duration(seconds=5.0)
+    rig.client.joint_trajectory.publish(trajectory(['q2'], (1.0, [0.040]),
+                                                   stamp=stamp.to_msg()))
+    assert rig.until(lambda: rejections(rig) == before + 1)
+    assert bus_status(rig)['last_rejection'].startswith(
+        'joint_trajectory rejected: it ended 4.'), bus_status(rig)['last_rejection']
+    rig.for_bus_time(0.3)
+    # Before: played from 5 s ago, its one sample was its end, and q2 went 5 mm at once.
+    assert set_points(rig.recorder, 2) == [] and rig.drives[1].slide_position == 0
+
+
+def test_a_trajectory_stamped_in_the_future_waits_for_its_time(node_rig):
+    from rclpy.duration import Duration
+
+    rig = node_rig().ready()
+    states = rig.client.joint_states
+    begins = rig.client.node.get_clock().now() + Duration(seconds=1.0)
+    rig.client.joint_trajectory.publish(trajectory(['q2'], (0.5, [0.040]),
+                                                   stamp=begins.to_msg()))
+    t0 = begins.nanoseconds * 1e-9
+    assert rig.until(lambda: states and _seconds(states[-1]) > t0 + 1.0, timeout=10.0)
+    record = list(states)
+    waiting = [s.position[1] for s in record if _seconds(s) < t0 - 0.05]
+    assert waiting and max(abs(p - 0.035) for p in waiting) < 2e-6     # held until its time
+    assert record[-1].position[1] == pytest.approx(0.040, abs=1e-9)
+
+
+def test_a_trajectory_stamped_a_while_ago_starts_from_its_beginning_without_a_jump(node_rig):
+    from rclpy.duration import Duration
+
+    rig = node_rig().ready()
+    states = rig.client.joint_states
+    began = rig.client.node.get_clock().now() - Duration(seconds=0.4)
+    # 5 mm in 1 s; by its stamp 40 % of it is due at once: 2 mm in one set-point.
+    rig.client.joint_trajectory.publish(trajectory(['q2'], (1.0, [0.040]),
+                                                   stamp=began.to_msg()))
+    assert rig.until(lambda: states and states[-1].position[1] == pytest.approx(0.040, abs=1e-9)
+                     and states[-1].velocity[1] == 0.0, timeout=10.0)
+    sent = set_points(rig.recorder, 2)
+    # The first set-point one control cycle (or two) into the path: 50-100 um, never 2 mm.
+    assert 0 < sent[0] <= 300 and sent[-1] == 5000, sent[:5]
+
+
 def test_empty_joint_trajectory_stops_the_one_playing(node_rig):
     rig = node_rig().ready()
     states = rig.client.joint_states
@@ -282,3 +335,22 @@ def test_joint_states_reach_reliable_and_best_effort_subscribers(node_rig):
                                             profile)
     assert rig.until(lambda: all(len(got) > 5 for got in received.values()))
     assert list(received['sensor data'][-1].position) == pytest.approx([0.0, 0.035])
+
+
+def test_a_malformed_emcy_shows_on_diagnostics(node_rig, channel):
+    import can
+
+    rig = node_rig().ready()
+    noise = can.Bus(interface='virtual', channel=channel)
+    try:
+        noise.send(can.Message(arbitration_id=0x82, data=b'\x10', is_extended_id=False))
+
+        def counted():
+            for array in reversed(rig.client.diagnostics):
+                for status in array.status:
+                    if status.name == 'crossstrip_driver: q2':
+                        return values(status).get('malformed_emcys') == '1'
+            return False
+        assert rig.until(counted, 3.0)
+    finally:
+        noise.shutdown()

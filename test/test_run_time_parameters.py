@@ -263,3 +263,59 @@ def test_a_profile_beyond_the_drives_maximum_stops_the_driver_at_start(rig):
     assert isinstance(setup.node.failure, StartupError)
     assert str(setup.node.failure) == ("q1: profile_velocity 0.3 exceeds the drive's 0x607F max "
                                        'profile velocity (0.2 in SI units); lower the parameter')
+
+
+def _drives_hold(driver, index, counts):
+    return [drive.value(index) for drive in driver.drives] == counts
+
+
+def test_a_profile_write_that_times_out_and_lands_later_is_written_back(driver):
+    # q2's worker is busy with slow reads when the write is queued: the parameter call gives
+    # up while the write runs, and the write lands after "the old profile is kept" was said.
+    before = list(driver.node.values['profile_velocity'])
+    old_counts = [round(v * 1e6) for v in before]
+    q2 = driver.master.axes[1]
+    driver.inject(1, lambda drive, now: setattr(drive.faults, 'sdo_delay', 0.2))
+    reads = [q2.read_object(0x1000) for _ in range(6)]          # 1.2 s of the worker's time
+    result = set_one(driver.node, 'profile_velocity', [0.015, 0.015])   # 1.5 s deadline
+    assert not result.successful and 'q2: no answer within 1.5 s' in result.reason, \
+        result.reason
+    assert 'the old profile is kept' in result.reason
+    assert all(read.result(5.0) for read in reads)
+    # The write landed (0.015 on q2), then the old profile went back: the drives, the axes
+    # and the parameters agree again.
+    assert driver.until(lambda: (od.PROFILE_VELOCITY, 0, 15000) in sdo_writes(
+        driver.recorder, 2), 5.0)
+    assert driver.until(lambda: _drives_hold(driver, od.PROFILE_VELOCITY, old_counts) and [
+        value for index, _, value in sdo_writes(driver.recorder, 2)
+        if index == od.PROFILE_VELOCITY][-1] == old_counts[1], 5.0)
+    assert [axis.config.velocity for axis in driver.master.axes] == before
+    assert list(driver.node.values['profile_velocity']) == before
+
+
+def test_a_stop_is_not_held_up_by_a_profile_write_to_a_drive_that_stopped_answering(driver):
+    from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+    from trajectory_msgs.msg import JointTrajectory
+
+    client = driver.client.node.create_client(SetParameters,
+                                              '/crossstrip_driver/set_parameters')
+    assert driver.until(client.service_is_ready, 5.0)
+    driver.client.send_joints(['q2'], [0.050])                  # 15 mm at 20 mm/s
+    assert driver.until(lambda: driver.client.joint_states and
+                        driver.client.joint_states[-1].velocity[1] >= 0.019, 5.0)
+    driver.inject(1, lambda drive, now: setattr(drive.faults, 'deaf_objects',
+                                                {od.PROFILE_VELOCITY}))
+    value = ParameterValue(type=ParameterType.PARAMETER_DOUBLE_ARRAY,
+                           double_array_value=[0.015, 0.015])
+    answer = client.call_async(SetParameters.Request(parameters=[
+        ParameterMsg(name='profile_velocity', value=value)]))
+    driver.until(lambda: False, 0.1)       # the write is under way, waiting for q2
+    at_stop = driver.drives[1].slide_position
+    driver.client.joint_trajectory.publish(JointTrajectory())
+    # Braked on the profile deceleration (0.5 m/s^2: 0.4 mm from 20 mm/s) within a few cycles;
+    # before, the stop waited behind the parameter call and the slide ran on to its target.
+    assert driver.until(lambda: driver.drives[1].velocity_actual == 0.0, 3.0)
+    assert driver.drives[1].slide_position - at_stop < 1500, \
+        driver.drives[1].slide_position - at_stop
+    assert driver.until(answer.done, 5.0) and not answer.result().results[0].successful

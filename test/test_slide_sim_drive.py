@@ -247,14 +247,36 @@ def test_stall_trips_the_following_error():
     assert bench.drive.position_actual == 0
 
 
-def test_master_silence_faults_the_drive_within_the_consumer_time():
+HEARTBEAT_EMCY = (0x80 + NODE, struct.pack('<HB5x', 0x8130, 0x11))
+
+
+def silenced_master(abort_connection):
+    """Return an enabled drive that last heard its master (100 ms consumer) 90 ms ago."""
     bench = Bench().enabled()
+    bench.sdo_write(0x605A, 0, 6, 2)                    # a quick stop holds (as configured)
+    bench.sdo_write(0x6007, 0, abort_connection, 2)
     bench.sdo_write(0x1016, 1, 0x7F << 16 | 100, 4)     # master 127, 100 ms
     bench.send(0x77F, b'\x05')
-    assert bench.run(0.09) == [] or bench.drive.state is State.OPERATION_ENABLED
+    frames = bench.run(0.09)
+    assert HEARTBEAT_EMCY not in frames and bench.drive.state is State.OPERATION_ENABLED
+    return bench
+
+
+def test_master_silence_faults_the_drive_within_the_consumer_time():
+    bench = silenced_master(abort_connection=1)            # what the master writes
     frames = bench.run(0.03)
-    assert (0x80 + NODE, struct.pack('<HB5x', 0x8130, 0x11)) in frames
+    assert HEARTBEAT_EMCY in frames
     assert bench.drive.state in (State.FAULT_REACTION_ACTIVE, State.FAULT)
+
+
+@pytest.mark.parametrize('option, state', [(0, State.OPERATION_ENABLED),
+                                           (2, State.SWITCH_ON_DISABLED),
+                                           (3, State.QUICK_STOP_ACTIVE)])
+def test_master_silence_does_what_the_abort_connection_option_code_says(option, state):
+    bench = silenced_master(option)
+    frames = bench.run(0.03)
+    assert HEARTBEAT_EMCY in frames                        # said in every case
+    assert bench.drive.state is state
 
 
 def test_rpdo_only_when_operational_and_of_the_mapped_length():
@@ -367,6 +389,7 @@ def test_halt_brakes_on_the_profile_deceleration_and_holds():
 
 def test_a_fault_mid_motion_brakes_on_the_quick_stop_ramp_before_the_fault_state():
     bench = cruising()
+    bench.sdo_write(0x605E, 0, 2, 2)                    # the fault reaction the master writes
     start = bench.drive.position_actual
     bench.drive.inject_fault(0x2310, bench.now)
     assert bench.drive.state is State.FAULT_REACTION_ACTIVE
@@ -375,3 +398,51 @@ def test_a_fault_mid_motion_brakes_on_the_quick_stop_ramp_before_the_fault_state
     assert bench.drive.position_actual - start == pytest.approx(
         braking_distance(QUICK_STOP_RAMP), abs=15)
     assert bench.drive.power_cuts == []
+
+
+def test_a_fault_reaction_of_1_brakes_on_the_profile_deceleration():
+    bench = cruising()
+    bench.sdo_write(0x605E, 0, 1, 2)
+    start = bench.drive.position_actual
+    bench.drive.inject_fault(0x2310, bench.now)
+    bench.run(CRUISE / PROFILE_RAMP + 0.01)
+    assert bench.drive.state is State.FAULT and bench.drive.power_cuts == []
+    assert bench.drive.position_actual - start == pytest.approx(
+        braking_distance(PROFILE_RAMP), abs=15)
+
+
+def test_the_vendor_default_fault_reaction_0_cuts_the_power_stage_and_the_slide_coasts():
+    bench = cruising()
+    assert bench.drive.value(0x605E) == 0               # the shipped dictionary's default
+    start = bench.drive.position_actual
+    bench.drive.inject_fault(0x2310, bench.now)
+    assert bench.drive.state is State.FAULT
+    bench.run(CRUISE / COAST + 0.01)
+    assert bench.drive.position_actual - start == pytest.approx(braking_distance(COAST), abs=15)
+    assert [(speed, before, after) for speed, before, after in bench.drive.power_cuts] == [
+        (pytest.approx(CRUISE), State.OPERATION_ENABLED, State.FAULT)]
+
+
+@pytest.mark.parametrize('controlword, index, end', [(0x06, 0x605B, State.READY_TO_SWITCH_ON),
+                                                     (0x07, 0x605C, State.SWITCHED_ON)])
+def test_shutdown_and_disable_operation_with_option_code_1_brake_first(
+        controlword, index, end):
+    bench = cruising(6)
+    bench.sdo_write(index, 0, 1, 2)
+    start = bench.drive.position_actual
+    bench.controlword(controlword)
+    assert bench.drive.state is State.OPERATION_ENABLED      # braking, under power
+    bench.run(CRUISE / PROFILE_RAMP + 0.01)
+    assert bench.drive.state is end and bench.drive.power_cuts == []
+    assert bench.drive.position_actual - start == pytest.approx(
+        braking_distance(PROFILE_RAMP), abs=15)
+
+
+def test_a_busy_drive_answers_sdo_late_but_answers():
+    bench = Bench()
+    bench.run(0.002)
+    bench.drive.faults.sdo_delay = 0.05
+    assert bench.sdo_read(0x1017) == []                 # taken, not yet answered
+    assert [f for f in bench.run(0.04) if f[0] == 0x580 + NODE] == []
+    frames = bench.run(0.02)
+    assert [data[0] for can_id, data in frames if can_id == 0x580 + NODE] == [0x4B]

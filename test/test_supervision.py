@@ -193,3 +193,65 @@ def test_a_slide_going_nowhere_near_its_set_point_is_stalled():
     for step in range(40):                             # wobbles +/- 20 um, never closer
         progress.update(0.001 + (2e-5 if step % 2 else -2e-5), step * 0.01)
     assert progress.stalled(0.39).startswith('it has come no closer to its set-point')
+
+
+class _Tpdo:
+    """What canopen hands an axis's TPDO callback: statusword and position, stamped."""
+
+    def __init__(self, statusword, position, timestamp):
+        from crossstrip_ros.cia402 import objects as od
+
+        self.data, self.length, self.timestamp = bytes(6), 48, timestamp
+        self._raw = {od.STATUSWORD: statusword, od.POSITION_ACTUAL_VALUE: position}
+
+    def __getitem__(self, index):
+        class Entry:
+            raw = self._raw[index]
+        return Entry
+
+
+def _jam_trips_after(channel, gaps):
+    """Return the bus time from a jam to its 'no progress' trip, after ``gaps`` bus gaps."""
+    import canopen
+    from crossstrip_ros.cia402 import statemachine as sm
+    from crossstrip_ros.cia402.statemachine import State
+    from crossstrip_ros.driver.axis import Axis
+    from crossstrip_ros.driver.boot import load_dictionary
+    from crossstrip_ros.slide_sim import DEFAULT_EDS
+    from crossstrip_testing import FAST_MASTER, slide_axes
+    from crossstrip_ros.driver import MasterConfig
+
+    config = slide_axes()[0]
+    master = MasterConfig(axes=(config,), **FAST_MASTER)
+    network = canopen.Network()
+    network.connect(interface='virtual', channel=channel)
+    try:
+        clock = BusClock(bus_clock_late(master.feedback_period))
+        axis = Axis(config, master, network, load_dictionary(DEFAULT_EDS, 1, 'q1'),
+                    lambda: 0, clock)
+        axis.operational, axis.power_target = True, State.OPERATION_ENABLED
+        enabled = sm.STATE_BITS[State.OPERATION_ENABLED] | sm.SW_SET_POINT_ACKNOWLEDGE
+        axis.supervision.progress.set_point(0.004)            # 4 mm to go
+        t, position = 100.0, 0
+        for k in range(60):                  # moving at 10 mm/s, a TPDO every 5 ms ...
+            axis.inbox.on_tpdo(_Tpdo(enabled, position, t))
+            position += 50
+            t += 0.005 + (0.5 if k % 6 == 5 and k // 6 < gaps else 0.0)   # ... gaps of 0.5 s
+        jammed = t
+        while t < jammed + 5.0:              # held fast: the frames go on, the position not
+            axis.inbox.on_tpdo(_Tpdo(enabled, position, t))
+            axis.refresh()
+            if (axis.supervise(axis.latest_frame) or '').startswith('no progress'):
+                return t - jammed
+            t += 0.005
+        raise AssertionError('the jam never tripped')
+    finally:
+        network.disconnect()
+
+
+def test_a_jam_after_ten_whole_bus_gaps_trips_as_fast_as_one_after_none(channel):
+    # Silence, progress and stall on one clock (the bus's, whole-bus gaps cut): progress fed
+    # raw bus time but judged on the cut clock tripped 10 x 0.48 s later after ten gaps.
+    after_none, after_ten = _jam_trips_after(channel, 0), _jam_trips_after(channel, 10)
+    assert after_none < 1.0
+    assert after_ten == pytest.approx(after_none, abs=0.006)

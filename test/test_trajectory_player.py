@@ -54,3 +54,27 @@ def test_without_a_step_limit_a_late_cycle_jumps_to_the_clock():
     player = TrajectoryPlayer(PLAN, 0.0, START)
     player.due(0.3)
     assert player.due(0.65)['q1'] == pytest.approx(0.0065)
+
+
+def test_a_trajectory_stamped_in_the_past_starts_from_its_beginning():
+    # Its stamp says it began 0.3 s ago: the first sample is one step into it, not 0.3 s (the
+    # set-points would jump 3 mm at once, each drive at its own profile speed).
+    player = TrajectoryPlayer(PLAN, 99.7, START, max_step=0.02)
+    assert player.due(100.0) == pytest.approx({'q1': 0.0002, 'q2': 0.030})
+    assert player.due(100.01)['q1'] == pytest.approx(0.0003)
+
+
+def test_a_trajectory_stamped_in_the_future_holds_where_it_starts_until_its_time():
+    player = TrajectoryPlayer(PLAN, 100.5, START, max_step=0.02)
+    assert all(player.due(100.0 + 0.01 * k) == START for k in range(51))    # to 100.5 s
+    assert player.due(100.51)['q1'] == pytest.approx(0.0001)   # then on time: 10 ms in
+
+
+def test_a_trajectory_that_ended_before_now_is_refused_one_still_running_is_not():
+    from crossstrip_ros.driver.commands import ended_in_the_past
+
+    assert ended_in_the_past(PLAN, 95.0, 100.0) == (
+        'it ended 3.000 s ago (stamp 95.000 s, last point at 2 s; now 100.000 s): nothing '
+        'moves')
+    assert ended_in_the_past(PLAN, 98.5, 100.0) == ''          # ends at 100.5
+    assert ended_in_the_past(PLAN, 0.0, 100.0) == ''           # no stamp: starts on receipt

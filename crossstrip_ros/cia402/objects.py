@@ -10,9 +10,14 @@ TPDO1_COMMUNICATION = 0x1800
 TPDO1_MAPPING = 0x1A00
 
 # CiA 402 drive objects.
+ABORT_CONNECTION_OPTION_CODE = 0x6007
 CONTROLWORD = 0x6040
 STATUSWORD = 0x6041
 QUICK_STOP_OPTION_CODE = 0x605A
+SHUTDOWN_OPTION_CODE = 0x605B
+DISABLE_OPERATION_OPTION_CODE = 0x605C
+HALT_OPTION_CODE = 0x605D
+FAULT_REACTION_OPTION_CODE = 0x605E
 MODES_OF_OPERATION = 0x6060
 MODES_OF_OPERATION_DISPLAY = 0x6061
 POSITION_ACTUAL_VALUE = 0x6064
@@ -39,6 +44,25 @@ MAX_DECELERATION = 0x60C6
 QUICK_STOP_HOLDING_CODES = (5, 6, 7, 8)
 QUICK_STOP_ON_PROFILE_RAMP = (1, 5)
 QUICK_STOP_HOLD = 6
+
+# The drive's own reactions, as the master sets them at configure: (object, name, the value
+# written, the values that brake -- any other lets the slide coast or run on).
+#   0x605E fault reaction: 0 disables the drive function (coasts); 1 the profile
+#          deceleration, 2 the quick stop ramp, 3 and 4 the current / voltage limit.
+#   0x6007 abort connection (the master's heartbeat lost, bus-off, NMT stopped ...): 0 no
+#          action (the slide runs on to its target), 1 fault (then the fault reaction),
+#          2 disable voltage (coasts), 3 quick stop.
+#   0x605B shutdown, 0x605C disable operation (a power stage switched off while enabled):
+#          0 at once (coasts), 1 after braking on the profile deceleration.
+#   0x605D halt (the halt bit): 1 the profile deceleration, 2 the quick stop ramp, 3 and 4
+#          the current / voltage limit; each stays in operation enabled, holding.
+DRIVE_REACTIONS = (
+    (FAULT_REACTION_OPTION_CODE, 'fault reaction option code', 2, (1, 2, 3, 4)),
+    (ABORT_CONNECTION_OPTION_CODE, 'abort connection option code', 1, (1, 3)),
+    (SHUTDOWN_OPTION_CODE, 'shutdown option code', 1, (1,)),
+    (DISABLE_OPERATION_OPTION_CODE, 'disable operation option code', 1, (1,)),
+    (HALT_OPTION_CODE, 'halt option code', 1, (1, 2, 3, 4)),
+)
 
 # Objects without which the master cannot drive a slide (contract: stop with an error).
 MANDATORY_OBJECTS = {CONTROLWORD: 'controlword', STATUSWORD: 'statusword',

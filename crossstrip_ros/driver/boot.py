@@ -8,6 +8,7 @@ is read and compared instead of written: a drive whose fixed value differs from 
 stops the driver with one error naming the parameter, the object and both values.
 """
 
+from contextlib import contextmanager
 import logging
 import time
 
@@ -23,6 +24,16 @@ _LOG = logging.getLogger(__name__)
 NO_HOMING = 0            # homing_method 0: absolute position, nothing to home
 ZEROING_METHODS = (35, 37)   # homing methods that make zero wherever the slide stands
 CLOSING_POLL = 0.05      # s: how soon a boot waiting for its drive sees the axis close
+
+
+# What a drive reaction that does not brake lets happen (see od.DRIVE_REACTIONS).
+_REACTION_LOST = {
+    od.FAULT_REACTION_OPTION_CODE: 'a fault lets the slide coast',
+    od.ABORT_CONNECTION_OPTION_CODE: 'if our heartbeat stops, the slide runs on or coasts',
+    od.SHUTDOWN_OPTION_CODE: 'a shutdown under a moving slide lets it coast',
+    od.DISABLE_OPERATION_OPTION_CODE: 'a disable operation under a moving slide lets it coast',
+    od.HALT_OPTION_CODE: 'the halt bit does not brake to a hold',
+}
 
 
 class AxisError(Exception):
@@ -59,17 +70,17 @@ class DriveSetup:
         Set by the axis's heartbeat callback on a boot-up message and on NMT operational.
     warn : callable
         ``warn(message)`` reports a skipped optional object once.
-    reset_sent : threading.Event, optional
-        Set just before the NMT reset goes out (a boot-up before it was not ours).
+    on_reset : callable, optional
+        Called just before each NMT reset goes out (a boot-up before it was not ours).
     closing : threading.Event, optional
         Set when the axis closes: a boot that waits for the drive gives up at once.
 
     """
 
-    def __init__(self, node, config, master, bootup, started, warn, reset_sent=None,
+    def __init__(self, node, config, master, bootup, started, warn, on_reset=None,
                  closing=None):
         self.node = node
-        self._reset_sent = reset_sent
+        self._on_reset = on_reset
         self._closing = closing
         self.config = config
         self.master = master
@@ -78,6 +89,7 @@ class DriveSetup:
         self._warn = warn
         self._where = f'{config.joint} (node {config.node_id})'
         self.quick_stop_no_hold = ''        # after configure(): why a quick stop will not hold
+        self.reaction_notes = []            # after configure(): reactions that do not brake
         self.maxima = {}                    # after configure(): the drive's profile maxima (SI)
 
     def run(self):
@@ -85,8 +97,8 @@ class DriveSetup:
         master, joint, node_id = self.master, self.config.joint, self.config.node_id
         for _ in range(master.boot_retries + 1):
             self._bootup.clear()
-            if self._reset_sent is not None:
-                self._reset_sent.set()
+            if self._on_reset is not None:
+                self._on_reset()
             self.node.nmt.send_command(od.NMT_RESET_COMMUNICATION)
             if self._wait(self._bootup, master.boot_timeout):
                 break
@@ -192,6 +204,7 @@ class DriveSetup:
                  scaling.speed_to_counts(config.quick_stop_deceleration),
                  'quick_stop_deceleration', optional=True)
         self.quick_stop_no_hold = self.configure_quick_stop()
+        self.reaction_notes = self.configure_reactions()
         self.put(od.MODES_OF_OPERATION, 0, od.PROFILE_POSITION_MODE, 'the mode of operation')
 
     def configure_quick_stop(self):
@@ -223,6 +236,42 @@ class DriveSetup:
         self._warn(why)
         return why
 
+    def configure_reactions(self):
+        """
+        Set the drive's own reactions to brake and hold (0x605E, 0x6007, 0x605B/C, 0x605D).
+
+        A drive left at its vendor's defaults may let a slide coast on a fault, run on when
+        our heartbeat stops, or coast when its power stage is switched off. Each object is
+        written where the dictionary lets it and read back; one the dictionary lacks, fixes
+        at a value that does not brake, or that the drive does not keep, is warned once and
+        returned as a note (the master names them in halt's answer and diagnostics).
+        """
+        notes = []
+        for index, name, wanted, braking in od.DRIVE_REACTIONS:
+            label = f'0x{index:04X} ({name})'
+            entry = self._entry(index, 0)
+            if entry is None:
+                notes.append(f"the drive's dictionary lacks {label}: how the drive reacts is "
+                             f'its own setting')
+                continue
+            refused = ''
+            with self._talking(f'configuring {label}'):
+                variable = self._sdo(index, 0)
+                if entry.writable:
+                    try:
+                        variable.raw = wanted
+                    except SdoAbortedError as error:
+                        refused = f'writing {wanted} was refused ({sdo_abort_text(error.code)})'
+                value = variable.raw
+            if value in braking:
+                continue
+            how = refused or ('fixed' if not entry.writable else f'{wanted} written, not kept')
+            notes.append(f'{label} is {value} ({how}): {_REACTION_LOST[index]}')
+        notes = [f'{self.config.joint}: {note}' for note in notes]
+        for note in notes:
+            self._warn(note)
+        return notes
+
     def read_maxima(self):
         """Read the drive's profile maxima that its dictionary has into ``maxima`` (SI)."""
         self.maxima = {}
@@ -237,7 +286,8 @@ class DriveSetup:
             except (SdoAbortedError, SdoCommunicationError) as error:
                 raise AxisError(f'{self._where}: reading 0x{index:04X} ({entry.name}) failed: '
                                 f'{error}') from None
-            self.maxima[field_name] = counts / self.config.counts_per_meter
+            # Speeds have no sign: a reversed axis (counts_per_meter < 0) has positive maxima.
+            self.maxima[field_name] = counts / abs(self.config.counts_per_meter)
 
     def write_profile(self, velocity=None, acceleration=None, deceleration=None):
         """Write the profile velocity, acceleration and deceleration (m/s, m/s^2)."""
@@ -297,6 +347,18 @@ class DriveSetup:
                 f'{self._where}: {parameter} needs {value} in {name}, which the dictionary of '
                 f'the drive makes {entry.access_type} (read-only), and the drive has {actual}')
 
+    @contextmanager
+    def _talking(self, what):
+        """Turn an SDO abort or timeout while doing ``what`` into an AxisError saying so."""
+        try:
+            yield
+        except SdoAbortedError as error:
+            raise AxisError(f'{self._where}: {what} failed: '
+                            f'{sdo_abort_text(error.code)}') from None
+        except SdoCommunicationError as error:
+            raise AxisError(f'{self._where}: {what} timed out ({error}; SDO timeout '
+                            f'{self.master.sdo_timeout} s)') from None
+
     def _configure_pdo(self, pdo, cob_id, kind, timer, entries, parameter):
         """Map a PDO through canopen (or check a fixed mapping against what is needed)."""
         com = [(pdo.com_record.od.index, 1), (pdo.com_record.od.index, 2)]
@@ -309,7 +371,7 @@ class DriveSetup:
             listed = ', '.join(missing)
             raise ConfigurationError(f"{self.config.joint}: the drive's dictionary lacks "
                                      f'{listed} for {parameter}')
-        try:
+        with self._talking(f'configuring {parameter}'):
             if all(entry.writable for entry in objects):
                 pdo.clear()
                 for index, subindex, bits in entries:
@@ -319,12 +381,6 @@ class DriveSetup:
                 pdo.save()
                 return
             pdo.read()             # a fixed mapping: read it and check it does what we need
-        except SdoAbortedError as error:
-            raise AxisError(f'{self._where}: configuring {parameter} failed: '
-                            f'{sdo_abort_text(error.code)}') from None
-        except SdoCommunicationError as error:
-            raise AxisError(f'{self._where}: configuring {parameter} timed out ({error}; SDO '
-                            f'timeout {self.master.sdo_timeout} s)') from None
         have = (pdo.cob_id, pdo.trans_type, pdo.event_timer if timer is not None else None,
                 sorted((v.index, v.subindex, v.length) for v in pdo.map))
         want = (cob_id, kind, timer, sorted(entries))

@@ -76,6 +76,22 @@ def parse_trajectory(joint_names, points, joints):
     return plan
 
 
+def ended_in_the_past(plan, stamp, now):
+    """
+    Return why a trajectory stamped ``stamp`` (s, 0: none) ends before ``now`` (s), or ''.
+
+    As joint_trajectory_controller judges it: one stamped 0 starts on receipt; one whose last
+    point was due before now is refused whole (nothing moves).
+    """
+    if stamp <= 0.0:
+        return ''
+    ends = stamp + plan[-1][0]
+    if ends >= now:
+        return ''
+    return (f'it ended {now - ends:.3f} s ago (stamp {stamp:.3f} s, last point at '
+            f'{plan[-1][0]:g} s; now {now:.3f} s): nothing moves')
+
+
 def segment_speed_violation(plan, start, velocities):
     """
     Return why a trajectory is faster than the profile allows, or ''.
@@ -108,11 +124,12 @@ class TrajectoryPlayer:
     profile-position drive trails a set-point moving at u: u |u| / (2 deceleration) (it
     approaches every set-point on its braking curve), never past the segment's end.
 
-    The trajectory's time advances by at most ``max_step`` per call: a control cycle that
-    comes late (a loaded machine stalls it for tens of milliseconds) slows the trajectory down
-    instead of making the set-points jump: the rest plays at its own speed, late by the time
-    lost. Each drive would take a jump at its own profile speed, and the joints would leave
-    the path between them; this way the slides keep to the path and arrive late.
+    The trajectory's time advances by at most ``max_step`` per call, the first call's from 0:
+    a control cycle that comes late (a loaded machine stalls it for tens of milliseconds), or
+    a trajectory stamped a while ago, slows the trajectory down instead of making the
+    set-points jump: the rest plays at its own speed, late by the time lost. Each drive would
+    take a jump at its own profile speed, and the joints would leave the path between them;
+    this way the slides keep to the path and arrive late.
     """
 
     def __init__(self, plan, start_time, start, lead=0.0, decelerations=None, max_step=None):
@@ -135,9 +152,16 @@ class TrajectoryPlayer:
         if self.done:
             return None
         t = now - self._start
-        if self._played is not None and self._max_step is not None:
-            played, then = self._played
-            t = min(t, played + min(max(now - then, 0.0), self._max_step))
+        if self._played is None and t + self._lead < 0.0:
+            return dict(self._points[0])    # its time has not come: it waits where it starts
+        if self._max_step is not None:
+            if self._played is None:
+                # The first sample too: one stamped in the past starts from its beginning,
+                # not from where its stamp says it should be by now (a jump).
+                t = min(t, self._max_step)
+            else:
+                played, then = self._played
+                t = min(t, played + min(max(now - then, 0.0), self._max_step))
         self._played = (t, now)
         t += self._lead
         times, points = self._times, self._points

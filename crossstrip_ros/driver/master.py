@@ -9,22 +9,21 @@ the owner calls periodically (the driver node from a timer) and which never bloc
 import logging
 import time
 
-import can
 import canopen
 from crossstrip_ros.canbus import BusError, open_bus
-from crossstrip_ros.cia402 import objects as od
 from crossstrip_ros.cia402.statemachine import State
 from crossstrip_ros.driver.axis import Axis, AxisError, load_dictionary, SendError
 from crossstrip_ros.driver.boot import ConfigurationError, NO_HOMING, ZEROING_METHODS
 from crossstrip_ros.driver.commands import limit_violation
 from crossstrip_ros.driver.master_bus import BusWatch, MasterBus
 from crossstrip_ros.driver.master_faults import MasterFaults
+from crossstrip_ros.driver.master_shutdown import MasterShutdown, ShutdownReport
 from crossstrip_ros.driver.state import DriverState, MasterPhase
 from crossstrip_ros.driver.supervision import AwakeClock, bus_clock_late, BusClock
 
 _LOG = logging.getLogger(__name__)
 
-__all__ = ['BusError', 'BusWatch', 'SlideMaster', 'open_bus']
+__all__ = ['BusError', 'BusWatch', 'ShutdownReport', 'SlideMaster', 'open_bus']
 
 
 _PUBLIC = {MasterPhase.BOOTING: DriverState.STARTING, MasterPhase.CONFIGURED: DriverState.HALTED,
@@ -36,23 +35,7 @@ _PUBLIC = {MasterPhase.BOOTING: DriverState.STARTING, MasterPhase.CONFIGURED: Dr
            MasterPhase.STOPPED: DriverState.STOPPED}
 
 
-def profile_errors(writes, timeout):
-    """
-    Wait for the profile writes of :meth:`SlideMaster.set_profile`; return {joint: error}.
-
-    Only the joints whose write failed are in it (empty when all succeeded); such a drive was
-    written back to its old profile (see :meth:`Axis.set_profile`).
-    """
-    errors = {}
-    for joint, write in writes:
-        try:
-            write.result(timeout)
-        except Exception as error:      # noqa: B902 - SDO, CAN and timeout errors alike
-            errors[joint] = str(error) or type(error).__name__
-    return errors
-
-
-class SlideMaster(MasterFaults, MasterBus):
+class SlideMaster(MasterFaults, MasterBus, MasterShutdown):
     """
     Boot, configure, enable, home, move and supervise the slide drives.
 
@@ -102,6 +85,9 @@ class SlideMaster(MasterFaults, MasterBus):
         self._also_reported = set()    # errors reported while the fault in force held
         self.tripped_at = None
         self.fatal = ''                # a configuration that does not fit the drives
+        self.cycle_failure = ''        # why the control cycle failed closed (for good)
+        self._shutdown_problems = []   # what went wrong in the shutdown stop
+        self._shutdown_bound = self._disable_sent_at = None
         self._homes = any(axis.homing_method != NO_HOMING for axis in config.axes)
         self._home_pending = home_on_start and self._homes
         if unclean_stop and any(a.config.homing_method in ZEROING_METHODS for a in self.axes):
@@ -111,7 +97,7 @@ class SlideMaster(MasterFaults, MasterBus):
                 if axis.config.homing_method in ZEROING_METHODS:
                     axis.unreferenced = f'{unclean_stop}: the slides may have moved since'
         self.awake = AwakeClock()
-        self.stepped_at = time.monotonic()    # when step() last ran (the heartbeat checks it)
+        self.stepped_at = time.monotonic()    # when step() last completed (the heartbeat checks)
         self.cycle_stall_timeout = config.cycle_stall_timeout    # the node's rate may change
         self._frames_seen = None       # the drives' latest frame times at the last step
         self._quiet_since = 0.0        # awake time of the last step that saw a new frame
@@ -129,7 +115,7 @@ class SlideMaster(MasterFaults, MasterBus):
     def reason(self):
         """Return why the driver is in its state, in words ('ready' when ready)."""
         if self._phase is MasterPhase.FAULT:
-            return f'fault: {self.fault}; call recover'
+            return f'fault: {self.fault}' + ('' if self.cycle_failure else '; call recover')
         if self._phase is MasterPhase.NOT_HOMED:
             lost = '; '.join(f'{a.config.joint}: {a.unreferenced}' for a in self.axes
                              if a.unreferenced)
@@ -167,41 +153,6 @@ class SlideMaster(MasterFaults, MasterBus):
             axis.power_target = None
             axis.start_boot()
 
-    def shutdown(self):
-        """
-        Stop the drives under control, disable them, leave them pre-operational, close the bus.
-
-        A quick stop, then disable at standstill, stepping the axes itself: it blocks for at
-        most each stop's own deadline (the ramp's time plus a margin), after which it disables
-        anyway and says so. Meant for the end of the process, never for a callback.
-        """
-        if self._phase is MasterPhase.STOPPED:
-            return
-        self._phase = MasterPhase.STOPPING
-        now = time.monotonic()
-        for axis in self.axes:
-            axis.stop_and_disable(now)
-        # Each stop ends itself at its deadline; this bound is for an axis whose cycle cannot
-        # run (an SDO job under way).
-        bound = max([axis.stop_deadline for axis in self.axes if axis.stopping] or [now]) + 0.5
-        while any(axis.stopping for axis in self.axes) and time.monotonic() < bound:
-            for level, message in self.step():
-                getattr(_LOG, level if level in ('info', 'warning', 'error') else 'error')(
-                    '%s', message)
-            time.sleep(0.002)
-        for axis in self.axes:
-            if axis.stopping:
-                _LOG.warning('%s: no standstill seen before the deadline of its stop; '
-                             'disabling anyway', axis.config.joint)
-            axis.disable()
-        for axis in self.axes:
-            try:
-                axis.nmt_command(od.NMT_PRE_OPERATIONAL)
-            except (can.CanError, OSError, RuntimeError) as error:
-                _LOG.error('%s: NMT pre-operational not sent: %s', axis.config.joint, error)
-        self._phase = MasterPhase.STOPPED
-        self._disconnect()
-
     # -- commands (return at once) ------------------------------------------------------------
 
     def enable(self, on):
@@ -228,6 +179,25 @@ class SlideMaster(MasterFaults, MasterBus):
         if self._phase is not MasterPhase.FAULT:
             self._phase = MasterPhase.ENABLING if on else MasterPhase.DISABLED
         return True, 'enabling' if on else 'disabling at standstill'
+
+    def fail_closed(self, reason):
+        """
+        Stop supervising for good: the control cycle failed (its steps raise).
+
+        Our heartbeat is withheld from now on, so the drives' consumers fault them (their
+        fault reaction, set at configure, brakes them); a quick stop goes out to each at once
+        where it can; the driver reports the fault and refuses everything but a stop until
+        it is started again. Return the events.
+        """
+        self.cycle_failure = reason
+        said = (f'{reason}: our heartbeat is withheld, the drives fault on their heartbeat '
+                f'consumer; start the driver again')
+        if self._phase is MasterPhase.FAULT:
+            self.fault = said
+            for axis in self.axes:
+                axis.quick_stop()
+            return [('error', f'{said}; both axes quick-stopped')]
+        return self._trip(said)
 
     def stop_motion(self):
         """
@@ -257,6 +227,11 @@ class SlideMaster(MasterFaults, MasterBus):
         """Return why a quick stop will not hold on some drive ('' when both hold)."""
         return '; '.join(axis.quick_stop_no_hold for axis in self.axes
                          if axis.quick_stop_no_hold)
+
+    @property
+    def coasting_reactions(self):
+        """Return the drives' own reactions that do not brake, in words ('' when all do)."""
+        return '; '.join(note for axis in self.axes for note in axis.reaction_notes)
 
     def home(self):
         """Run the configured homing on both axes."""
@@ -303,7 +278,7 @@ class SlideMaster(MasterFaults, MasterBus):
                     or feedback.position is None:
                 continue
             shift = feedback.position - axis.config.offset
-            if abs(shift) < 0.5 / axis.config.counts_per_meter:
+            if abs(shift) < 0.5 / abs(axis.config.counts_per_meter):
                 continue
             text = (f'{axis.config.joint}: homing method {axis.config.homing_method} makes zero '
                     f'where the slide stands: its joint frame shifts by {shift * 1e3:+.3f} mm '
@@ -332,17 +307,16 @@ class SlideMaster(MasterFaults, MasterBus):
         """
         Write the motion profiles of ``axes`` (AxisConfigs, in axis order) to the drives.
 
-        Return the writes under way as (joint, Future) pairs, see :func:`profile_errors`; each
-        axis takes its new profile once its drive holds it. Raise ValueError, with nothing
-        written, while a drive is not configured (booting, silent) or where a profile exceeds
-        the drive's maxima.
+        Return the writes under way, a :class:`~crossstrip_ros.driver.axis_jobs.ProfileWrite`
+        per axis: each axis takes its new profile once its drive holds it (``done``). Raise
+        ValueError, with nothing written, while a drive is not configured (booting, silent) or
+        where a profile exceeds the drive's maxima.
         """
         for axis, config in zip(self.axes, axes):
             refusal = axis.profile_refusal(config)
             if refusal:
                 raise ValueError(refusal)
-        return [(axis.config.joint, axis.set_profile(config))
-                for axis, config in zip(self.axes, axes)]
+        return [axis.set_profile(config) for axis, config in zip(self.axes, axes)]
 
     @property
     def joints(self):
@@ -382,8 +356,9 @@ class SlideMaster(MasterFaults, MasterBus):
         if self._phase is MasterPhase.STOPPED or self.network.bus is None:
             return []
         now = time.monotonic() if now is None else now
-        self.stepped_at = time.monotonic()
         self.awake.tick(now)
+        for axis in self.axes:
+            axis.refresh()
         events = self._supervise_bus()
         bus_now = self.bus_now
         if self._watch_after is not None and bus_now is not None and bus_now > self._watch_after:
@@ -444,4 +419,8 @@ class SlideMaster(MasterFaults, MasterBus):
         if self._phase is MasterPhase.HOMING and not any(axis.homing for axis in self.axes):
             self._phase = MasterPhase.READY
             events.append(('info', 'homing done; ready for motion'))
+        for axis in self.axes:
+            events += axis.unreadable_report(now)
+        # Liveness is the last step that completed: one that raised did not supervise.
+        self.stepped_at = time.monotonic()
         return events

@@ -80,11 +80,15 @@ class MasterBus:
 
     def cycle_stalled(self, now=None):
         """
-        Return why our heartbeat must not go out ('' if it may): step() has not run lately.
+        Return why our heartbeat must not go out ('' if it may).
 
-        A master whose cycle stopped (a hung thread, a deadlock) no longer supervises the
-        drives; withholding the heartbeat lets their consumers fault them, as for a dead process.
+        Withheld while step() has not completed lately, and for good once the control cycle
+        failed closed (:meth:`SlideMaster.fail_closed`). A master whose cycle stopped (a hung
+        thread, a deadlock) no longer supervises the drives; withholding the heartbeat lets
+        their consumers fault them, as for a dead process.
         """
+        if self.cycle_failure:
+            return self.cycle_failure
         gap = (time.monotonic() if now is None else now) - self.stepped_at
         limit = self.cycle_stall_timeout
         if gap > limit:

@@ -26,6 +26,8 @@ class MasterFaults:
         """Reset faults, reconfigure drives that lost their link, and re-enable."""
         if self._phase is MasterPhase.STOPPED:
             return False, 'the driver is stopped'
+        if self.cycle_failure:
+            return False, f'cannot recover: {self.cycle_failure}; start the driver again'
         if self.fatal:
             return False, (f'cannot recover: {self.fatal}; change the parameter (or the '
                            f'dictionary) and start the driver again')
@@ -73,8 +75,10 @@ class MasterFaults:
 
     def _trip(self, reason, interface_failed=False):
         if self._phase in (MasterPhase.FAULT, MasterPhase.STOPPING):
-            if self._phase is MasterPhase.STOPPING and not self.fault:
-                self.fault = reason           # shown; the stop under way goes on
+            if self._phase is MasterPhase.STOPPING and reason not in self._shutdown_problems:
+                # The stop under way goes on; what it meets is in its report.
+                self._shutdown_problems.append(reason)
+                self.fault = self.fault or reason
                 return [('error', f'{reason} (while stopping)')]
             return []
         if interface_failed or (self._own_bus and self._bus_dead()):

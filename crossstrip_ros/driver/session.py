@@ -4,8 +4,11 @@ The driver's record of how it last stopped: a small YAML file, written atomicall
 A homing method that zeroes the current position (35, 37) is only as good as where the slides
 stand. After a clean stop the driver knows it left them; after SIGKILL or a power loss of the
 computer it does not: the slides may have moved, and homing there would shift the joint frame
-silently. So the driver writes ``running`` when it starts and ``stopped`` (with the joints) when
-it shuts down cleanly; a start that finds ``running`` knows the previous one did not stop.
+silently. So the driver writes ``running`` when it starts, and when it shuts down what the
+drives did: ``stopped`` (with the joints) when every drive was seen to stop and be disabled,
+``unclean`` (with why) when not -- a stop the bus could not carry is no clean stop. A start that
+finds ``running`` or ``unclean``, or a record it cannot read, takes the stop as unclean (fail
+closed); only no record at all (the first start) counts as clean.
 """
 
 import os
@@ -14,7 +17,7 @@ import time
 
 import yaml
 
-RUNNING, STOPPED = 'running', 'stopped'
+RUNNING, STOPPED, UNCLEAN = 'running', 'stopped', 'unclean'
 
 
 def default_path(node_name, interface, channel):
@@ -29,6 +32,10 @@ def default_path(node_name, interface, channel):
     return os.path.join(home, 'crossstrip_ros', f'{safe}.session.yaml')
 
 
+class UnreadableRecord(Exception):
+    """The record exists but cannot be read; the message says why."""
+
+
 class SessionRecord:
     """Read and write the record at ``path`` (directories are made as needed)."""
 
@@ -36,22 +43,40 @@ class SessionRecord:
         self.path = path
 
     def previous(self):
-        """Return the last record as a dict, or None if there is none (or it is unreadable)."""
+        """
+        Return the last record as a dict, or None if there is none.
+
+        Raise UnreadableRecord when it exists but cannot be read or is not a record.
+        """
         try:
             with open(self.path) as handle:
                 record = yaml.safe_load(handle)
-        except (OSError, yaml.YAMLError):
+        except FileNotFoundError:
             return None
-        return record if isinstance(record, dict) else None
+        except (OSError, yaml.YAMLError, UnicodeDecodeError) as error:
+            raise UnreadableRecord(f'{type(error).__name__}: {str(error).splitlines()[0]}'
+                                   if str(error) else type(error).__name__) from None
+        if not isinstance(record, dict) or \
+                record.get('state') not in (RUNNING, STOPPED, UNCLEAN):
+            raise UnreadableRecord(f'not a session record (it holds {str(record)[:60]!r})')
+        return record
 
     def unclean_stop(self):
         """Return why the previous driver's stop was not clean, or '' if it was (or none ran)."""
-        record = self.previous()
-        if not record or record.get('state') != RUNNING:
+        try:
+            record = self.previous()
+        except UnreadableRecord as why:
+            return (f'the session record {self.path} cannot be read ({why}): how the previous '
+                    f'driver stopped is unknown')
+        if not record or record['state'] == STOPPED:
             return ''
+        pid = record.get('pid', '?')
+        if record['state'] == UNCLEAN:
+            return (f'the previous driver (pid {pid}) did not see its drives stop cleanly '
+                    f'({record.get("why", "no reason recorded")})')
         started = record.get('started', 'an unknown time')
-        return (f'the previous driver (pid {record.get("pid", "?")}, started {started}) did '
-                f'not stop cleanly (killed, or the computer lost power)')
+        return (f'the previous driver (pid {pid}, started {started}) did not stop cleanly '
+                f'(killed, or the computer lost power)')
 
     def _write(self, record):
         directory = os.path.dirname(self.path) or '.'
@@ -72,4 +97,15 @@ class SessionRecord:
         """Note a clean stop with the joints (name -> m) where the slides were left."""
         self._write({'state': STOPPED, 'pid': os.getpid(),
                      'stopped': time.strftime('%Y-%m-%d %H:%M:%S %z'),
-                     'joints': {name: float(value) for name, value in joints.items()}})
+                     'joints': _micrometres(joints)})
+
+    def mark_unclean(self, why, joints):
+        """Note a stop the drives were not seen to make (why), with the joints last heard."""
+        self._write({'state': UNCLEAN, 'pid': os.getpid(), 'why': why,
+                     'stopped': time.strftime('%Y-%m-%d %H:%M:%S %z'),
+                     'joints': _micrometres(joints)})
+
+
+def _micrometres(joints):
+    """Return the joints (m) rounded to the micrometre: what the record's figures mean."""
+    return {name: round(float(value), 6) for name, value in joints.items()}

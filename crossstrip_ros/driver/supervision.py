@@ -26,6 +26,7 @@ master sent; a master that sends no SYNC (because it was paused) expects no TPDO
 """
 
 import threading
+from typing import NamedTuple, Optional
 
 
 class AwakeClock:
@@ -88,35 +89,63 @@ class BusClock:
             return self._time
 
 
+class LinkTimes(NamedTuple):
+    """When a drive was last heard, on the bus's BusClock (None before any)."""
+
+    heartbeat: Optional[float] = None
+    feedback: Optional[float] = None
+    latest: Optional[float] = None
+    syncs_at_feedback: int = 0      # SYNCs the master had sent when the last TPDO came
+
+    def heard(self, time, heartbeat=False, feedback=False, syncs=0):
+        """Return these times with a frame heard at bus time ``time``."""
+        latest = time if self.latest is None else max(self.latest, time)
+        return LinkTimes(time if heartbeat else self.heartbeat,
+                         time if feedback else self.feedback, latest,
+                         syncs if feedback else self.syncs_at_feedback)
+
+
 class LinkMonitor:
     """
-    One drive's link, by bus time: its last heartbeat, its last TPDO, its latest frame.
+    One drive's link as the master judges it: when it was heard (:class:`LinkTimes`), from when.
 
-    The times are those of the bus's :class:`BusClock` (the owner converts them).
-
-    Fed from the receive thread (under the owner's lock) and judged from the master's step.
+    The times are those of the bus's :class:`BusClock`. The receive side keeps the times
+    (:class:`~crossstrip_ros.driver.axis_inbox.AxisInbox`); the control cycle takes them here
+    (:meth:`take`) and judges silence and stale feedback from them.
     """
 
     def __init__(self):
-        self.heartbeat = None        # bus time of the last heartbeat
-        self.feedback = None         # bus time of the last TPDO
-        self.latest = None           # bus time of the latest frame of any kind
-        self.syncs_at_feedback = 0   # SYNCs sent by the master when the last TPDO came
+        self.times = LinkTimes()
         self._watch_from = None      # silence before this bus time does not count
+        self._syncs_from = 0         # SYNCs sent by then: none of them is owed an answer
+
+    @property
+    def heartbeat(self):
+        """Return the bus time of the last heartbeat of the drive, or None before any."""
+        return self.times.heartbeat
+
+    @property
+    def feedback(self):
+        """Return the bus time of the last TPDO (None before any)."""
+        return self.times.feedback
+
+    @property
+    def latest(self):
+        """Return the bus time of the latest frame of any kind (None before any)."""
+        return self.times.latest
+
+    def take(self, times):
+        """Take the drive's latest LinkTimes."""
+        self.times = times
 
     def heard(self, time, heartbeat=False, feedback=False, syncs=0):
         """Note a frame from the drive at bus time ``time``."""
-        self.latest = time if self.latest is None else max(self.latest, time)
-        if heartbeat:
-            self.heartbeat = time
-        if feedback:
-            self.feedback = time
-            self.syncs_at_feedback = syncs
+        self.times = self.times.heard(time, heartbeat, feedback, syncs)
 
     def restart(self, bus_now, syncs=0):
         """Start judging afresh from ``bus_now`` (after a boot or a recover)."""
         self._watch_from = bus_now
-        self.syncs_at_feedback = syncs
+        self._syncs_from = syncs
 
     def silence(self, bus_now):
         """Return (heartbeat silence, feedback silence) in s at bus time ``bus_now``."""
@@ -131,7 +160,7 @@ class LinkMonitor:
 
     def unanswered_syncs(self, syncs):
         """Return how many SYNCs the master sent since the drive's last TPDO."""
-        return syncs - self.syncs_at_feedback
+        return syncs - max(self.times.syncs_at_feedback, self._syncs_from)
 
 
 class ProgressWatch:

@@ -9,8 +9,8 @@ leaves everything else running and shows on diagnostics. :class:`Commands` is a 
 
 import time
 
-from crossstrip_ros.driver.commands import parse_joint_command, parse_trajectory, \
-    segment_speed_violation, TrajectoryPlayer
+from crossstrip_ros.driver.commands import ended_in_the_past, parse_joint_command, \
+    parse_trajectory, segment_speed_violation, TrajectoryPlayer
 from crossstrip_ros.driver.state import DriverState
 
 # Control cycles' worth of a trajectory's time played at most per cycle: a cycle late by up to
@@ -23,67 +23,89 @@ def _seconds(stamp):
 
 
 class Commands:
-    """The commands of the driver node (a part of DriverNode)."""
+    """
+    The commands of the driver node (a part of DriverNode).
+
+    The subscriptions are in a callback group of their own, which nothing that waits shares:
+    a message is checked where it arrives and handed to the control cycle, stops ahead of
+    everything (an empty trajectory wakes the cycle at once).
+    """
 
     def _reject(self, what, reason):
-        """Log a rejected command and show it on diagnostics at once (with the count)."""
+        """Log a rejected command and show it on diagnostics at once (the cycle's thread)."""
         self._rejections += 1
         self._last_rejection = f'{what} rejected: {reason}'
         self._log('warning', self._last_rejection)
         self._publish_diagnostics()
 
+    def _rejected(self, what, reason):
+        """Hand a rejection found where a message arrived to the cycle (any thread)."""
+        self._requests.post(lambda: self._reject(what, reason))
+
     def _on_joint_command(self, msg):
-        with self._lock:
-            try:
-                positions = parse_joint_command(msg.name, msg.position, self._joints)
-            except ValueError as error:
-                self._reject('joint_command', error)
-                return
-            if self._refusal():
-                self._reject('joint_command', f'motion refused: {self._refusal()}')
-                return
-            self._trajectory = None
-            accepted, reason = self.master.move(positions)
-            if not accepted:
-                self._reject('joint_command', reason)
+        try:
+            positions = parse_joint_command(msg.name, msg.position, self._joints)
+        except ValueError as error:
+            self._rejected('joint_command', error)
+            return
+        self._requests.post(lambda: self._move(positions))
+
+    def _move(self, positions):
+        if self._refusal():
+            self._reject('joint_command', f'motion refused: {self._refusal()}')
+            return
+        self._trajectory = None
+        accepted, reason = self.master.move(positions)
+        if not accepted:
+            self._reject('joint_command', reason)
 
     def _on_trajectory(self, msg):
         if not msg.points:
-            self._stop_motion()
+            self._requests.post(self._stop_motion, first=True)
             return
         points = [(point.positions, _seconds(point.time_from_start)) for point in msg.points]
-        with self._lock:
-            try:
-                plan = parse_trajectory(msg.joint_names, points, self._joints)
-                if self._refusal():
-                    self._reject('joint_trajectory', f'motion refused: {self._refusal()}')
-                    return
-                for _, target in plan:
-                    reason = self.master.check(target)
-                    if reason:
-                        raise ValueError(reason)
-            except ValueError as error:
-                self._reject('joint_trajectory', error)
-                return
-            if self.master.state is not DriverState.READY:
-                self._reject('joint_trajectory', f'motion refused: {self.master.reason}')
-                return
-            start = dict(zip(self.master.joints,
-                             (axis.position for axis in self.master.feedback())))
-            velocities = dict(zip(self.master.joints, self.values['profile_velocity']))
-            reason = segment_speed_violation(plan, start, velocities)
+        try:
+            plan = parse_trajectory(msg.joint_names, points, self._joints)
+        except ValueError as error:
+            self._rejected('joint_trajectory', error)
+            return
+        # As joint_trajectory_controller takes it: stamped 0, it starts now; one that ended
+        # in the past is refused; one stamped in the future waits for its time.
+        start_time = time.monotonic()
+        stamp, now = _seconds(msg.header.stamp), self.get_clock().now().nanoseconds * 1e-9
+        reason = ended_in_the_past(plan, stamp, now)
+        if reason:
+            self._rejected('joint_trajectory', reason)
+            return
+        if stamp > 0.0:
+            start_time += stamp - now
+        self._requests.post(lambda: self._play(plan, start_time))
+
+    def _play(self, plan, start_time):
+        """Check a parsed trajectory against the driver's state and limits, then play it."""
+        if self._refusal():
+            self._reject('joint_trajectory', f'motion refused: {self._refusal()}')
+            return
+        for _, target in plan:
+            reason = self.master.check(target)
             if reason:
                 self._reject('joint_trajectory', reason)
                 return
-            start_time = time.monotonic()
-            stamp = _seconds(msg.header.stamp)
-            if stamp > 0.0:
-                start_time += stamp - self.get_clock().now().nanoseconds * 1e-9
-            decelerations = dict(zip(self.master.joints, self.values['profile_deceleration']))
-            self._trajectory = TrajectoryPlayer(plan, start_time, start,
-                                                lead=self._trajectory_lead(),
-                                                decelerations=decelerations,
-                                                max_step=LATE_CYCLES / self.values['state_rate'])
+        if self.master.state is not DriverState.READY:
+            self._reject('joint_trajectory', f'motion refused: {self.master.reason}')
+            return
+        start = dict(zip(self.master.joints,
+                         (axis.position for axis in self.master.feedback())))
+        velocities = dict(zip(self.master.joints, self.values['profile_velocity']))
+        reason = segment_speed_violation(plan, start, velocities)
+        if reason:
+            self._reject('joint_trajectory', reason)
+            return
+        decelerations = dict(zip(self.master.joints, self.values['profile_deceleration']))
+        self._trajectory = TrajectoryPlayer(plan, start_time, start,
+                                            lead=self._trajectory_lead(),
+                                            decelerations=decelerations,
+                                            max_step=LATE_CYCLES / self.values['state_rate'])
 
     def _trajectory_lead(self):
         # A set-point goes out in the next control cycle, the drive moves on it from its next
@@ -98,11 +120,10 @@ class Commands:
         As joint_trajectory_controller does on cancel: they brake on the profile deceleration
         and hold where they stop. Nothing to stop (not ready) is no error.
         """
-        with self._lock:
-            self._trajectory = None
-            if self.master is None or self.master.state is not DriverState.READY:
-                return
-            accepted, message = self.master.stop_motion()
+        self._trajectory = None
+        if self.master is None or self.master.state is not DriverState.READY:
+            return
+        accepted, message = self.master.stop_motion()
         if accepted:
             self._log('info', f'joint_trajectory empty: {message}')
         else:

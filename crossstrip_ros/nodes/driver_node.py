@@ -4,12 +4,12 @@
 A thin shell around :class:`crossstrip_ros.driver.SlideMaster`: parameters in, joint states,
 diagnostics and the driver's state out, commands and services passed on. The control cycle (the
 master's step, joint states, driver_state, diagnostics) runs on a thread of its own, outside the
-executor, so nothing a client asks for can delay it; our heartbeat is withheld when it stops.
-A service waits for what it started (``recover`` answers when the drives are ready for
-motion) on an Answer the cycle gives; beyond ``MAX_WAITING_CALLS`` at once calls are refused as
-busy, and the executor has threads for the waiting ones, halt and the transitions besides
-(``EXECUTOR_THREADS``); ``halt`` never waits behind anything. The master is stepped, commanded
-and read under the node's lock; SDO transfers and waits happen outside it.
+executor, and is the one owner of the master: every other thread hands it work
+(:mod:`crossstrip_ros.driver.requests`), and nothing a client asks for can delay it. Commands
+and stops are taken in callback groups of their own, which no parameter write, transition or
+waiting call shares. A service waits for what it started (``recover`` answers when the drives
+are ready for motion) on a Future the cycle completes, never without a deadline. Our heartbeat
+goes out only while the cycle completes its steps; steps that keep raising fail it closed.
 
 A lifecycle node: configure opens the bus, boots and configures the drives (they stay
 disabled); activate enables them and homes when due; deactivate quick-stops and disables;
@@ -24,17 +24,18 @@ import time
 from crossstrip_ros.canbus import BusError
 from crossstrip_ros.driver import SlideMaster
 from crossstrip_ros.driver.cycle import CycleThread
+from crossstrip_ros.driver.requests import Requests
 from crossstrip_ros.driver.session import default_path, SessionRecord
 from crossstrip_ros.driver.state import DriverState
 from crossstrip_ros.nodes import qos
 from crossstrip_ros.nodes.discovery import announce_often
 from crossstrip_ros.nodes.driver_commands import Commands
 from crossstrip_ros.nodes.driver_parameters import LiveParameters, master_config, \
-    MAX_WAITING_CALLS, MAX_WAITING_HALTS, NAME, PARAMETERS, STATE_REPUBLISH, SUMMARY, TOPICS
+    MAX_WAITING_CALLS, MAX_WAITING_STOPS, NAME, PARAMETERS, STATE_REPUBLISH, SUMMARY, TOPICS
 from crossstrip_ros.nodes.driver_reports import Reports
 from crossstrip_ros.nodes.driver_services import Services
+from crossstrip_ros.nodes.driver_shutdown import Shutdown
 from crossstrip_ros.nodes.lifetime import destroyed_if_it_fails
-from crossstrip_ros.nodes.logs import after_shutdown, BACKGROUND
 from crossstrip_ros.nodes.parameters import declare_all
 from crossstrip_ros.nodes.process import run, StartupError
 from crossstrip_ros.nodes.transitions import guard_change_state, reported
@@ -46,40 +47,41 @@ from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 
-class DriverNode(Commands, Services, Reports, LiveParameters, LifecycleNode):
+class DriverNode(Commands, Services, Reports, LiveParameters, Shutdown, LifecycleNode):
     """
-    Node crossstrip_driver: the lifecycle, the control cycle and the shutdown stop.
+    Node crossstrip_driver: the lifecycle and the control cycle.
 
     Its parts, each a module of its own: the commands (driver_commands), the services and
-    their waiting (driver_services), what the cycle publishes (driver_reports), and the
-    run-time parameters (driver_parameters).
+    their waiting (driver_services), what the cycle publishes (driver_reports), the
+    run-time parameters (driver_parameters), and the stop at its end (driver_shutdown).
     """
 
     NEEDS_THREADS = True      # its transitions wait for the drives (see process.Spinner)
     # Waiting calls hold an executor thread each, bounded: the waiting enable/home/recover and
-    # halt calls, a transition, autostart, and one for everything else (parameters, commands).
-    EXECUTOR_THREADS = MAX_WAITING_CALLS + MAX_WAITING_HALTS + 3
+    # stop calls, a transition or a parameter call (the default group), autostart, and the
+    # commands' group.
+    EXECUTOR_THREADS = MAX_WAITING_CALLS + MAX_WAITING_STOPS + 3
 
     def __init__(self, bus=None, **node_kwargs):
         super().__init__('crossstrip_driver', **node_kwargs)
         # What destroy_node needs, before anything can fail.
-        self._lock = threading.Lock()
-        self._stepped = threading.Condition(self._lock)    # notified after every step
-        self._waiters = []                      # (done, deadline, verb, timeout, Answer)
-        self._stopping = False                  # release_waiting: nothing waits any more
+        self._requests = Requests()             # work for the cycle, from any thread
+        self._calls_lock = threading.Lock()     # the executor's counts of waiting calls
+        self._calls = []                        # the verbs of the service calls waiting
+        self._stops_waiting = 0
+        self._waiters = []                      # the cycle's: calls waiting for a condition
+        self._stopping = ''                     # release_waiting: why nothing waits any more
         self._cycle = None                      # started last
+        self._releasing = None                  # the shutdown stop's answer, while it runs
         with destroyed_if_it_fails(self):
             self.values = declare_all(self, PARAMETERS)
             master_config(self.values)              # bad parameters stop the node here, not later
             self._bus = bus
+            # The cycle's own, from here on (transitions and calls hand it work).
             self.master = None                      # from configure to cleanup
             self.session = None
             self._active = False
             self._not_configured = 'unconfigured (lifecycle): configure the node'
-            self._setup_error = ''                  # why the last configure could not open the bus
-            self._autostarting = False
-            self.transition_error = 'a transition failed'    # what the last one raised
-            self.finished = False                   # lifecycle shutdown: the process may end
             self._trajectory = None
             self._published_state = None
             self._asserted = -float('inf')
@@ -88,11 +90,15 @@ class DriverNode(Commands, Services, Reports, LiveParameters, LifecycleNode):
             self._emcys_shown = ()
             self._rejections = 0
             self._last_rejection = ''
-            self._calls = []                        # the verbs of the service calls waiting
-            self._halts_waiting = 0
             self._halt_at_start = False             # halt came while autostart was configuring
             self._halts = 0                         # halts done (one in activate: no failure)
+            # The transitions' own.
+            self._setup_error = ''                  # why the last configure could not open the bus
+            self._autostarting = False
+            self.transition_error = 'a transition failed'    # what the last one raised
+            self.finished = False                   # lifecycle shutdown: the process may end
             self.failure = None                     # what ends the process (raised by the Spinner)
+            commands, stops = MutuallyExclusiveCallbackGroup(), ReentrantCallbackGroup()
             services = ReentrantCallbackGroup()
             self.joint_states = self.create_publisher(JointState, 'joint_states', qos.JOINT_STATES)
             self.driver_state = self.create_publisher(DiagnosticStatus, 'driver_state',
@@ -100,13 +106,13 @@ class DriverNode(Commands, Services, Reports, LiveParameters, LifecycleNode):
             self.diagnostics = self.create_publisher(DiagnosticArray, 'diagnostics',
                                                      qos.DIAGNOSTICS)
             self.create_subscription(JointState, 'joint_command', self._on_joint_command,
-                                     qos.COMMANDS)
+                                     qos.COMMANDS, callback_group=commands)
             self.create_subscription(JointTrajectory, 'joint_trajectory', self._on_trajectory,
-                                     qos.COMMANDS)
-            self.create_service(SetBool, '~/enable', self._on_enable, callback_group=services)
+                                     qos.COMMANDS, callback_group=commands)
+            self.create_service(SetBool, '~/enable', self._on_enable, callback_group=stops)
+            self.create_service(Trigger, '~/halt', self._on_halt, callback_group=stops)
             self.create_service(Trigger, '~/home', self._service(self._home, 'home'),
                                 callback_group=services)
-            self.create_service(Trigger, '~/halt', self._on_halt, callback_group=services)
             self.create_service(Trigger, '~/recover',
                                 self._service(lambda: self.master.recover(), 'recover'),
                                 callback_group=services)
@@ -122,7 +128,9 @@ class DriverNode(Commands, Services, Reports, LiveParameters, LifecycleNode):
                 self._started.set()
             guard_change_state(self, self._transition_busy)
             self._cycle = CycleThread(self._on_cycle, 1.0 / self.values['state_rate'],
-                                      name=f'{self.get_name()}-cycle').start()
+                                      name=f'{self.get_name()}-cycle',
+                                      wake=self._requests.wake, on_wake=self._requests.run,
+                                      on_failure=self._cycle_failed).start()
 
     def _transition_busy(self):
         """Return why a ChangeState request must wait ('' if it need not): autostart runs."""
@@ -134,7 +142,7 @@ class DriverNode(Commands, Services, Reports, LiveParameters, LifecycleNode):
     def _joints(self):
         return list(self.values['joint_names'])
 
-    # -- lifecycle ----------------------------------------------------------------------------
+    # -- lifecycle (the executor's threads; each hands its work to the cycle) ----------------
 
     def _on_autostart(self):
         if self._autostart.is_canceled():
@@ -160,36 +168,44 @@ class DriverNode(Commands, Services, Reports, LiveParameters, LifecycleNode):
         config = master_config(self.values)
         self._setup_error = ''
         try:
-            self.session = SessionRecord(self.values['session_file'] or default_path(
+            session = SessionRecord(self.values['session_file'] or default_path(
                 self.get_fully_qualified_name(), config.can_interface, config.can_channel))
-            unclean = self.session.unclean_stop()
+            unclean = session.unclean_stop()
             master = SlideMaster(config, bus=self._bus,
                                  home_on_start=self.values['home_on_start'],
                                  unclean_stop=unclean, enable_after_boot=False)
             # Written before the drives start: a record that cannot be written stops here,
             # before any drive is touched, and a stop during the boot counts as unclean.
             try:
-                self.session.mark_running()
+                session.mark_running()
             except OSError:
-                master.shutdown()            # closes the bus it opened
+                master.shutdown()            # closes the bus it opened (ours alone so far)
                 raise
         except (BusError, ValueError, OSError) as error:
             self._setup_error = str(error)
             # Starting by itself, the node stops with this error (one line, see run()).
             return self._failed('configure', self._setup_error, log=not self._autostarting)
-        with self._stepped:
-            self.master = master
-            master.start()
         self._log(
             'info', f'booting drives {list(self.values["node_ids"])} on {config.can_interface}:'
             f'{config.can_channel}; joint limits q1 {list(self.values["q1_limits"])}, '
             f'q2 {list(self.values["q2_limits"])} m; homing method '
             f'{self.values["homing_method"]}'
             + (f'; {unclean}: not homing by itself' if unclean else ''))
-        with self._stepped:
-            ok, message = self._wait(self._configured, self.values['service_timeout'])
+
+        installed = []
+
+        def install():
+            self.master, self.session = master, session
+            installed.append(master)
+            master.start()
+            return self._until('configure', self._configured, self.values['service_timeout'])
+
+        ok, message = self._ask(install, self.values['service_timeout'])
         if not ok:
-            self._close_master()
+            if installed:
+                self._close_master()
+            else:                           # the cycle never took it: it is ours alone
+                master.shutdown()
             return self._failed('configure', message)
         return TransitionCallbackReturn.SUCCESS
 
@@ -201,24 +217,32 @@ class DriverNode(Commands, Services, Reports, LiveParameters, LifecycleNode):
         Drives in fault stay so, as at any other time, until ``recover``: the node is active
         and says so on driver_state (a fault is never reset without being asked).
         """
-        with self._stepped:
-            if self._halt_at_start and not self._started.is_set():
-                return self._failed('activate', 'halt was called while autostart configured '
-                                    'the drives; activate the node to enable them')
+        timeout = self.values['service_timeout']
+        autostarting = not self._started.is_set()
+
+        def activate():
+            if self._halt_at_start and autostarting:
+                return False, ('halt was called while autostart configured the drives; '
+                               'activate the node to enable them')
             self._active = True
             self.master.enable_after_boot = True     # a recover's reboot enables again
             if self.master.state is DriverState.FAULT:
-                ok, message = True, f'activate: {self.master.reason}'
-            else:
-                halts = self._halts
-                accepted, message = self.master.enable(True)
-                ok, message = self._wait(lambda: self._activated(halts), self.values[
-                    'service_timeout']) if accepted else (False, message)
-            if not ok:
+                return True, f'activate: {self.master.reason}'
+            halts = self._halts
+            accepted, message = self.master.enable(True)
+            if not accepted:
+                return False, message
+            return self._until('activate', lambda: self._activated(halts), timeout)
+
+        def undo():
+            if self.master is not None:
                 self._active = False
                 self.master.enable_after_boot = False
                 self.master.enable(False)
+
+        ok, message = self._ask(activate, timeout)
         if not ok:
+            self._ask(lambda: undo() or (True, ''), timeout)
             return self._failed('activate', message)
         self._log('info' if message.startswith('activate: ready') else 'warning', message)
         return TransitionCallbackReturn.SUCCESS
@@ -233,48 +257,53 @@ class DriverNode(Commands, Services, Reports, LiveParameters, LifecycleNode):
     @reported
     def on_deactivate(self, state):
         """Quick-stop, then disable the drives at standstill."""
-        with self._stepped:
+        timeout = self.values['service_timeout']
+
+        def deactivate():
             self._active = False
             self._trajectory = None
             self.master.enable_after_boot = False
             accepted, message = self.master.enable(False)
-            result = self._wait(lambda: self._disabled('deactivate'),
-                                self.values['service_timeout']) if accepted else \
-                (False, message)
-        if not result[0]:
-            return self._failed('deactivate', result[1])
-        self._log('info', f'deactivated: {result[1]}')
+            if not accepted:
+                return False, message
+            return self._until('deactivate', lambda: self._disabled('deactivate'), timeout)
+
+        def stay_active():
+            # rclpy takes the node back to active: so must the driver (halt works on).
+            self._active = True
+            return True, ''
+
+        ok, message = self._ask(deactivate, timeout)
+        if not ok:
+            self._ask(stay_active, timeout)
+            return self._failed('deactivate', message)
+        self._log('info', f'deactivated: {message}')
         return TransitionCallbackReturn.SUCCESS
 
     @reported
     def on_cleanup(self, state):
         """Leave the drives pre-operational and close the bus."""
-        self._active = False
-        self._close_master()
-        self._not_configured = 'unconfigured (lifecycle): configure the node'
+        self._close_master('unconfigured (lifecycle): configure the node')
         return TransitionCallbackReturn.SUCCESS
 
     @reported
     def on_shutdown(self, state):
         """Stop as at Ctrl-C (quick stop, disable, pre-operational, bus closed), then end."""
-        self._active = False
         self._close_master()
         self.finished = True          # the process ends once this transition has answered
         return TransitionCallbackReturn.SUCCESS
 
     def on_error(self, state):
         """Stop the drives and start over unconfigured (a transition raised)."""
-        self._active = False
-        self._close_master()
-        self._not_configured = (f'unconfigured (lifecycle): {self.transition_error}; the '
-                                f'drives were stopped')
+        self._close_master(f'unconfigured (lifecycle): {self.transition_error}; the drives '
+                           f'were stopped')
         return TransitionCallbackReturn.SUCCESS
 
     def destroy_node(self):
         """Stop the control cycle; destroy the node and its lifecycle state machine."""
+        self.release_waiting()
         if self._cycle is not None:
             self._cycle.stop()
-        self.release_waiting()
         super().destroy_node()
         # rclpy's LifecycleNode leaves its state machine alive, and with it the rcl node and
         # the context's DDS participant, until the garbage collector frees it -- which after
@@ -285,8 +314,13 @@ class DriverNode(Commands, Services, Reports, LiveParameters, LifecycleNode):
     def _failed(self, transition, reason, log=True):
         if log:
             self._log('error', f'{transition} failed: {reason}')
-        if self.master is None:
-            self._not_configured = f'unconfigured (lifecycle): configure failed: {reason}'
+        if transition == 'configure':
+            why = f'unconfigured (lifecycle): configure failed: {reason}'
+
+            def unconfigured():
+                if self.master is None:
+                    self._not_configured = why
+            self._requests.post(unconfigured)
         return TransitionCallbackReturn.FAILURE
 
     def _configured(self):
@@ -298,13 +332,6 @@ class DriverNode(Commands, Services, Reports, LiveParameters, LifecycleNode):
         if state is DriverState.FAULT and not all(a.operational for a in axes):
             return False, self.master.reason
         return True, 'configured'
-
-    def _close_master(self):
-        """Stop the drives and close the bus (any state); record a clean stop."""
-        self.close()
-        with self._stepped:
-            self.master = None
-            self._trajectory = None
 
     def _refusal(self):
         """Return why motion is refused by the node's lifecycle state, or '' when active."""
@@ -326,54 +353,51 @@ class DriverNode(Commands, Services, Reports, LiveParameters, LifecycleNode):
             raise
 
     def _cycle_once(self):
-        with self._stepped:
-            events = self.master.step() if self.master is not None else []
-            # Logged before a waiting transition or call is woken: the log keeps their order.
-            for level, message in events:
-                if level == 'fatal':
-                    # The parameters do not fit the drives: stop, as for a bad parameter.
-                    self.failure = StartupError(message)
-                self._log(level if level in ('error', 'warning') else
-                          'error' if level == 'fatal' else 'info', message)
-            if self.master is not None:
-                self._play_trajectory()
-                self._publish_joint_states()
-            now = time.monotonic()
-            self._publish_state(republish=now - self._state_sent >= STATE_REPUBLISH)
-            emcys = tuple(a.last_emcy for a in self.master.axes) if self.master else ()
-            if now - self._diagnosed >= 1.0 / self.values['diagnostics_rate'] or \
-                    emcys != self._emcys_shown:
-                self._emcys_shown = emcys           # a new EMCY is shown at once
-                self._publish_diagnostics()
-            if now - self._asserted >= qos.DRIVER_STATE_ASSERT:
-                self._asserted = now
-                self.driver_state.assert_liveliness()
-            self._answer_waiters()
-            self._stepped.notify_all()
+        self._requests.run()
+        events = self.master.step() if self.master is not None else []
+        # Logged before a waiting transition or call is answered: the log keeps their order.
+        self._log_events(events)
+        if self.master is not None:
+            self._step_release()
+        if self.master is not None:
+            self._play_trajectory()
+            self._publish_joint_states()
+        now = time.monotonic()
+        self._publish_state(republish=now - self._state_sent >= STATE_REPUBLISH)
+        emcys = tuple(a.last_emcy for a in self.master.axes) if self.master else ()
+        if now - self._diagnosed >= 1.0 / self.values['diagnostics_rate'] or \
+                emcys != self._emcys_shown:
+            self._emcys_shown = emcys           # a new EMCY is shown at once
+            self._publish_diagnostics()
+        if now - self._asserted >= qos.DRIVER_STATE_ASSERT:
+            self._asserted = now
+            self.driver_state.assert_liveliness()
+        self._answer_waiters()
 
-    def close(self):
-        """Stop and disable the drives (Ctrl-C, SIGTERM, end of a test); note a clean stop."""
-        master = getattr(self, 'master', None)
-        if master is None or master.state is DriverState.STOPPED:
-            return
-        with self._lock:
-            master.shutdown()
-            # Where the slides came to rest (the last feedback before the bus closed).
-            joints = {name: feedback.position for name, feedback in
-                      zip(master.joints, master.feedback()) if feedback.position is not None}
+    def _log_events(self, events):
+        for level, message in events:
+            if level == 'fatal':
+                # The parameters do not fit the drives: stop, as for a bad parameter.
+                self.failure = StartupError(message)
+            self._log(level if level in ('error', 'warning') else
+                      'error' if level == 'fatal' else 'info', message)
+
+    def _cycle_failed(self, reason):
+        """
+        Fail closed: the cycle's steps keep raising (on its thread); say so, answer everyone.
+
+        The master withholds our heartbeat for good and quick-stops what it can; every call
+        waiting and every later request is answered with the reason at once.
+        """
+        self._requests.close(f'{reason}; the driver failed closed')
+        if self.master is not None:
+            self._log_events(self.master.fail_closed(reason))
+        self._trajectory = None
+        self._fail_waiters(f'{reason}; the driver failed closed')
         try:
-            self.session.mark_stopped(joints)
-        except OSError as error:
-            self._log('error', f'could not record the clean stop in the session record: '
-                               f'{error}')
-        where = ', '.join(f'{k} {v:.6f} m' for k, v in joints.items()) or 'no drive heard'
-        BACKGROUND.flush()
-        # A logger of its own: after a signal the node's rosout publisher is already gone.
-        # Not to rosout: after a signal the node's publisher is gone. Named by the node's full
-        # name, so two drivers in two namespaces stay apart in the log.
-        after_shutdown(self.get_logger()).info(
-            f'stopped: drives quick-stopped, disabled at standstill and pre-operational '
-            f'({where})')
+            self._publish_state(republish=True)
+        except Exception as error:      # noqa: B902 - what made the cycle fail may be this
+            self._log('error', f'driver_state not published: {type(error).__name__}: {error}')
 
 
 def main(argv=None):

@@ -5,8 +5,11 @@ Also the run-time parameter changes: checked by the start-up rules, a new profil
 drives all or nothing (:class:`LiveParameters`, a part of :class:`DriverNode`).
 """
 
+from concurrent.futures import TimeoutError as FutureTimeout
+import time
+
 from crossstrip_ros.driver import AxisConfig, MasterConfig
-from crossstrip_ros.driver.master import profile_errors
+from crossstrip_ros.driver.requests import CycleClosed
 from crossstrip_ros.driver.state import DriverState
 from crossstrip_ros.nodes.parameters import accepted, ParameterSpec, proposed, refused, settable
 from crossstrip_ros.resources import shared_file
@@ -83,7 +86,10 @@ PARAMETERS = (
 )
 _PROFILE = ('profile_velocity', 'profile_acceleration', 'profile_deceleration')
 MAX_WAITING_CALLS = 4     # enable, home and recover calls waiting at once; more are busy
-MAX_WAITING_HALTS = 2     # halt calls waiting for standstill at once; more answer at once
+REQUEST_TIMEOUT = 1.0     # s for the control cycle to take posted work (it runs every cycle)
+ANSWER_MARGIN = 1.0       # s past a waiter's own deadline before its caller stops waiting
+MAX_WAITING_STOPS = 2     # halt and enable-false calls waiting for standstill at once;
+#                           more stop all the same and answer at once
 STATE_REPUBLISH = 0.25    # s: driver_state again, unchanged, for subscribers that matched late
 _LEVELS = {DriverState.READY: DiagnosticStatus.OK, DriverState.STARTING: DiagnosticStatus.WARN,
            DriverState.HOMING: DiagnosticStatus.WARN, DriverState.HALTED: DiagnosticStatus.WARN,
@@ -141,7 +147,14 @@ def cycle_stall_timeout(values):
 
 
 class LiveParameters:
-    """Run-time parameter changes of the driver node (a part of DriverNode)."""
+    """
+    Run-time parameter changes of the driver node (a part of DriverNode).
+
+    The parameter service waits here, in the node's default callback group, never in the one
+    of the commands and stops: a profile write that waits for a silent drive delays no stop.
+    The SDO work runs on the axes' workers and the control cycle takes its outcome; this only
+    waits for it, with a deadline.
+    """
 
     def _on_set_parameters(self, parameters):
         """Check run-time changes by the start-up rules; write a new profile to the drives."""
@@ -150,44 +163,88 @@ class LiveParameters:
             config = master_config(values)
         except ValueError as error:
             return refused(error)
-        if self.master is not None and any(p.name in _PROFILE for p in parameters):
+        if any(p.name in _PROFILE for p in parameters):
             error = self._write_profile(config, master_config(self.values))
             if error:
                 return refused(error)
         self._cycle.period = 1.0 / values['state_rate']
-        with self._lock:
-            if self.master is not None:
-                self.master.cycle_stall_timeout = config.cycle_stall_timeout
-        self.values = values
+        stall = config.cycle_stall_timeout
+        self._requests.post(lambda: self._set_stall_timeout(stall))
+        self.values = values            # replaced whole: the cycle reads it, never half-made
         return accepted(self.get_logger(), parameters)
+
+    def _set_stall_timeout(self, seconds):
+        if self.master is not None:
+            self.master.cycle_stall_timeout = seconds
 
     def _write_profile(self, config, old):
         """
         Write a new profile to both drives; return why it failed ('' when both hold it).
 
         All or nothing: when one drive's writes fail, the other is written back to the old
-        profile, and the parameters stay as they were.
+        profile, and the parameters stay as they were. A write that does not answer in time
+        is given up: if it lands later, the axis writes the old profile back and says so.
         """
         timeout = 2.0 * config.sdo_timeout * len(_PROFILE)
-        with self._lock:
-            try:
-                writes = self.master.set_profile(config.axes)
-            except ValueError as error:
-                return f'profile not changed: {error}'
-        errors = profile_errors(writes, timeout=timeout)
+        started = self._on_cycle_now(lambda: [] if self.master is None else
+                                     self.master.set_profile(config.axes))
+        if isinstance(started, str):
+            return f'profile not changed: {started}'
+        errors = self._wait_for_writes(started, timeout)
         if not errors:
             return ''
-        again = {}
-        with self._lock:
-            back = []
+        keep = set(errors)
+
+        def write_back():
+            back, refused_now = [], {}
             for axis, before in zip(self.master.axes, old.axes):
-                if axis.config.joint not in errors and axis.config != before:
+                if axis.config.joint not in keep and axis.config != before:
                     try:
-                        back.append((axis.config.joint, axis.set_profile(before)))
+                        back.append(axis.set_profile(before))
                     except ValueError as error:
-                        again[axis.config.joint] = str(error)
-        again.update(profile_errors(back, timeout=timeout))
+                        refused_now[axis.config.joint] = str(error)
+            return back, refused_now
+
+        again = self._on_cycle_now(write_back)
+        if isinstance(again, str):
+            again = {'both': again}
+        else:
+            back, again = again
+            again.update(self._wait_for_writes(back, timeout))
         said = '; '.join(f'{joint}: {error}' for joint, error in errors.items())
         undone = '; '.join(f'{joint}: {error}' for joint, error in again.items())
         return (f'writing the profile to the drives failed: {said}; the old profile is kept'
                 + (f' (writing it back failed: {undone})' if undone else ''))
+
+    def _on_cycle_now(self, work):
+        """Return what ``work()`` returns on the control cycle, or why it could not run (str)."""
+        def refusing():
+            try:
+                return work()
+            except ValueError as error:     # a refusal (not configured, beyond the maxima)
+                return str(error)
+
+        future = self._requests.post(refusing)
+        try:
+            return future.result(REQUEST_TIMEOUT)
+        except FutureTimeout:
+            return f'the control cycle did not take the request within {REQUEST_TIMEOUT:g} s'
+        except CycleClosed as closed:
+            return str(closed)
+
+    def _wait_for_writes(self, writes, timeout):
+        """Wait for ProfileWrites until ``timeout`` s from now; return {joint: error}."""
+        deadline = time.monotonic() + timeout
+        errors = {}
+        for write in writes:
+            joint = write.config.joint
+            try:
+                write.done.result(max(deadline - time.monotonic(), 0.0))
+            except FutureTimeout:
+                errors[joint] = (f'no answer within {timeout:g} s (the drive does not answer '
+                                 f'SDO: if the write lands later, the old profile is written '
+                                 f'back)')
+                self._requests.post(write.abandon, first=True)
+            except Exception as error:      # noqa: B902 - SDO, CAN and timeout errors alike
+                errors[joint] = str(error) or type(error).__name__
+        return errors

@@ -108,6 +108,7 @@ class Reports:
                 'last_homing': axis.homing_record,
                 'stalled': axis.stalled,
                 'malformed_frames': str(axis.malformed_frames),
+                'malformed_emcys': str(axis.malformed_emcys),
                 'callback_errors': str(axis.callback_errors.count),
                 'last_callback_error': axis.callback_errors.last,
                 'driver_state': master.state.value,

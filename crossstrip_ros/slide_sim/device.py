@@ -3,10 +3,13 @@ The simulated drive's CiA 402 device: power states, profile position, homing and
 
 The power state machine is the table of :mod:`crossstrip_ros.cia402.statemachine`; this module
 adds what the states do to a slide: profile position moves with the set-point handshake and the
-software limits, the halt bit's braking on the profile deceleration, quick stop by the option
-code of 0x605A (its ramp, then switch on disabled or a hold), the fault reaction's braking,
-homing on the current position (35) or on a simulated negative limit switch (17), and
-following-error supervision.
+software limits, the halt bit's braking on the profile deceleration, homing on the current
+position (35) or on a simulated negative limit switch (17), following-error supervision, and
+the drive's own reactions by their option codes, as a vendor's drive has them: quick stop
+(0x605A: its ramp, then switch on disabled or a hold), the fault reaction (0x605E: 0 cuts the
+power stage, 1-4 brake first), the loss of the master's heartbeat (0x6007: 0 runs on, 1 faults,
+2 disables voltage, 3 quick-stops), shutdown and disable operation under a moving slide (0x605B,
+0x605C: 0 at once, 1 after braking on the profile deceleration).
 
 Like a real drive, the slide keeps its momentum: a power stage switched off while the slide
 moves (disable voltage, shutdown, disable operation, or quick stop option code 0) lets it
@@ -87,6 +90,8 @@ class Cia402Device:
         self.coast_deceleration = coast_deceleration
         self.power_cuts = []                     # (speed counts/s, from state, to state)
         self._quick_stop_code = None             # 0x605A as the running quick stop took it
+        self._fault_ramp = None                  # 0x605E as the running fault reaction took it
+        self._braking_to = None                  # shutdown/disable operation after braking
         self.absolute_encoder = absolute_encoder
         self.faults = faults
         self._emergency = emergency
@@ -147,10 +152,37 @@ class Cia402Device:
         register = error_register(code)
         self.store.put(od.ERROR_REGISTER, 0, register)
         self.store.put(ERROR_CODE, 0, code)
-        self._enter(State.FAULT_REACTION_ACTIVE)
+        # 0x605E: 0 switches the power stage off at once (the slide coasts); 1 brakes on the
+        # profile deceleration; 2 (CiA 402's default), 3 and 4 on the quick stop ramp.
+        self._fault_ramp = self.store.get(od.FAULT_REACTION_OPTION_CODE, 0, 2)
+        self._braking_to = None
+        self._enter(State.FAULT if self._fault_ramp == 0 else State.FAULT_REACTION_ACTIVE)
         self._target = self._homing = None
         self.update_statusword()
         self._emergency(code, register)
+
+    def connection_lost(self, code):
+        """
+        React to the loss of the master's heartbeat by 0x6007 (abort connection option code).
+
+        0: no action (the slide runs on to its target), 1: fault, 2: disable voltage (the
+        power stage goes off: a moving slide coasts), 3: quick stop. The EMCY goes out in each
+        case, as CiA 301's heartbeat consumer sends it.
+        """
+        option = self.store.get(od.ABORT_CONNECTION_OPTION_CODE, 0, 1)
+        if option == 1:
+            self.fault(code)
+            return
+        self._emergency(code, error_register(code))
+        if option == 2:
+            self._braking_to = None
+            self._enter(State.SWITCH_ON_DISABLED)
+        elif option == 3 and self.state is State.OPERATION_ENABLED:
+            self._on_controlword(sm.QUICK_STOP)
+            return
+        if self.state is not State.OPERATION_ENABLED:
+            self._target = self._homing = None
+        self.update_statusword()
 
     def clear_fault_cause(self):
         """Remove the persistent fault's cause: the next fault reset clears the fault."""
@@ -194,6 +226,8 @@ class Cia402Device:
         if state is State.QUICK_STOP_ACTIVE and new is State.OPERATION_ENABLED and \
                 self._quick_stop_code not in od.QUICK_STOP_HOLDING_CODES:
             new = state          # transition 16 exists only where the quick stop holds (5-8)
+        if state is State.OPERATION_ENABLED:
+            new = self._braking_first(new)
         if new is State.QUICK_STOP_ACTIVE and state is not State.QUICK_STOP_ACTIVE:
             self._quick_stop_code = self.store.get(od.QUICK_STOP_OPTION_CODE, 0, 2)
             if self._quick_stop_code == 0:
@@ -207,6 +241,26 @@ class Cia402Device:
         if self.state is State.OPERATION_ENABLED:
             self._operation_mode_bits(previous, controlword)
         self.update_statusword()
+
+    def _braking_first(self, new):
+        """
+        Shutdown (8) and disable operation (5) under a moving slide, by 0x605B and 0x605C.
+
+        Option code 1 brakes on the profile deceleration first, in operation enabled, and
+        takes the transition at standstill; 0 takes it at once (the slide coasts). Return the
+        state to enter now.
+        """
+        option = {State.READY_TO_SWITCH_ON: od.SHUTDOWN_OPTION_CODE,
+                  State.SWITCHED_ON: od.DISABLE_OPERATION_OPTION_CODE}.get(new)
+        if option is None:
+            self._braking_to = None
+            return new
+        if self.slide.velocity != 0.0 and self.store.get(option, 0, 0) == 1:
+            self._braking_to = new
+            self._target = self._homing = None
+            return State.OPERATION_ENABLED
+        self._braking_to = None
+        return new
 
     def _operation_mode_bits(self, previous, controlword):
         rising = controlword & sm.CW_NEW_SET_POINT and not previous & sm.CW_NEW_SET_POINT
@@ -269,9 +323,16 @@ class Cia402Device:
                 self._enter(State.SWITCH_ON_DISABLED)       # at standstill: no cut
             self._demand = self.slide.position
         elif state is State.FAULT_REACTION_ACTIVE:
-            # The fault reaction (0x605E's default): brake on the quick stop ramp, then fault.
-            if self.slide.brake(dt, quick_stop_deceleration):
+            # The fault reaction by 0x605E: brake on its ramp, then fault.
+            ramp = profile_deceleration if self._fault_ramp == 1 else quick_stop_deceleration
+            if self.slide.brake(dt, ramp):
                 self._enter(State.FAULT)
+            self._demand = self.slide.position
+        elif self._braking_to is not None:
+            # A shutdown or disable operation with option code 1: brake, then take it.
+            if self.slide.brake(dt, profile_deceleration):
+                self._enter(self._braking_to)
+                self._braking_to = None
             self._demand = self.slide.position
         elif state not in POWERED:
             if self.slide.velocity != 0.0:                  # no torque: the slide coasts

@@ -48,6 +48,7 @@ class Faults:
     refuse_boot: bool = False           # never boot, answer nothing
     boot_delay: float = 0.0             # s from power-on or reset to the boot-up message
     dropped_sdo_answers: int = 0        # this many SDO requests go unanswered
+    sdo_delay: float = 0.0              # s each SDO answer takes (a busy drive: late frames)
     deaf_objects: set = field(default_factory=set)   # SDO requests to these go unanswered
     disconnected: bool = False          # cable cut: nothing in or out
 
@@ -93,6 +94,7 @@ class SimulatedDrive:
         self.tpdo = TransmitPdo(self.store)
         self._last_tick = now
         self._pending = []                       # frames produced outside receive/tick
+        self._late = []                          # (due time, frame): answers given later
 
     # -- introspection (tests and the host) -------------------------------------------------
 
@@ -159,7 +161,7 @@ class SimulatedDrive:
         elif self.nmt.state is None:
             pass
         elif can_id == od.SDO_RX_BASE + self.node_id:
-            out += self._on_sdo(data)
+            out += self._on_sdo(data, now)
         elif can_id == od.SYNC_COB_ID:
             if self.tpdo.on_sync():
                 out += self._tpdo_frame(self._last_tick)
@@ -191,11 +193,14 @@ class SimulatedDrive:
         if self.nmt.consumer_expired(now):
             if self.nmt.state == od.NMT_OPERATIONAL and self.state not in (
                     State.FAULT, State.FAULT_REACTION_ACTIVE):
-                self.device.fault(EMCY_HEARTBEAT)
+                self.device.connection_lost(EMCY_HEARTBEAT)      # by 0x6007
             else:
                 self._emergency(EMCY_HEARTBEAT, 0x11)
         out += self._pending
         self._pending = []
+        if self._late and self._late[0][0] <= now:
+            out += [frame for due, frame in self._late if due <= now]
+            self._late = [(due, frame) for due, frame in self._late if due > now]
         if self.nmt.heartbeat_due(now) and not self.faults.silent_heartbeat:
             out.append(self.nmt.heartbeat())
         self.store.put(od.POSITION_ACTUAL_VALUE, 0, self.position_actual)
@@ -227,7 +232,7 @@ class SimulatedDrive:
         if index == od.CONSUMER_HEARTBEAT_TIME:
             self.nmt.master_heartbeat = None      # a new consumer time starts afresh
 
-    def _on_sdo(self, data):
+    def _on_sdo(self, data, now):
         if len(data) != 8 or self.nmt.state == od.NMT_STOPPED:
             return []
         if self.faults.dropped_sdo_answers > 0:
@@ -236,7 +241,14 @@ class SimulatedDrive:
         if struct.unpack_from('<H', data, 1)[0] in self.faults.deaf_objects:
             return []
         answer = self.sdo.answer(data)
-        return [] if answer is None else [(od.SDO_TX_BASE + self.node_id, answer)]
+        if answer is None:
+            return []
+        if self.faults.sdo_delay > 0.0:
+            # Answered later, from tick(): the request is taken now, the answer comes late.
+            self._late.append((now + self.faults.sdo_delay, (od.SDO_TX_BASE + self.node_id,
+                                                             answer)))
+            return []
+        return [(od.SDO_TX_BASE + self.node_id, answer)]
 
     def _on_rpdo(self, data):
         written = self.rpdo.unpack(data)
