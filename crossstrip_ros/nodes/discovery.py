@@ -1,6 +1,9 @@
 """
 A driver that late joiners find at once: its DDS participant announces itself often.
 
+(The trajectory node takes the same profile: its reliable writers' faster heartbeats get its
+last stop acknowledged before it exits; see config/fastdds_driver.xml.)
+
 Fast DDS announces a participant every 3 s; a node started while the driver runs often learns
 of it only at the next announcement (measured 0.02-2.7 s on loopback), and so hears
 driver_state late however often it is published. config/fastdds_driver.xml shortens the

@@ -10,6 +10,7 @@ import time
 
 from crossstrip_ros.driver.state import DriverState
 from crossstrip_ros.nodes import qos
+from crossstrip_ros.nodes.discovery import announce_often
 from crossstrip_ros.nodes.lifetime import destroy_actions, destroyed_if_it_fails
 from crossstrip_ros.nodes.move_tip_server import MoveTipServer
 from crossstrip_ros.nodes.parameters import accepted, declare_all, model_from, \
@@ -431,6 +432,7 @@ class TrajectoryNode(Node):
 
 def main(argv=None):
     """Entry point of ``ros2 run crossstrip_ros trajectory``."""
+    announce_often()        # before rclpy starts: its last stop is acknowledged at once
     return run(TrajectoryNode, argv, NAME, SUMMARY, PARAMETERS, TOPICS)
 
 
