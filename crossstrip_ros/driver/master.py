@@ -23,6 +23,8 @@ from crossstrip_ros.driver.supervision import AwakeClock, bus_clock_late, BusClo
 
 _LOG = logging.getLogger(__name__)
 
+NOTIFIER_CYCLE = 0.05      # s: see SlideMaster.__init__
+
 __all__ = ['BusError', 'BusWatch', 'ShutdownReport', 'SlideMaster', 'open_bus']
 
 
@@ -66,6 +68,9 @@ class SlideMaster(MasterFaults, MasterBus, MasterShutdown):
         if bus is None:
             bus = open_bus(config.can_interface, config.can_channel, config.can_bitrate)
         self.network = canopen.Network(bus)
+        # canopen's receive thread waits this long per turn (its default 1 s): every disconnect,
+        # the shutdown's and a recover's reopening of a failed interface, waits up to it.
+        self.network.NOTIFIER_CYCLE = NOTIFIER_CYCLE
         self.bus_watch = BusWatch()
         self.network.listeners.append(self.bus_watch)
         self._connect()
