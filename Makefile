@@ -1,7 +1,8 @@
 # crossstrip_ros: set-up, build, demo, tests, benchmarks.
-#   make demo   venv + colcon build + the main job
-#   make test   venv + the whole test suite (linters included)
-#   make bench  venv + the benchmarks (prints figures)
+#   make demo      venv + colcon build + the main job
+#   make test      venv + the unit, stack and lab tiers of the suite (linters included), timed
+#   make test-all  the same and the studies (benchmarks' quick modes, soak, paper run, builds)
+#   make bench     venv + the benchmarks (prints figures)
 SHELL := /bin/bash
 PYTHON ?= python3
 VENV := .venv
@@ -26,7 +27,8 @@ INTERFACES_ENV := install/crossstrip_interfaces/share/crossstrip_interfaces/pack
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export ROS_DOMAIN_ID ?= $(shell shuf -i 1-100 -n 1)
 
-.PHONY: venv build interfaces demo test bench lint clean
+.PHONY: venv build interfaces demo test test-all test-unit test-stack test-lab test-study \
+	bench lint clean
 
 venv: $(VENV_STAMP)
 
@@ -55,8 +57,27 @@ demo: build
 	prefix=$$($(BIN)/python -c "from ament_index_python.packages import get_package_prefix; print(get_package_prefix('crossstrip_ros'))") && \
 	"$$prefix/lib/crossstrip_ros/paper_experiment"
 
+# The suite's tiers (doc/tests-and-benchmarks.md), each a pytest marker: unit in parallel on
+# both cores; the others one test at a time (they judge timing on a machine they share). Every
+# tier runs even when one before failed; the recipe fails if any did, and prints their times.
+define run_tiers
+@source $(INTERFACES_ENV) && failed='' && times='' && for tier in $(1); do \
+	case $$tier in unit) parallel='-n 2';; *) parallel='';; esac; \
+	start=$$(date +%s); echo "== tier $$tier"; \
+	$(BIN)/python -m pytest -q -m $$tier $$parallel || failed="$$failed $$tier"; \
+	times="$$times $$tier $$(( $$(date +%s) - start )) s,"; done; \
+	echo "tier times:$${times%,}"; \
+	if [ -n "$$failed" ]; then echo "failed tiers:$$failed"; exit 1; fi
+endef
+
 test: $(INTERFACES_STAMP)
-	source $(INTERFACES_ENV) && $(BIN)/python -m pytest -q
+	$(call run_tiers,unit stack lab)
+
+test-all: $(INTERFACES_STAMP)
+	$(call run_tiers,unit stack lab study)
+
+test-unit test-stack test-lab test-study: $(INTERFACES_STAMP)
+	$(call run_tiers,$(@:test-%=%))
 
 bench: $(INTERFACES_STAMP)
 	source $(INTERFACES_ENV) && \

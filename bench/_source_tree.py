@@ -8,15 +8,17 @@ package; the benchmarks share it with the tests from here.
 
 import os
 from pathlib import Path
-import random
 import sys
-
-# Before rclpy starts: DDS on loopback, and a domain of the run's own (a benchmark run beside
-# another once took a goal of the other's; the tests' session sets one of 1-100, kept).
-os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-os.environ.setdefault('ROS_DOMAIN_ID', str(random.SystemRandom().randint(101, 200)))
 
 ROOT = Path(__file__).resolve().parents[1]
 for path in (ROOT / 'test', ROOT):
     if str(path) not in sys.path:
         sys.path.insert(0, str(path))
+
+from crossstrip_testing.isolation import claim_domain  # noqa: E402
+
+# Before rclpy starts: DDS on loopback, and a domain of the run's own, claimed (a benchmark
+# run beside another once took a goal of the other's); one set by the caller is kept.
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+if 'ROS_DOMAIN_ID' not in os.environ:
+    os.environ['ROS_DOMAIN_ID'] = str(claim_domain())

@@ -20,7 +20,6 @@ import os
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 import _source_tree  # noqa: E402, F401 - the package and test/ on sys.path
-import canopen  # noqa: E402
 from crossstrip_ros.clients.grid import configurations, PAPER_Q1, PAPER_Q2  # noqa: E402
 from crossstrip_ros.demo.experiment import run_goals, testbed_client  # noqa: E402
 from crossstrip_ros.kinematics import CrossStripModel  # noqa: E402
@@ -31,7 +30,6 @@ from crossstrip_testing.verdicts import (add_quick_option, detail, quiet_logs, T
                                          verdict)
 import numpy as np  # noqa: E402
 
-canopen.Network.NOTIFIER_CYCLE = 0.05
 MODEL = CrossStripModel()
 PLANTS = {'default': PlantParameters(),
           'twice the friction': PlantParameters(friction_thresholds=(3e-5, 7e-5, 1.3e-4)),

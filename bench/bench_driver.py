@@ -22,7 +22,6 @@ os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 import _source_tree  # noqa: E402, F401 - the package and test/ on sys.path
 import can  # noqa: E402
-import canopen  # noqa: E402
 from crossstrip_ros.driver.state import DriverState  # noqa: E402
 from crossstrip_ros.nodes import qos  # noqa: E402
 from crossstrip_testing import Rig, spin_until  # noqa: E402
@@ -33,8 +32,6 @@ import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
-
-canopen.Network.NOTIFIER_CYCLE = 0.05
 
 
 class Stack:
@@ -57,7 +54,7 @@ class Stack:
         # The lifecycle driver has a master only from its configure on.
         deadline = time.monotonic() + timeout
         while not ready(self.node.master) and time.monotonic() < deadline:
-            time.sleep(0.01)
+            time.sleep(0.01)                # pace: of the probe
         if not ready(self.node.master):
             master = self.node.master
             raise RuntimeError(master.reason if master else 'the driver never configured')
@@ -97,7 +94,7 @@ def bench_latency_and_sdo(samples=200):
                         msg.data[0] == 0x3F:
                     latencies.append(msg.timestamp - sent)
                     break
-            time.sleep(0.03)        # let the handshake finish before the next set-point
+            time.sleep(0.03)        # pace: the handshake finishes before the next set-point
         axis = stack.node.master.axes[0]
         round_trips = []
         for _ in range(samples):
@@ -116,9 +113,9 @@ def bench_state_rate(rates=(100.0, 200.0, 500.0, 1000.0), seconds=2.0):
         stack = Stack(state_rate=rate)
         try:
             stack.wait_ready()
-            time.sleep(0.2)
+            time.sleep(0.2)                 # window: what was on the way has come
             before, start = stack.states, time.monotonic()
-            time.sleep(seconds)
+            time.sleep(seconds)             # duration: the measurement's
             received = stack.states - before
             elapsed = time.monotonic() - start
         finally:

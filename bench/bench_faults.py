@@ -16,13 +16,11 @@ import uuid
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 import _source_tree  # noqa: E402, F401 - the package and test/ on sys.path
-import canopen  # noqa: E402
 from crossstrip_testing import campaign  # noqa: E402
 from crossstrip_testing.rig import Rig, TIGHT_SUPERVISION  # noqa: E402
 from crossstrip_testing.verdicts import (add_quick_option, quiet_logs, Table,  # noqa: E402
                                          verdict)
 
-canopen.Network.NOTIFIER_CYCLE = 0.05
 QUICK_KINDS = 2      # --quick: the first two kinds of fault
 
 

@@ -30,7 +30,6 @@ os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 import _source_tree  # noqa: E402, F401 - the package and test/ on sys.path
 import can  # noqa: E402
-import canopen  # noqa: E402
 from crossstrip_ros.driver.state import DriverState  # noqa: E402
 from crossstrip_ros.kinematics import CrossStripModel  # noqa: E402
 from crossstrip_testing import call, campaign, Client, FAST_MOTION, Recorder, Rig, \
@@ -45,7 +44,6 @@ import rclpy  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
-canopen.Network.NOTIFIER_CYCLE = 0.05
 MODEL = CrossStripModel()
 
 

@@ -27,7 +27,6 @@ import uuid
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 import _source_tree  # noqa: E402, F401 - the package and test/ on sys.path
-import canopen  # noqa: E402
 from crossstrip_ros.clients import calibrate, in_plane_error, JointClient, spinning  # noqa: E402
 from crossstrip_ros.clients.grid import configurations, PAPER_Q1, PAPER_Q2  # noqa: E402
 from crossstrip_ros.demo.experiment import DEMO_PARAMETERS, run_experiment  # noqa: E402
@@ -40,7 +39,6 @@ from crossstrip_testing.verdicts import (add_quick_option, detail, quiet_logs,  
 import numpy as np  # noqa: E402
 import yaml  # noqa: E402
 
-canopen.Network.NOTIFIER_CYCLE = 0.05
 MODEL = CrossStripModel()
 
 

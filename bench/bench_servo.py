@@ -83,13 +83,13 @@ def hold_and_stop(lab, hold):
     lab.go(START)
     lab.stream(0.005, 0.0, 0.4)
     lab.streaming = (0.0, 0.0, 'crossstrip_base', 0.0)
-    lab.until(lambda: False, 0.3)                   # braked to the zero twist
+    lab.until(lambda: False, 0.3)                   # duration: braked to the zero twist
     mark = len(lab.joints)
-    lab.until(lambda: False, hold)
+    lab.until(lambda: False, hold)                  # duration: the hold measured
     held = tips(lab.joints[mark:])
     drift = float(np.hypot(*(held - held[0]).T).max())
     lab.streaming = (0.005, 0.0, 'crossstrip_base', 0.0)
-    lab.until(lambda: False, 0.5)
+    lab.until(lambda: False, 0.5)                   # duration: the settling measured
     lab.streaming = None
     last = lab.joints[-1]              # the joints as the last twist went out
     after = lab.settle(1.0)

@@ -12,15 +12,10 @@ after source install/setup.bash)
 """
 
 import argparse
-import os
-import random
 import signal
 import time
 
-os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-os.environ.setdefault('ROS_DOMAIN_ID', str(random.randint(1, 100)))
-
-import _source_tree  # noqa: E402, F401 - the package and test/ on sys.path
+import _source_tree  # noqa: E402, F401 - the package and test/ on sys.path; DDS isolated
 from crossstrip_testing.processes import command, Hub  # noqa: E402
 from crossstrip_testing.stop_lab import allowed, CRUISE, LATENCY, \
     PROFILE_DECELERATION, QUICK_STOP_DECELERATION, StopLab  # noqa: E402

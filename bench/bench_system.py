@@ -22,7 +22,6 @@ import time
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 import _source_tree  # noqa: E402, F401 - the package and test/ on sys.path
-import canopen  # noqa: E402
 from crossstrip_ros.clients import spinning  # noqa: E402
 from crossstrip_ros.demo.testbed import Testbed  # noqa: E402
 from crossstrip_ros.driver.state import DriverState  # noqa: E402
@@ -42,7 +41,6 @@ from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
-canopen.Network.NOTIFIER_CYCLE = 0.05
 VELOCITY, ACCELERATION = 0.01, 0.1      # the driver's defaults, m/s and m/s^2
 MODEL = CrossStripModel()
 
@@ -85,7 +83,7 @@ def bench_goals(goals=8, seed=2015):
         while (testbed.driver.master is None
                or testbed.driver.master.state is not DriverState.READY) \
                 and time.monotonic() < deadline:
-            time.sleep(0.01)
+            time.sleep(0.01)                # pace: of the probe
         for number in range(1, goals + 1):
             q1, q2 = rng.uniform(-0.003, 0.003), rng.uniform(0.022, 0.048)
             x, z = MODEL.tip(q1, q2)
@@ -101,7 +99,7 @@ def bench_goals(goals=8, seed=2015):
             goal_id = f'{number}.000000000'
             while time.monotonic() - sent < 60.0 and not any(
                     s.hardware_id == goal_id and s.message == 'succeeded' for s in statuses):
-                time.sleep(0.001)
+                time.sleep(0.001)           # pace: of the probe
             actual = time.monotonic() - sent
             ideal = ideal_time(start, moves)
             ratios.append(actual / ideal)
@@ -157,7 +155,7 @@ def bench_node_latency(rate=100.0, seconds=3.0):
 
     client.create_timer(1.0 / rate, publish)
     stop = spin_apart(context, node, client)
-    time.sleep(seconds)
+    time.sleep(seconds)                     # duration: the measurement's
     stop()
     node.destroy_node()
     client.destroy_node()
@@ -187,9 +185,9 @@ def bench_backbone_rate(rates=(100, 500, 1000, 2000), seconds=2.0):
 
         client.create_timer(1.0 / rate, publish)
         stop = spin_apart(context, node, client)
-        time.sleep(0.5)
+        time.sleep(0.5)                     # window: what was on the way has come
         before, sent_before, start = count[0], step[0], time.monotonic()
-        time.sleep(seconds)
+        time.sleep(seconds)                 # duration: the measurement's
         received, sent = count[0] - before, step[0] - sent_before
         elapsed = time.monotonic() - start
         stop()

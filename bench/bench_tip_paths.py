@@ -86,7 +86,7 @@ class TipSampler:
         while not self._stop.is_set():
             tip = self.link.tip()
             self.tips.append((tip[0], tip[2]))
-            time.sleep(self.period)
+            time.sleep(self.period)          # pace: the stream's
 
     def __enter__(self):
         self._thread.start()

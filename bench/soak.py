@@ -16,11 +16,9 @@ import os
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 import _source_tree  # noqa: E402, F401 - the package and test/ on sys.path
-import canopen  # noqa: E402
 from crossstrip_testing.soak import soak, stalled_into_a_fault  # noqa: E402
 from crossstrip_testing.verdicts import add_quick_option, detail, report  # noqa: E402
 
-canopen.Network.NOTIFIER_CYCLE = 0.05
 MEMORY_GROWTH = 10.0      # MB over a run: 10 minutes grew 1.6 MB (doc/faults-and-load.md)
 
 

@@ -2,20 +2,20 @@
 
 import os
 from pathlib import Path
-import random
+import subprocess
+import sys
+import time
+import uuid
+
+from crossstrip_testing.isolation import claim_domain
 
 # Before anything imports rclpy: Fast DDS must never discover beyond loopback, and parallel
-# test runs on one machine must not see each other's nodes.
+# test runs on one machine (and the workers of one -n run) must not see each other's nodes:
+# a domain of this process's own, claimed.
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-os.environ['ROS_DOMAIN_ID'] = str(random.SystemRandom().randint(1, 100))
+os.environ['ROS_DOMAIN_ID'] = str(claim_domain())
 
-import subprocess  # noqa: E402
-import sys  # noqa: E402
-import time  # noqa: E402
-import uuid  # noqa: E402
-
-import canopen  # noqa: E402
-from hypothesis import settings  # noqa: E402
+from hypothesis import settings  # noqa: E402, I100
 import pytest  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -39,8 +39,29 @@ settings.register_profile('deterministic', derandomize=True, print_blob=True)
 settings.register_profile('explore', derandomize=False, print_blob=True)
 settings.load_profile(os.environ.get('HYPOTHESIS_PROFILE', 'deterministic'))
 
-# Every disconnect waits up to one notifier cycle; keep it short in tests.
-canopen.Network.NOTIFIER_CYCLE = 0.02
+
+# The tiers (doc/tests-and-benchmarks.md), each a marker and a make target: unit -- no ROS graph,
+# no thread that sleeps (run in parallel); stack -- the in-process rigs; lab -- separate
+# processes on a loopback hub; study -- the benchmarks, the soak, the paper's experiment,
+# calibrate, the colcon build and the README's walk. A test or its module may say its own; the
+# rest are judged by the fixtures they use.
+TIERS = ('unit', 'stack', 'lab', 'study')
+_TIER_BY_FIXTURE = (('study', {'colcon_install'}), ('lab', {'hub'}),
+                    ('stack', {'rig', 'context', 'channel'}))
+
+
+def pytest_collection_modifyitems(config, items):
+    """Give every test exactly one tier: its own mark, else the one its fixtures say."""
+    for item in items:
+        marked = [tier for tier in TIERS if item.get_closest_marker(tier)]
+        if len(marked) > 1:
+            raise pytest.UsageError(f'{item.nodeid} is marked {" and ".join(marked)}: one '
+                                    f'tier only')
+        if not marked:
+            fixtures = set(item.fixturenames)
+            tier = next((tier for tier, names in _TIER_BY_FIXTURE if names & fixtures),
+                        'unit')
+            item.add_marker(getattr(pytest.mark, tier))
 
 
 def pytest_collection_finish(session):
@@ -66,7 +87,7 @@ def no_participant_left():
     # discovery probes: a few of them and later processes stopped finding each other.
     deadline = time.monotonic() + 2.0
     while udp_sockets() != before and time.monotonic() < deadline:
-        time.sleep(0.05)
+        time.sleep(0.05)                    # pace: of checking, to a deadline
     left = sorted(set(udp_sockets()) - set(before))
     assert not left, f'the test left {len(left)} UDP sockets open (a DDS participant: a ' \
                      f'node, action or context not destroyed): ports {[p for _, p in left]}'
@@ -100,7 +121,7 @@ def channel():
     from can.interfaces import virtual
     deadline = time.monotonic() + 2.0
     while name in virtual.channels and time.monotonic() < deadline:
-        time.sleep(0.01)      # buses close on their own threads: give them a moment
+        time.sleep(0.01)      # pace: of checking, to a deadline (buses close on their threads)
     assert name not in virtual.channels, 'a bus on the test channel was left open'
 
 

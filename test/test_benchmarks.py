@@ -17,6 +17,8 @@ import sys
 
 import pytest
 
+pytestmark = pytest.mark.study      # the tier (doc/tests-and-benchmarks.md)
+
 ROOT = Path(__file__).resolve().parents[1]
 BENCHMARKS = sorted(path.name for path in (ROOT / 'bench').glob('*.py')
                     if not path.name.startswith('_'))      # _source_tree: a helper

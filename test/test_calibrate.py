@@ -28,6 +28,7 @@ def open_loop_errors(client, model, goals):
     return np.array(errors)
 
 
+@pytest.mark.study
 def test_calibration_on_the_physical_plant_brings_the_open_loop_error_under_1_mm(
         rig, tmp_path, capsys):
     bench = rig('system', parameters={'tracker_seed': 11}).ready(30.0)

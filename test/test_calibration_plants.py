@@ -9,6 +9,8 @@ from crossstrip_testing.calibration_lab import calibration_configurations, evalu
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.study      # the tier (doc/tests-and-benchmarks.md)
+
 TRUTH = CrossStripModel(0.078, 0.0045, length_change=0.3, q1_offset=0.0002, q2_offset=-0.001,
                         base_rotation=0.03, friction_bias=1.2e-4)
 

@@ -79,6 +79,7 @@ def test_three_steps_in_a_row_that_raise_fail_the_cycle_closed_once(caplog):
     assert f'control-cycle: {reason}: failing closed' in caplog.text
 
 
+@pytest.mark.stack
 def test_the_cycle_runs_at_its_period_on_its_own_thread_and_stops():
     threads, times = set(), []
 
@@ -89,11 +90,11 @@ def test_the_cycle_runs_at_its_period_on_its_own_thread_and_stops():
     cycle = CycleThread(step, 0.01, name='test-cycle').start()
     deadline = time.monotonic() + 5.0
     while len(times) < 20 and time.monotonic() < deadline:
-        time.sleep(0.01)
+        time.sleep(0.01)                     # pace: of counting, to a deadline
     cycle.stop()
     assert not cycle.running and threads == {'test-cycle'}
     count = len(times)
-    time.sleep(0.05)
+    time.sleep(0.05)                         # window: no step after stop()
     assert len(times) == count                   # no step after stop()
     # On a fixed schedule: never more steps than periods passed (a stall is not made up in a
     # burst of steps).
@@ -152,7 +153,7 @@ def test_a_stalled_cycle_stops_the_heartbeat_and_the_drives_fault(rig):
         while time.monotonic() < deadline and not all(
                 drive.state in (State.FAULT, State.FAULT_REACTION_ACTIVE)
                 for drive in setup.drives):
-            time.sleep(0.01)
+            time.sleep(0.01)                 # pace: of watching, to a deadline
         faulted = time.monotonic() - stalled_at
         assert all(drive.state in (State.FAULT, State.FAULT_REACTION_ACTIVE)
                    for drive in setup.drives), [d.state for d in setup.drives]

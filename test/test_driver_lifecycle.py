@@ -291,6 +291,7 @@ sys.exit(run(Failing, sys.argv, 'failing'))
 """
 
 
+@pytest.mark.lab
 def test_a_value_error_after_start_up_is_a_failure_exit_1_not_a_bad_parameter():
     import subprocess
     import sys
@@ -334,6 +335,7 @@ def test_before_autostart_configures_the_driver_says_it_is_starting(context, cha
         driver.destroy_node()
 
 
+@pytest.mark.lab
 def test_a_signal_while_autostart_waits_for_the_drives_ends_the_process_at_once(tmp_path):
     # No drive on the channel: the boot waits boot_timeout after each NMT reset, and configure
     # waits for the boot up to service_timeout. A SIGTERM meanwhile ends both waits.

@@ -23,6 +23,8 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from std_srvs.srv import Trigger
 
+pytestmark = pytest.mark.lab      # the tier (doc/tests-and-benchmarks.md)
+
 # Homing that lasts: method 17 searches the limit switch 50 mm away at 10 mm/s (5 s).
 SLOW_HOMING = dict(FAST_MOTION, homing_method=17, homing_speed=0.01, home_on_start=False,
                    homing_timeout=30.0)
@@ -55,9 +57,9 @@ class Lab(ClientLab):
     def joint_state_rate(self, seconds):
         """Return the joint_states rate over ``seconds`` here, by the messages' stamps."""
         states = self.client.joint_states
-        self.until(lambda: False, 0.1)
+        self.until(lambda: False, 0.1)          # window: what was on the way has come
         start = len(states)
-        self.until(lambda: False, seconds)
+        self.until(lambda: False, seconds)      # duration: the rate's span
         stamps = [s.header.stamp.sec + s.header.stamp.nanosec * 1e-9
                   for s in list(states)[start:]]
         return (len(stamps) - 1) / (stamps[-1] - stamps[0])
@@ -147,7 +149,7 @@ def test_a_fault_resets_cannot_clear_ends_every_recover_with_its_cause(lab):
 
 def test_a_subscriber_that_joins_late_hears_the_driver_state_within_a_second(lab):
     lab.wait_state('ready')
-    lab.until(lambda: False, 3.0)             # the state was last changed seconds ago
+    lab.until(lambda: False, 3.0)             # duration: the state last changed seconds ago
     times = []
     for _ in range(3):
         context = rclpy.Context()             # a process of its own: a new DDS participant
@@ -176,7 +178,7 @@ def test_a_trajectory_node_started_late_takes_its_first_goal(lab):
     from crossstrip_ros.kinematics import CrossStripModel
     from crossstrip_testing.processes import start_node
     lab.wait_state('ready')
-    lab.until(lambda: False, 2.0)             # the driver's state is seconds old
+    lab.until(lambda: False, 2.0)             # duration: the driver's state is seconds old
     trajectory = start_node('trajectory', stderr=None)
     try:
         # The first goal as soon as the new node listens: it waits for the driver's state

@@ -274,6 +274,7 @@ def run_driver(*ros_args, timeout=30):
                           text=True, timeout=timeout)
 
 
+@pytest.mark.lab
 @pytest.mark.parametrize('ros_args, named', [
     (['-p', 'state_rate:=-5.0'], 'state_rate'),
     (['-p', 'can_bitrate:=fast'], 'can_bitrate'),
@@ -288,6 +289,7 @@ def test_invalid_parameters_stop_the_node_with_one_line(ros_args, named):
     assert 'Traceback' not in done.stderr
 
 
+@pytest.mark.lab
 def test_a_misspelt_parameter_stops_the_node_naming_the_nearest_valid_name(tmp_path):
     shared = tmp_path / 'lab.yaml'
     shared.write_text('/**:\n  ros__parameters:\n    length: 0.078\n'      # shared: not judged
@@ -302,6 +304,7 @@ def test_a_misspelt_parameter_stops_the_node_naming_the_nearest_valid_name(tmp_p
     assert done.returncode == 2 and 'did you mean homing_method?' in done.stderr
 
 
+@pytest.mark.lab
 def test_unknown_parameters_warn_lets_a_shared_file_pass(tmp_path):
     # Warned of, and the node runs (it fails later for its own reason: no such CAN channel).
     shared = tmp_path / 'lab.yaml'
@@ -314,6 +317,7 @@ def test_unknown_parameters_warn_lets_a_shared_file_pass(tmp_path):
     assert "cannot open CAN interface 'socketcan'" in done.stderr
 
 
+@pytest.mark.lab
 def test_a_missing_can_interface_is_one_line_and_exit_1():
     done = run_driver('-p', 'can_interface:=socketcan', '-p', 'can_channel:=nosuchcan0')
     assert done.returncode == 1

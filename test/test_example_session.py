@@ -19,6 +19,8 @@ import time
 
 import pytest
 
+pytestmark = pytest.mark.study      # the tier (doc/tests-and-benchmarks.md)
+
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / 'README.md'
 
@@ -96,7 +98,7 @@ class Session:
         while 'activate: ready' not in log.read_text():
             assert self.terminal_1.poll() is None, f'the testbed exited: {log.read_text()}'
             assert time.monotonic() < deadline, f'no "activate: ready" in {READY_TIMEOUT} s'
-            time.sleep(0.1)
+            time.sleep(0.1)                     # pace: of reading the log, to a deadline
 
     def stop_terminal_1(self):
         if self.terminal_1 is None:

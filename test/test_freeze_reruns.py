@@ -13,6 +13,7 @@ import sys
 import time
 
 from crossstrip_testing.freezes import FreezeProbe
+import pytest
 
 INNER_CONFTEST = """
 from crossstrip_testing.freeze_reruns import pytest_configure, pytest_runtest_protocol, \\
@@ -37,7 +38,7 @@ def attempt(name):
 def freeze(request):
     with open(request.config.stash[PROBE].path, 'a') as record:
         record.write(f'{time.monotonic():.3f} 0.250 0.97\\n')
-    time.sleep(0.3)                   # the freeze is over before the next test begins
+    time.sleep(0.3)                   # duration: the freeze is over before the next test
 
 
 def test_fails_once_in_a_freeze(request):
@@ -58,6 +59,7 @@ def test_fails_in_a_freeze_and_again(request):
 """
 
 
+@pytest.mark.lab
 def test_only_a_failure_in_a_machine_freeze_runs_again(tmp_path):
     inner = tmp_path / 'inner'
     inner.mkdir()
@@ -79,19 +81,23 @@ def test_only_a_failure_in_a_machine_freeze_runs_again(tmp_path):
     assert ('test_inner.py::test_fails_once_in_a_freeze: the machine froze 0.25 s (97% steal); '
             'first failure: AssertionError: tripped in the freeze') in out, out
     assert 'machine freezes: 3; ' in out, out          # the three written by hand
+    # Every attempt's log is kept: the first attempt's failure is in the summary too.
+    first = out.split('the first attempt of test_inner.py::test_fails_once_in_a_freeze', 1)
+    assert len(first) == 2 and 'AssertionError: tripped in the freeze' in first[1], out
 
 
+@pytest.mark.lab
 def test_a_stalled_process_of_ours_is_no_freeze(tmp_path):
     probe = FreezeProbe(tmp_path / 'freezes.txt')
     try:
-        time.sleep(0.2)
+        time.sleep(0.2)                                   # duration: the probe runs
         os.kill(probe._process.pid, signal.SIGSTOP)       # stalled: late, but no steal
         start = time.monotonic()
-        time.sleep(0.5)
+        time.sleep(0.5)                                   # duration: the stall
         os.kill(probe._process.pid, signal.SIGCONT)
         deadline = time.monotonic() + 5.0
         while not probe.path.read_text() and time.monotonic() < deadline:
-            time.sleep(0.02)
+            time.sleep(0.02)                              # pace: of reading, to a deadline
         late = [float(line.split()[1]) for line in probe.path.read_text().splitlines()]
         assert late and max(late) > 0.4, late          # the probe saw its own stall ...
         assert probe.during(start - 1.0, time.monotonic()) == []    # ... and took it for none

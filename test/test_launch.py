@@ -13,6 +13,8 @@ import re
 
 import pytest
 
+pytestmark = pytest.mark.study      # the tier (doc/tests-and-benchmarks.md)
+
 ROOT = Path(__file__).resolve().parents[1]
 LAUNCH = ROOT / 'launch' / 'crossstrip.launch.py'
 
@@ -169,7 +171,7 @@ def test_sim_set_up_runs_as_launch_starts_it_and_reaches_a_goal(colcon_install, 
             deadline = time.monotonic() + 90.0
             while 'activate: ready' not in driver_log.read_text():
                 assert time.monotonic() < deadline, [log.read_text() for log in logs]
-                time.sleep(0.1)
+                time.sleep(0.1)                 # pace: of reading the log, to a deadline
             done = subprocess.run(
                 [str(prefix / 'lib' / 'crossstrip_ros' / 'send_goal'), '0.015', '0.076',
                  '--frame', 'sim_robot/crossstrip_base', '--ros-args', '-r', '__ns:=/sim_robot'],

@@ -119,6 +119,7 @@ def test_the_calibration_yaml_loads_into_the_nodes_unchanged(tmp_path):
         rclpy.try_shutdown(context=context)
 
 
+@pytest.mark.study
 def test_model_report_command(tmp_path, capsys):
     status = report_main([str(EXAMPLE), '--calibrate', '--yaml', str(tmp_path / 'fit.yaml'),
                           '--figures', str(tmp_path / 'figures')])

@@ -21,6 +21,8 @@ import pytest
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
+pytestmark = pytest.mark.lab      # the tier (doc/tests-and-benchmarks.md)
+
 MODEL = CrossStripModel()
 # Slow enough slides that a move is still under way when a test cancels or preempts it.
 SLOW = {'profile_velocity': [0.004, 0.004], 'profile_acceleration': [0.5, 0.5],
@@ -37,11 +39,8 @@ class ActionLab(ClientLab):
         super().__init__('move_tip_client')
         self.trajectory = start_node('trajectory', *ros_args({'goal_timeout': 60.0}),
                                      stderr=None)
-        # Not a test of supervision: the drives' consumer time has the margin of a busy
-        # machine (beside two busy processes a driver process here once stalled 0.35 s,
-        # past the default 0.4 s with the stall's own 0.05 s).
-        self.driver = driver_on_hub(hub.url, *ros_args(dict(motion, consumer_timeout=1.5)),
-                                    stderr=None)
+        # The driver's own supervision values: the action is judged with what a lab runs.
+        self.driver = driver_on_hub(hub.url, *ros_args(motion), stderr=None)
         self.action = ActionClient(self.client.node, MoveTip, 'move_tip')
         self.feedback = []
         self.joints = []            # every joint state (marks into it stay valid)
@@ -74,7 +73,7 @@ class ActionLab(ClientLab):
                 reason = values(self.rejections()[before])['reason']
             if reason.startswith('unreachable'):
                 return self
-            self.until(lambda: False, 0.2)
+            self.until(lambda: False, 0.2)          # backoff: before the probe again
         raise AssertionError('the trajectory node never saw the driver ready')
 
     def send(self, x, z, y=0.0, frame='crossstrip_base'):
@@ -177,7 +176,11 @@ def test_cancel_mid_move_stops_the_slides_short_of_the_goal(action_lab):
     handle = lab.send(x, z)
     assert handle.accepted
     assert lab.until(lambda: any(f.feedback.phase == 'approaching' for f in lab.feedback), 10.0)
-    assert lab.until(lambda: False, 0.5) is False             # under way for half a second
+    cruise = SLOW['profile_velocity'][1]
+    # Under way at its cruise speed (the joint states' velocity), then canceled.
+    assert lab.until(lambda: lab.joints and abs(lab.joints[-1].velocity[1]) >= 0.9 * cruise,
+                     10.0)
+    at_cancel = lab.joints[-1].position[1]
     cancel = handle.cancel_goal_async()
     assert lab.until(cancel.done, 10.0)
     assert len(cancel.result().goals_canceling) == 1
@@ -185,8 +188,12 @@ def test_cancel_mid_move_stops_the_slides_short_of_the_goal(action_lab):
     assert status == GoalStatus.STATUS_CANCELED
     assert result.state == 'canceled' and result.reason.startswith('canceled by request; '
                                                                    'stopped at q1 ')
-    # Short of the goal: the tip stopped more than a few mm away (q2 alone had 25 mm to go).
-    assert result.tip_error > 3e-3 and result.q2 < 0.040
+    # Braked from where it was on the profile deceleration (16 um at 4 mm/s on 0.5 m/s^2),
+    # within 0.15 s of cruise between the request and the ramp (before: q2 < 40 mm, 18 mm of
+    # run-on allowed).
+    allowed = cruise ** 2 / (2.0 * SLOW['profile_deceleration'][1]) + 0.15 * cruise
+    assert abs(result.q2 - at_cancel) <= allowed, (result.q2 - at_cancel, allowed)
+    assert result.tip_error > 3e-3            # short of the goal: q2 alone had 25 mm to go
     # And it stands there: the driver's joint states no longer change.
     states = lab.client.joint_states
     assert lab.until(lambda: len(states) > 5, 5.0)

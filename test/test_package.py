@@ -13,6 +13,8 @@ from catkin_pkg.package import parse_package
 from crossstrip_testing.processes import sourced
 import pytest
 
+pytestmark = pytest.mark.study      # the tier (doc/tests-and-benchmarks.md)
+
 ROOT = Path(__file__).resolve().parents[1]
 # The executables the contract names (shared/CONTRACT.md), and our own additions.
 CONTRACT_EXECUTABLES = {'driver', 'kinematics', 'trajectory', 'slide_sim', 'testbed',

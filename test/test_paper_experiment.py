@@ -45,6 +45,7 @@ def test_help_exits_0(capsys):
     assert 'paper_experiment' in capsys.readouterr().out
 
 
+@pytest.mark.stack
 def test_through_the_whole_stack_on_the_ideal_plant(capsys, tmp_path):
     out, figures = tmp_path / 'poses.csv', tmp_path / 'figures'
     assert main(['--plant', 'ideal', '--q2', '25', '--q1', '-4', '2', '--seed', '3', '--out',
@@ -66,6 +67,7 @@ def test_through_the_whole_stack_on_the_ideal_plant(capsys, tmp_path):
                for name in ('fig7_shapes', 'fig8_tip_error', 'fig9_out_of_plane'))
 
 
+@pytest.mark.study
 def test_the_physical_robot_reproduces_the_papers_errors(capsys, tmp_path):
     """Remirez & Webster (2015): mean tip error 3.6 mm, worst 7.2 mm, both largest at q2 = 20."""
     out = tmp_path / 'poses.csv'

@@ -23,6 +23,8 @@ from crossstrip_testing.processes import command, driver_on_hub, ros_args, start
 import pytest
 from std_srvs.srv import SetBool, Trigger
 
+pytestmark = pytest.mark.lab      # the tier (doc/tests-and-benchmarks.md)
+
 MODEL = CrossStripModel()
 # joint_states_timeout: beside busy processes a driver process has gone 0.8 s without a cycle
 # (around a halt, in a run of the whole suite); these tests are about the driver's state
@@ -62,7 +64,7 @@ class Lab(ClientLab):
             assert self.until(lambda: self.client.terminal(probe) is not None)
             if values(self.client.terminal(probe))['reason'].startswith('unreachable'):
                 return self
-            self.until(lambda: False, 0.2)       # between probes: give discovery its time
+            self.until(lambda: False, 0.2)       # backoff: between probes, discovery's time
         raise AssertionError('the trajectory node never saw the driver ready')
 
     def rejects_with(self, reason, timeout=20.0):
@@ -72,7 +74,7 @@ class Lab(ClientLab):
             end = self.terminal(self.goal(0.001, 0.03))
             if end.message == 'rejected' and values(end)['reason'].startswith(reason):
                 return True
-            self.until(lambda: False, 0.2)       # between probes: give discovery its time
+            self.until(lambda: False, 0.2)       # backoff: between probes, discovery's time
         return False
 
     def call(self, service_type, name, request, timeout=60.0):
@@ -264,7 +266,7 @@ def test_a_paused_driver_keeps_its_goals_and_still_sees_a_real_fault(lab):
                 lab.client.joint_states[-1].velocity[0]) + abs(
                 lab.client.joint_states[-1].velocity[1]) > 0.0, 10.0), f'pause {pause}: at rest'
             lab.driver.send_signal(signal.SIGSTOP)
-            time.sleep(0.15)          # the pause itself: what the test is about
+            time.sleep(0.15)          # duration: the pause itself, what the test is about
             lab.driver.send_signal(signal.SIGCONT)
         done = lab.terminal(goal)
         assert done.message == 'succeeded', values(done)

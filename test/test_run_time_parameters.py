@@ -310,7 +310,7 @@ def test_a_stop_is_not_held_up_by_a_profile_write_to_a_drive_that_stopped_answer
                            double_array_value=[0.015, 0.015])
     answer = client.call_async(SetParameters.Request(parameters=[
         ParameterMsg(name='profile_velocity', value=value)]))
-    driver.until(lambda: False, 0.1)       # the write is under way, waiting for q2
+    driver.until(lambda: False, 0.1)       # window: the write gets under way, waiting for q2
     at_stop = driver.drives[1].slide_position
     driver.client.joint_trajectory.publish(JointTrajectory())
     # Braked on the profile deceleration (0.5 m/s^2: 0.4 mm from 20 mm/s) within a few cycles;

@@ -1,10 +1,10 @@
 """``send_goal``: one tip goal from the command line, its states printed, its exit status."""
 
-import os
 import re
 
 from crossstrip_ros.clients import send_goal, spinning
 from crossstrip_ros.kinematics import CrossStripModel
+from crossstrip_testing.isolation import claim_domain
 import pytest
 
 MODEL = CrossStripModel()
@@ -63,12 +63,13 @@ def test_a_rejected_goal_exits_1_with_the_reason(rig, capsys, way):
     assert last.startswith('rejected: unreachable: goal (x=0.2, z=0) m is outside')
 
 
+@pytest.mark.stack
 @pytest.mark.parametrize('way, says', [
     ([], 'no move_tip action server within 0.5 s'),
     (['--topic'], 'no subscriber on /tip_goal within 0.5 s')], ids=['action', 'topic'])
 def test_no_trajectory_node_exits_1_after_the_timeout(capsys, monkeypatch, way, says):
     # A domain of its own: a trajectory node of an earlier test may linger in discovery.
-    monkeypatch.setenv('ROS_DOMAIN_ID', str(int(os.environ['ROS_DOMAIN_ID']) % 100 + 101))
+    monkeypatch.setenv('ROS_DOMAIN_ID', str(claim_domain()))
     assert send_goal.main(['0.0', '0.078', '--timeout', '0.5'] + way) == 1
     assert says in capsys.readouterr().err
 

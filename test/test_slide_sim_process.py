@@ -14,6 +14,8 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from std_srvs.srv import Trigger
 
+pytestmark = pytest.mark.lab      # the tier (doc/tests-and-benchmarks.md)
+
 
 @pytest.fixture
 def slide_sim(hub):
@@ -53,14 +55,14 @@ def test_master_drives_a_slide_sim_process(hub, slide_sim):
         deadline = time.monotonic() + 15.0
         while master.state is not DriverState.READY and time.monotonic() < deadline:
             master.step()
-            time.sleep(0.005)      # the master's cycle (the driver node runs it at 100 Hz)
+            time.sleep(0.005)      # pace: the master's cycle (the driver node runs it at 100 Hz)
         assert master.state is DriverState.READY, master.reason
         assert master.move({'q1': 0.003, 'q2': 0.045}) == (True, '')
         deadline = time.monotonic() + 5.0
         while [round(f.position, 9) for f in master.feedback()] != [0.003, 0.045] \
                 and time.monotonic() < deadline:
             master.step()
-            time.sleep(0.005)
+            time.sleep(0.005)      # pace: the master's cycle
         assert [round(f.position, 9) for f in master.feedback()] == [0.003, 0.045]
         master.shutdown()
     finally:

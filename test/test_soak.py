@@ -2,7 +2,10 @@
 
 import os
 
-from crossstrip_testing.soak import soak, stalled_into_a_fault
+from crossstrip_testing.soak import soak
+import pytest
+
+pytestmark = pytest.mark.study      # the tier (doc/tests-and-benchmarks.md)
 
 SECONDS = float(os.environ.get('CROSSSTRIP_SOAK_SECONDS', '60'))
 
@@ -18,6 +21,7 @@ def test_soak_loses_no_goal_and_never_crashes():
     assert result['terminal'].get('succeeded', 0) > 0, summary
     assert result['terminal'].get('rejected', 0) > 0, summary
     assert result['memory_end'] < result['memory_start'] + 50.0, summary
-    # Ready at the end, unless a stall of the machine longer than the drives' heartbeat
-    # consumer time faulted them (one busy run: the control cycle stopped for 0.89 s).
-    assert result['driver_ready'] or stalled_into_a_fault(result), summary
+    # Ready at the end: a fault is a failure, whatever stalled (before, a stall of the process
+    # longer than the drives' consumer time was an excuse; a freeze of the machine itself is
+    # the suite's one reason to run a test again).
+    assert result['driver_ready'], summary

@@ -18,12 +18,15 @@ import time
 
 from crossstrip_ros.resources import shared_file
 from crossstrip_testing import values
+from crossstrip_testing.isolation import claim_domain
 from crossstrip_testing.processes import command, Hub
 from crossstrip_testing.stop_lab import allowed, CRUISE, MODEL, PROFILE_DECELERATION, \
     QUICK_STOP_DECELERATION, StopLab
 import pytest
 from std_srvs.srv import SetBool, Trigger
 import yaml
+
+pytestmark = pytest.mark.lab      # the tier (doc/tests-and-benchmarks.md)
 
 
 @pytest.fixture(scope='module')
@@ -84,6 +87,7 @@ def test_a_cancel_through_the_move_tip_action_brakes_as_the_cancel_service_does(
         goal = MoveTip.Goal()
         goal.target.header.frame_id = 'crossstrip_base'
         goal.target.point.x, goal.target.point.z = MODEL.tip(q[0], target)
+        lab.mark_cruise(steady=False)
         sent = action.send_goal_async(goal)
         assert lab.until(sent.done, 10.0) and sent.result().accepted
         assert lab.until(lambda: abs(lab.joints()[1][1]) >= 0.95 * CRUISE, 10.0)
@@ -149,7 +153,7 @@ def test_halt_holds_although_the_dictionary_default_is_code_2(ready_lab):
     # Still in quick stop active, holding (the driver wrote 0x605A = 6 over the default 2).
     assert lab.until(lambda: all(s.get('cia402_state') == 'quick stop active'
                                  for s in lab.axis_states().values()), 5.0), lab.axis_states()
-    lab.until(lambda: False, 0.5)
+    lab.until(lambda: False, 0.5)               # window: it holds there
     assert lab.joints()[0] == pytest.approx(held, abs=2e-6)
     answer = lab.call(Trigger, 'crossstrip_driver/recover', Trigger.Request())
     assert answer.success, answer.message
@@ -203,7 +207,7 @@ def fixed_code_2(tmp_path):
 
 def other_domain():
     """Return a ROS domain apart from the shared lab's (whose processes still run)."""
-    return int(os.environ.get('ROS_DOMAIN_ID', '0')) % 100 + 101
+    return claim_domain()
 
 
 @pytest.fixture
@@ -255,7 +259,7 @@ def test_signals_stop_under_control_and_a_second_one_does_not_interrupt(own_lab,
     driver = lab.driver
     for signum in signals:
         driver.send_signal(signum)
-        time.sleep(0.02)                      # the second arrives during the stop
+        time.sleep(0.02)                      # duration: the second arrives during the stop
     assert driver.wait(20.0) == 0, lab.driver_log[-5:]
     assert lab.power_cuts() == []
     assert session_state() == 'stopped'       # written clean

@@ -121,6 +121,7 @@ class _Network:
             self.two_sent.set()
 
 
+@pytest.mark.stack
 def test_our_heartbeat_survives_send_errors_and_says_so():
     network = _Network()
     sender = PeriodicSender(network, 0x77F, b'\x05', 0.005, 'heartbeat').start()

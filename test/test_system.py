@@ -100,6 +100,7 @@ def test_drive_fault_mid_goal_aborts(system):
     assert values(rejected)['reason'].startswith('driver not ready: fault: q2: drive reported')
 
 
+@pytest.mark.lab
 def test_testbed_process_takes_goals_from_another_process():
     """`ros2 run crossstrip_ros testbed` in its own process; the goal comes from this one."""
     from crossstrip_testing import Client
@@ -133,6 +134,7 @@ def test_testbed_process_takes_goals_from_another_process():
     assert status == 0
 
 
+@pytest.mark.lab
 def test_two_testbeds_in_two_namespaces_each_take_their_own_goal():
     """Two robots on one graph: namespaces and frame prefixes keep them apart."""
     from crossstrip_testing import Client

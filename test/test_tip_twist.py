@@ -10,11 +10,12 @@ measured joints (the ideal plant).
 import math
 
 from crossstrip_testing import call, FAST_MOTION, values
-from crossstrip_testing.twist_lab import commanded_tip_speeds, line_check, MODEL, START, tips, \
-    TwistLab
+from crossstrip_testing.twist_lab import line_check, MODEL, START, tip_speeds, tips, TwistLab
 import numpy as np
 import pytest
 from std_srvs.srv import Trigger
+
+pytestmark = pytest.mark.lab      # the tier (doc/tests-and-benchmarks.md)
 
 SLOW = {'profile_velocity': [0.004, 0.004], 'profile_acceleration': [0.5, 0.5],
         'profile_deceleration': [0.5, 0.5]}
@@ -70,8 +71,7 @@ def test_bad_commands_are_ignored_a_fast_one_clamped_and_the_tip_stops_at_a_limi
     assert "idle: ignored: frame 'world' is not 'crossstrip_base' (or empty)" in said, said
     # Too fast, with an angular part: clamped to servo_max_speed, the rest ignored.
     sent = len(lab.trajectory_msgs)
-    lab.stream(0.05, 0.0, 0.6, angular_z=0.3)
-    released = len(lab.trajectory_msgs)
+    clamped = lab.stream(0.05, 0.0, 0.6, angular_z=0.3)
     # Then released, as a joystick is: a zero twist holds the set-points while the slides,
     # trailing them, arrive. (Ended at speed, the timeout's brake cut a busy run's tail:
     # 6.24 mm gone for 6.58 sent.)
@@ -80,10 +80,10 @@ def test_bad_commands_are_ignored_a_fast_one_clamped_and_the_tip_stops_at_a_limi
     assert 'clamped: 0.05 m/s is faster than servo_max_speed 0.01 m/s' in said, said
     assert 'only linear x and z move the tip: linear y and the angular components are ' \
         'ignored' in said, said
-    # The set-points streamed to the driver move the model tip at 10 mm/s (past the start's
-    # acceleration).
-    speeds = commanded_tip_speeds(lab.trajectory_msgs[sent:released])
-    assert np.median(speeds[len(speeds) // 3:]) == pytest.approx(0.01, rel=0.05)
+    # Where the slides went: the model tip of the measured joints at 10 mm/s, past the
+    # start's acceleration (before: judged by the set-points the servo itself sent).
+    speeds = tip_speeds(clamped)
+    assert np.median(speeds[len(speeds) // 3:]) == pytest.approx(0.01, rel=0.1), speeds
     assert lab.states()[-1] == 'active'             # never limited on the way
     # The slides went where the set-points took them: the end of the last one, held by the
     # zero twist. Judged against what was sent, not the stream's 0.6 s of wall time: a busy
@@ -110,7 +110,8 @@ def test_a_twist_preempts_a_goal_and_a_goal_ends_the_stream(twist_lab):
     lab = twist_lab(SLOW)
     goal = lab.client.send_goal(*(float(v) for v in MODEL.tip(-0.003, 0.045)))
     assert lab.until(lambda: lab.client.states(goal)[-1:] == ['executing'], 10.0)
-    lab.until(lambda: False, 0.3)                   # under way
+    assert lab.until(lambda: lab.joints and max(abs(v) for v in lab.joints[-1].velocity[:2])
+                     >= 0.9 * SLOW['profile_velocity'][0], 10.0)      # under way
     lab.stream(0.002, 0.0, 0.3)
     assert lab.until(lambda: lab.client.terminal(goal) is not None, 5.0)
     end = lab.client.terminal(goal)
@@ -167,7 +168,7 @@ def test_the_teleop_client_streams_a_velocity_and_drives_by_keys(twist_lab):
     run.stdin.write('s')
     run.stdin.flush()
     assert lab.until(lambda: 'tip velocity x 0, z -0.002 m/s\n' in lines, 5.0), lines
-    lab.until(lambda: False, 1.0)
+    lab.until(lambda: False, 1.0)                   # duration: a second by the key
     run.stdin.write(' q')
     run.stdin.flush()
     if not lab.until(lambda: run.poll() is not None, 15.0):
@@ -209,7 +210,8 @@ def test_on_the_physical_robot_the_servo_says_what_it_corrects_by(rig, closed_lo
                                           closed_loop=closed_loop)).ready(30.0)
     streamer = RigStream(bench)
     end = wait_terminal(bench, bench.client.send_goal(*MODEL.tip(*START)), 60.0)
-    assert end.message in ('succeeded', 'aborted'), values(end)
+    assert end.message == 'succeeded', values(end)
+    mark = bench.client.joint_state_count
     path = streamer.stream((0.002, 0.0), 1.0)
     assert len(path) > 5
     said = [values(s) for a in bench.client.diagnostics for s in a.status
@@ -217,3 +219,13 @@ def test_on_the_physical_robot_the_servo_says_what_it_corrects_by(rig, closed_lo
     assert said and said[0]['state'] == 'active'
     assert {s['feedback'] for s in said} == {'tip_measured' if closed_loop else 'model'}
     assert bench.client.driver_states[-1].message == 'ready'
+    # And the motion: open loop, the model tip of the measured joints went the commanded 2 mm
+    # along +x, on its line; closed loop, the true tip went along +x (how far the friction's
+    # play lets it varies from run to run: bench_servo.py).
+    if closed_loop:
+        lateral, along = line_check(path, path[0], (1.0, 0.0))
+        assert along >= 0.05e-3, (along, lateral)
+    else:
+        model = tips(bench.client.joint_states_since(mark))
+        lateral, along = line_check(model, model[0], (1.0, 0.0))
+        assert along == pytest.approx(0.002, rel=0.25) and lateral <= 0.2e-3, (along, lateral)

@@ -17,6 +17,8 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import JointState
 
+pytestmark = pytest.mark.lab      # the tier (doc/tests-and-benchmarks.md)
+
 ROBOTS = {'left': {'node_ids': [1, 2], 'master_node_id': 127},
           'right': {'node_ids': [3, 4], 'master_node_id': 126}}
 # The drives' consumer time and our supervision at a busy machine's margins (the defaults).

@@ -42,6 +42,15 @@ def _first_line(report):
     return (lines[0][1:].strip() if lines else text.splitlines()[-1] if text else '')[:200]
 
 
+def _whole_log(failed):
+    """Return what a failed attempt said: its failure and every output it captured."""
+    parts = []
+    for report in failed:
+        parts.append(f'--- {report.when}: {report.longreprtext}')
+        parts += [f'--- {name}\n{text}' for name, text in report.sections]
+    return '\n'.join(parts)
+
+
 def pytest_runtest_protocol(item, nextitem):
     """Run a test, once more if it failed while the machine froze; report the last attempt."""
     item.ihook.pytest_runtest_logstart(nodeid=item.nodeid, location=item.location)
@@ -52,11 +61,12 @@ def pytest_runtest_protocol(item, nextitem):
         failed = [report for report in reports if report.failed]
         if not failed or attempt == 2:
             break
-        time.sleep(0.3)                   # the probe wakes every 10 ms and writes at once
+        time.sleep(0.3)                   # window: the probe wakes every 10 ms, writes at once
         freezes = probe.during(start, time.monotonic())
         if not freezes:
             break
-        item.config.stash[_RERUNS].append((item.nodeid, freezes, _first_line(failed[0])))
+        item.config.stash[_RERUNS].append((item.nodeid, freezes, _first_line(failed[0]),
+                                           _whole_log(failed)))
     for report in reports:
         item.ihook.pytest_runtest_logreport(report=report)
     item.ihook.pytest_runtest_logfinish(nodeid=item.nodeid, location=item.location)
@@ -71,6 +81,10 @@ def pytest_terminal_summary(terminalreporter, exitstatus, config):
     if not reruns:
         return
     terminalreporter.section('run again after a machine freeze')
-    for nodeid, freezes, failure in reruns:
+    for nodeid, freezes, failure, log in reruns:
         said = ', '.join(f'{seconds:.2f} s ({share:.0%} steal)' for _, seconds, share in freezes)
         terminalreporter.line(f'{nodeid}: the machine froze {said}; first failure: {failure}')
+    # Every attempt's log is kept: the last one's in the report above, the first ones' here.
+    for nodeid, _, _, log in reruns:
+        terminalreporter.section(f'the first attempt of {nodeid}', sep='-')
+        terminalreporter.line(log)

@@ -41,7 +41,7 @@ def probe(path):
     with open(path, 'a', buffering=1) as out:
         before, (steal, total) = time.monotonic(), _ticks()
         while True:
-            time.sleep(0.01)
+            time.sleep(0.01)                    # pace: the probe's, what it measures
             now, (steal_now, total_now) = time.monotonic(), _ticks()
             late = now - before - 0.01
             share = (steal_now - steal) / max(1, total_now - total)

@@ -16,15 +16,9 @@ import sys
 import time
 
 import crossstrip_ros
+from crossstrip_testing.isolation import claim_port
 
 SOURCE_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(crossstrip_ros.__file__)))
-
-
-def free_port():
-    """Return a TCP port on 127.0.0.1 that nothing listens on now."""
-    with socket.socket() as probe:
-        probe.bind(('127.0.0.1', 0))
-        return probe.getsockname()[1]
 
 
 def _listening(port):
@@ -49,21 +43,31 @@ def sourced(install):
 
 
 class Hub:
-    """A python-can-remote hub on 127.0.0.1 (the CAN bus of the separate processes)."""
+    """
+    A python-can-remote hub on 127.0.0.1 (the CAN bus of the separate processes).
 
-    def __init__(self, timeout=15.0):
-        self.port = free_port()
-        self.url = f'ws://127.0.0.1:{self.port}/'
-        self.process = subprocess.Popen(
-            [sys.executable, '-m', 'can_remote', '-i', 'virtual', '-c', f'hub-{self.port}',
-             '-H', '127.0.0.1', '-p', str(self.port)],
-            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        deadline = time.monotonic() + timeout
-        while not _listening(self.port):
-            if time.monotonic() > deadline or self.process.poll() is not None:
-                self.close()
-                raise RuntimeError('the python-can-remote hub did not start')
-            time.sleep(0.05)
+    On a port of this process's own (:func:`crossstrip_testing.isolation.claim_port`): a port
+    someone else took is seen when the hub ends at once, and the next is claimed.
+    """
+
+    def __init__(self, timeout=15.0, attempts=5):
+        for _ in range(attempts):
+            self.port = claim_port()
+            self.url = f'ws://127.0.0.1:{self.port}/'
+            if _listening(self.port):
+                continue                      # taken by a process that is not ours
+            self.process = subprocess.Popen(
+                [sys.executable, '-m', 'can_remote', '-i', 'virtual', '-c', f'hub-{self.port}',
+                 '-H', '127.0.0.1', '-p', str(self.port)],
+                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            deadline = time.monotonic() + timeout
+            while not _listening(self.port) and self.process.poll() is None and \
+                    time.monotonic() < deadline:
+                time.sleep(0.05)                # pace: of probing the port, to a deadline
+            if _listening(self.port) and self.process.poll() is None:
+                return
+            self.close()
+        raise RuntimeError(f'the python-can-remote hub did not start ({attempts} ports tried)')
 
     def close(self):
         """Stop the hub."""

@@ -116,7 +116,7 @@ def soak(seconds, seed=1, progress=print):
             rig.client.goals.publish(goal)
             if kind.startswith('reachable,'):
                 # It runs for a random while; then it is canceled, or the next goal preempts it.
-                time.sleep(rng.uniform(0.05, 0.6))
+                time.sleep(rng.uniform(0.05, 0.6))     # pace: a user's, at random
                 if rng.random() < 0.5:
                     cancel.call_async(Trigger.Request())
                 continue

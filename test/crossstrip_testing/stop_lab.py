@@ -25,6 +25,9 @@ CRUISE = 0.01                       # m/s, the driver's default profile velocity
 PROFILE_DECELERATION = 0.1          # m/s^2, its default profile deceleration
 QUICK_STOP_DECELERATION = 0.5       # m/s^2, its default quick stop deceleration
 LATENCY = 0.15                      # s of cruise allowed between a request and the ramp
+# m: the braking after the last joint state at cruise speed may exceed its ramp's distance by
+# this (a joint state's position is its latest TPDO's, up to 5 ms old; 100 Hz between them).
+RAMP_SLACK = 0.15e-3
 TRAJECTORY = {'goal_timeout': 30.0}
 
 
@@ -49,6 +52,7 @@ class StopLab(ClientLab):
         self.trajectory = None
         self.start_trajectory()
         self.driver = None
+        self._cruise_mark, self._steady = 0, True
         self.start_driver()
 
     def start_trajectory(self):
@@ -63,11 +67,8 @@ class StopLab(ClientLab):
 
     def start_driver(self):
         """Start a driver; its log goes on to stderr and is kept in ``driver_log``."""
+        # The driver's own supervision values: the stops are judged with what a lab runs.
         extra = {'eds_files': [self.eds, self.eds]} if self.eds else {}
-        # The drives wait out a busy machine's stall of the driver process (0.34 s beside two
-        # busy processes, as it boots, faulted them once): the stops are judged here, not
-        # supervision.
-        extra['consumer_timeout'] = 1.5
         self.driver = driver_on_hub(self.hub.url, *ros_args(extra), env=self.env)
         self.driver_log = []
         threading.Thread(target=self._read_driver_log, args=(self.driver, self.driver_log),
@@ -89,7 +90,7 @@ class StopLab(ClientLab):
         return None
 
     def power_cuts(self):
-        self.until(lambda: False, 0.2)       # the log line of a late cut, if any
+        self.until(lambda: False, 0.2)       # window: the log line of a late cut, if any
         return [line for line in self.sim_log if 'power stage cut' in line]
 
     def state(self):
@@ -122,6 +123,9 @@ class StopLab(ClientLab):
         q, _ = self.joints()
         target = 0.020 if q[1] > 0.035 else 0.050
         goal_id = None
+        # The joint states of the move from here on; a joint move cruises at a steady speed
+        # (a goal's straight path does not: its q2 speed follows the path's timing).
+        self.mark_cruise(steady=not goal)
         if goal:
             if abs(q[0]) < 0.001:
                 # Straight, the tip does not depend on q2: bend it first.
@@ -134,6 +138,28 @@ class StopLab(ClientLab):
         assert self.until(lambda: abs(self.joints()[1][1]) >= 0.95 * CRUISE, 10.0), \
             'the slide never reached its cruise speed'
         return target, goal_id
+
+    def mark_cruise(self, steady=True):
+        """Mark the joint states from here on: a move to cruise speed (steady or not), its stop."""
+        self._cruise_mark = self.client.joint_state_count
+        self._steady = steady
+
+    def braking_distance(self):
+        """
+        Return q2's distance from the last joint state at cruise speed to its rest (m).
+
+        By positions (speed = step between joint states / their stamps' interval), not the
+        driver's velocity estimate (which spans 20 ms): the distance the ramp itself took,
+        whatever the latency before it.
+        """
+        states = self.client.joint_states_since(self._cruise_mark)
+        stamps = [s.header.stamp.sec + s.header.stamp.nanosec * 1e-9 for s in states]
+        positions = [s.position[1] for s in states]
+        cruising = [i for i in range(1, len(states)) if stamps[i] > stamps[i - 1] and
+                    abs(positions[i] - positions[i - 1]) / (stamps[i] - stamps[i - 1]) >=
+                    0.9 * CRUISE]
+        assert cruising, 'no joint state at cruise speed since the mark'
+        return abs(positions[-1] - positions[cruising[-1]])
 
     def accepted_goal(self, x, z, timeout=20.0):
         """Send a tip goal until the trajectory node takes it (it may not know the driver yet)."""
@@ -151,7 +177,7 @@ class StopLab(ClientLab):
             reason = values(first)['reason']
             assert reason.startswith(('driver not ready', 'no current joint states')) and \
                 time.monotonic() < deadline, reason
-            self.until(lambda: False, 0.3)
+            self.until(lambda: False, 0.3)          # backoff: before the goal again
 
     def standstill_after(self, request_time, before):
         """
@@ -180,10 +206,23 @@ class StopLab(ClientLab):
         return self.joints()[0]
 
     def check_stop(self, before, target, deceleration):
-        """Assert that q2 stopped within its ramp's distance, short of the old target."""
+        """
+        Assert that q2 stopped on the ramp of ``deceleration``, short of the old target.
+
+        On its ramp: from the request on, no further than the ramp's distance plus LATENCY at
+        cruise speed; and, after a steady cruise (a joint move), once braking began no further
+        than that ramp's distance (0.1 mm on the quick stop ramp, 0.5 mm on the profile
+        deceleration at 10 mm/s), so a quick stop that braked on the profile ramp fails.
+        """
         after = self.at_rest()
         travelled = abs(after[1] - before[1])
         assert travelled <= allowed(deceleration), (travelled, allowed(deceleration))
+        if self._steady:
+            ramp = CRUISE * CRUISE / (2.0 * deceleration)
+            braked = self.braking_distance()
+            assert braked <= ramp + RAMP_SLACK, (
+                f'braked {braked * 1e3:.3f} mm, the ramp of {deceleration} m/s^2 takes '
+                f'{ramp * 1e3:.3f} mm')
         assert abs(after[1] - target) > 0.010          # nowhere near the old target
         return after
 

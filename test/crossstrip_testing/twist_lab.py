@@ -40,9 +40,8 @@ class TwistLab(ClientLab):
         parameters = dict({'dither_enabled': False}, **trajectory)
         self.trajectory = start_node('trajectory', *ros_args(parameters),
                                      stderr=None)
-        # Not a test of supervision: the drives' consumer time has a busy machine's margin.
-        self.driver = driver_on_hub(hub.url, *ros_args(dict(motion, consumer_timeout=1.5)),
-                                    stderr=None)
+        # The driver's own supervision values: the servo is judged with what a lab runs.
+        self.driver = driver_on_hub(hub.url, *ros_args(motion), stderr=None)
         node = self.client.node
         self.twists = node.create_publisher(TwistStamped, 'tip_twist', qos.COMMANDS)
         self.servo = []                 # the servo's statuses on diagnostics
@@ -100,7 +99,7 @@ class TwistLab(ClientLab):
                 return end
             assert values(end)['reason'].startswith(('driver not ready', 'no driver_state',
                                                      'no current joint')), values(end)
-            self.until(lambda: False, 0.2)
+            self.until(lambda: False, 0.2)      # backoff: before the goal again
         raise AssertionError('the trajectory node never took a goal')
 
     def stream(self, vx, vz, duration, **how):
@@ -108,7 +107,7 @@ class TwistLab(ClientLab):
         mark = len(self.joints)
         self.streaming = (vx, vz) + tuple(how.get(k, d) for k, d in
                                           (('frame', 'crossstrip_base'), ('angular_z', 0.0)))
-        self.until(lambda: False, duration)
+        self.until(lambda: False, duration)     # duration: the stream's
         self.streaming = None
         return self.joints[mark:]
 
@@ -118,7 +117,7 @@ class TwistLab(ClientLab):
     def settle(self, seconds=0.5):
         """Wait, then return the joint states of the last of it."""
         mark = len(self.joints)
-        self.until(lambda: False, seconds)
+        self.until(lambda: False, seconds)      # duration: the settling asked for
         return self.joints[mark:]
 
     def rest_position(self, seconds=0.3):
@@ -136,15 +135,12 @@ def tips(states):
     return np.array([MODEL.tip(*s.position[:2]) for s in states])
 
 
-def commanded_tip_speeds(msgs):
-    """Return the model tip's speed (m/s) along each servo trajectory's segment."""
-    speeds = []
-    for msg in msgs:
-        if len(msg.points) == 2:
-            (start, end), times = (MODEL.tip(*p.positions) for p in msg.points), [
-                seconds(p.time_from_start) for p in msg.points]
-            speeds.append(float(np.hypot(*(end - start))) / (times[1] - times[0]))
-    return np.array(speeds)
+def tip_speeds(states):
+    """Return the model tip's speed (m/s) between consecutive joint states (by their stamps)."""
+    stamps = np.array([s.header.stamp.sec + s.header.stamp.nanosec * 1e-9 for s in states])
+    steps = np.hypot(*np.diff(tips(states), axis=0).T)
+    intervals = np.diff(stamps)
+    return steps[intervals > 0] / intervals[intervals > 0]
 
 
 def line_check(path, start_tip, velocity):
@@ -188,7 +184,7 @@ class RigStream:
             msg.twist.linear.x, msg.twist.linear.z = (float(v) for v in velocity)
             self.twists.publish(msg)
             self.sent += 1
-            time.sleep(0.01)
+            time.sleep(0.01)                # pace: the stream's 100 Hz
 
     def stream(self, velocity, duration, settle=0.4):
         """Stream ``velocity`` (vx, vz) for ``duration`` s; return the true tips (x, z) since."""
@@ -200,6 +196,6 @@ class RigStream:
         sender.start()
         self.rig.until(lambda: not sender.is_alive(), duration + 5.0)
         sender.join()
-        self.rig.until(lambda: False, settle)
+        self.rig.until(lambda: False, settle)   # duration: the settling asked for
         self._sample()
         return np.array(self.true_tips[mark:])
