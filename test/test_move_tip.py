@@ -15,7 +15,9 @@ from crossstrip_ros.nodes import qos
 from crossstrip_ros.trajectory.tip_path import deviation
 from crossstrip_testing import call, FAST_MOTION, values
 from crossstrip_testing.client_lab import ClientLab
-from crossstrip_testing.processes import driver_on_hub, ros_args, start_node, start_slide_sim
+from crossstrip_testing.isolation import claim_domain
+from crossstrip_testing.processes import driver_on_hub, Hub, ros_args, start_node, \
+    start_slide_sim
 import numpy as np
 import pytest
 from sensor_msgs.msg import JointState
@@ -24,6 +26,7 @@ from std_srvs.srv import Trigger
 pytestmark = pytest.mark.lab      # the tier (doc/tests-and-benchmarks.md)
 
 MODEL = CrossStripModel()
+HOME = (0.0, 0.035)                 # where homing leaves the slides (q1, q2)
 # Slow enough slides that a move is still under way when a test cancels or preempts it.
 SLOW = {'profile_velocity': [0.004, 0.004], 'profile_acceleration': [0.5, 0.5],
         'profile_deceleration': [0.5, 0.5]}
@@ -36,11 +39,14 @@ class ActionLab(ClientLab):
         from rclpy.action import ActionClient
 
         self.sim = start_slide_sim(hub.url, stderr=None)
-        super().__init__('move_tip_client')
+        # A domain of its own: the module shares this lab, and its other labs must not see it.
+        domain = claim_domain()
+        env = {'ROS_DOMAIN_ID': str(domain)}
+        super().__init__('move_tip_client', domain)
         self.trajectory = start_node('trajectory', *ros_args({'goal_timeout': 60.0}),
-                                     stderr=None)
+                                     stderr=None, env=env)
         # The driver's own supervision values: the action is judged with what a lab runs.
-        self.driver = driver_on_hub(hub.url, *ros_args(motion), stderr=None)
+        self.driver = driver_on_hub(hub.url, *ros_args(motion), stderr=None, env=env)
         self.action = ActionClient(self.client.node, MoveTip, 'move_tip')
         self.feedback = []
         self.joints = []            # every joint state (marks into it stay valid)
@@ -52,6 +58,26 @@ class ActionLab(ClientLab):
 
     def processes(self):
         return [self.sim, self.trajectory, self.driver]
+
+    def reset(self, motion=FAST_MOTION):
+        """
+        Make the lab as a new one: the driver ready, the slides home, ``motion``'s profile.
+
+        Between tests, instead of new processes: the profile is a run-time parameter of the
+        driver, a halt or fault is recovered, and the slides go back where homing left them.
+        """
+        if self.driver_state()[0] != 'ready':
+            assert call(self, Trigger, 'crossstrip_driver/recover', Trigger.Request(),
+                        30.0).success
+            self.wait_state('ready')
+        self.set_parameters('crossstrip_driver', FAST_MOTION)
+        self.client.send_joints(['q1', 'q2'], HOME)
+        assert self.until(lambda: self.joints and max(
+            abs(a - b) for a, b in zip(self.joints[-1].position, HOME)) <= 1e-6 and
+            max(abs(v) for v in self.joints[-1].velocity) == 0.0, 20.0), 'not home'
+        if motion != FAST_MOTION:
+            self.set_parameters('crossstrip_driver', motion)
+        return self.ready()
 
     def ready(self):
         self.wait_state('ready')
@@ -110,17 +136,21 @@ class ActionLab(ClientLab):
         return [f.feedback for f in self.feedback if f.feedback.goal_id == goal_id]
 
 
+@pytest.fixture(scope='module')
+def shared_lab():
+    """One lab for the module's tests: started once, made as new by each test (reset)."""
+    with Hub() as hub:
+        lab = ActionLab(hub, FAST_MOTION)
+        try:
+            yield lab.ready()
+        finally:
+            lab.close()
+
+
 @pytest.fixture
-def action_lab(hub):
-    labs = []
-
-    def make(motion=FAST_MOTION):
-        labs.append(ActionLab(hub, motion))
-        return labs[-1].ready()
-
-    yield make
-    for lab in labs:
-        lab.close()
+def action_lab(shared_lab):
+    """Return a factory of the shared lab, reset: driver ready, slides home, the motion asked."""
+    return shared_lab.reset
 
 
 def test_a_goal_succeeds_with_feedback_and_its_result(action_lab):
@@ -245,8 +275,11 @@ class TrajectoryOnlyLab(ClientLab):
     def __init__(self):
         from rclpy.action import ActionClient
 
-        super().__init__('move_tip_client')
-        self.trajectory = start_node('trajectory', *ros_args({'ready_wait': 0.5}), stderr=None)
+        # A domain of its own: the module's shared lab has a driver on the suite's domain.
+        domain = claim_domain()
+        super().__init__('move_tip_client', domain)
+        self.trajectory = start_node('trajectory', *ros_args({'ready_wait': 0.5}), stderr=None,
+                                     env={'ROS_DOMAIN_ID': str(domain)})
         self.action = ActionClient(self.client.node, MoveTip, 'move_tip')
 
     def processes(self):

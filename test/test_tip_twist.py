@@ -10,6 +10,7 @@ measured joints (the ideal plant).
 import math
 
 from crossstrip_testing import call, FAST_MOTION, values
+from crossstrip_testing.processes import Hub
 from crossstrip_testing.twist_lab import line_check, MODEL, START, tip_speeds, tips, TwistLab
 import numpy as np
 import pytest
@@ -21,19 +22,23 @@ SLOW = {'profile_velocity': [0.004, 0.004], 'profile_acceleration': [0.5, 0.5],
         'profile_deceleration': [0.5, 0.5]}
 
 
+@pytest.fixture(scope='module')
+def shared_lab():
+    """One lab for the module's tests: started once, made as new by each test (reset)."""
+    with Hub() as hub:
+        lab = TwistLab(hub, FAST_MOTION)
+        try:
+            yield lab
+        finally:
+            lab.close()
+
+
 @pytest.fixture
-def twist_lab(hub):
-    labs = []
-
+def twist_lab(shared_lab):
+    """Return a factory of the shared lab, reset: ready, the motion asked, the tip at START."""
     def make(motion=FAST_MOTION):
-        labs.append(TwistLab(hub, motion))
-        labs[-1].wait_state('ready')
-        labs[-1].go(START)
-        return labs[-1]
-
-    yield make
-    for lab in labs:
-        lab.close()
+        return shared_lab.reset(motion)
+    return make
 
 
 def test_a_streamed_twist_moves_the_tip_along_its_line_then_brakes_to_a_hold(twist_lab):
@@ -54,7 +59,7 @@ def test_a_streamed_twist_moves_the_tip_along_its_line_then_brakes_to_a_hold(twi
         assert max(abs(v) for v in last.velocity[:2]) <= 1e-4
         assert abs(stopped[-1].position[0] - stopped[-10].position[0]) <= 1e-6
     assert lab.states()[0] == 'active'
-    assert values(lab.client.driver_states[-1])['rejected_commands'] == '0'
+    assert lab.refused_since_reset() == 0
 
 
 def test_bad_commands_are_ignored_a_fast_one_clamped_and_the_tip_stops_at_a_limit(twist_lab):
@@ -65,10 +70,11 @@ def test_bad_commands_are_ignored_a_fast_one_clamped_and_the_tip_stops_at_a_limi
     lab.stream(-0.002, 0.0, 0.3, frame='world')
     after = lab.settle(0.3)[-1].position[:2]
     assert max(abs(a - b) for a, b in zip(q, after)) <= 1e-6
-    said = [s.message for s in lab.servo]
-    assert 'idle: ignored: a command is not finite: linear [nan, 0.0, 0.0], angular [0.0, '\
+    # What the servo says after its state (idle, or how the last test's stream ended).
+    said = [s.message.split(': ', 1)[-1] for s in lab.servo]
+    assert 'ignored: a command is not finite: linear [nan, 0.0, 0.0], angular [0.0, '\
         '0.0, 0.0]' in said, said
-    assert "idle: ignored: frame 'world' is not 'crossstrip_base' (or empty)" in said, said
+    assert "ignored: frame 'world' is not 'crossstrip_base' (or empty)" in said, said
     # Too fast, with an angular part: clamped to servo_max_speed, the rest ignored.
     sent = len(lab.trajectory_msgs)
     clamped = lab.stream(0.05, 0.0, 0.6, angular_z=0.3)
@@ -102,8 +108,7 @@ def test_bad_commands_are_ignored_a_fast_one_clamped_and_the_tip_stops_at_a_limi
     assert held[-1].position[0] == pytest.approx(0.004, abs=5e-5)
     assert held[-1].position[0] <= 0.004 + 1e-6
     assert 'limited: q1 at its upper limit' in [s.message for s in lab.servo], lab.states()
-    message, driver = lab.driver_state()
-    assert message == 'ready' and driver['rejected_commands'] == '0'
+    assert lab.driver_state()[0] == 'ready' and lab.refused_since_reset() == 0
 
 
 def test_a_twist_preempts_a_goal_and_a_goal_ends_the_stream(twist_lab):
@@ -146,7 +151,8 @@ def test_the_teleop_client_streams_a_velocity_and_drives_by_keys(twist_lab):
     lab = twist_lab()
     command = [sys.executable, '-m', 'crossstrip_ros.clients.teleop']
     start = lab.joints[-1]
-    run = subprocess.Popen(command + ['--vx', '0.002', '--seconds', '1'], env=environment(),
+    run = subprocess.Popen(command + ['--vx', '0.002', '--seconds', '1'],
+                           env=environment(**lab.env),
                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     assert lab.until(lambda: run.poll() is not None, 30.0)
     out = run.stdout.read()
@@ -156,7 +162,8 @@ def test_the_teleop_client_streams_a_velocity_and_drives_by_keys(twist_lab):
     moved = tips([lab.joints[-1]])[0] - MODEL.tip(*start.position[:2])
     assert moved[0] == pytest.approx(0.002, abs=0.0005) and abs(moved[1]) <= 0.0002
     # By keys from stdin: s sets -z, space stops (a zero twist holds), q quits.
-    run = subprocess.Popen(command + ['--keys', '--speed', '0.002'], env=environment(),
+    run = subprocess.Popen(command + ['--keys', '--speed', '0.002'],
+                           env=environment(**lab.env),
                            stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                            stderr=subprocess.PIPE, text=True)
     lines = []

@@ -37,6 +37,22 @@ class ClientLab:
         assert self.until(lambda: self.driver_state()[0] == state, timeout), \
             self.driver_state()
 
+    def set_parameters(self, node, values, timeout=10.0):
+        """Set parameters of a node of another process (``values``: name -> value); assert."""
+        from rcl_interfaces.msg import Parameter as ParameterMsg
+        from rcl_interfaces.srv import SetParameters
+        from rclpy.parameter import Parameter
+
+        client = self.client.service(SetParameters, f'/{node}/set_parameters')
+        assert self.until(client.service_is_ready, timeout), f'{node} has no parameter service'
+        request = SetParameters.Request(parameters=[
+            ParameterMsg(name=name, value=Parameter(name, value=value).get_parameter_value())
+            for name, value in values.items()])
+        future = client.call_async(request)
+        assert self.until(future.done, timeout), f'{node} did not answer set_parameters'
+        refused = [r.reason for r in future.result().results if not r.successful]
+        assert not refused, refused
+
     def processes(self):
         """Return the processes to stop at ``close``, in the order they were started."""
         return []

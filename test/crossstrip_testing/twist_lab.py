@@ -14,6 +14,7 @@ import time
 from crossstrip_ros.kinematics import CrossStripModel
 from crossstrip_ros.nodes import qos
 from crossstrip_testing.client_lab import ClientLab
+from crossstrip_testing.isolation import claim_domain
 from crossstrip_testing.processes import driver_on_hub, ros_args, start_node, start_slide_sim
 from crossstrip_testing.rig import values
 import numpy as np
@@ -36,12 +37,15 @@ class TwistLab(ClientLab):
         from trajectory_msgs.msg import JointTrajectory
 
         self.sim = start_slide_sim(hub.url, stderr=None)
-        super().__init__('teleop_client')
+        # A domain of its own: a lab shared by a module's tests outlives other labs' tests.
+        domain = claim_domain()
+        self.env = env = {'ROS_DOMAIN_ID': str(domain)}    # for a client process of a test
+        super().__init__('teleop_client', domain)
         parameters = dict({'dither_enabled': False}, **trajectory)
         self.trajectory = start_node('trajectory', *ros_args(parameters),
-                                     stderr=None)
+                                     stderr=None, env=env)
         # The driver's own supervision values: the servo is judged with what a lab runs.
-        self.driver = driver_on_hub(hub.url, *ros_args(motion), stderr=None)
+        self.driver = driver_on_hub(hub.url, *ros_args(motion), stderr=None, env=env)
         node = self.client.node
         self.twists = node.create_publisher(TwistStamped, 'tip_twist', qos.COMMANDS)
         self.servo = []                 # the servo's statuses on diagnostics
@@ -57,9 +61,40 @@ class TwistLab(ClientLab):
         self.joints = []
         node.create_subscription(JointState, 'joint_states', self._on_joints, qos.JOINT_STATES)
         node.create_timer(0.01, self._stream)
+        self._refused_at_reset = 0
 
     def processes(self):
         return [self.sim, self.trajectory, self.driver]
+
+    def reset(self, motion, start=START):
+        """
+        Make the lab as a new one for a test: ready, ``motion``'s profile, the tip at ``start``.
+
+        The records (servo statuses, what was sent, trajectories, joint states) start empty.
+
+        Between tests, instead of new processes: the profile is a run-time parameter of the
+        driver, a halt or fault is recovered, and what the driver refused so far is the count
+        a test's own refusals are judged from (``refused_since_reset``).
+        """
+        from std_srvs.srv import Trigger
+
+        from crossstrip_testing.rig import call
+
+        self.streaming = None
+        if self.driver_state()[0] != 'ready':
+            assert call(self, Trigger, 'crossstrip_driver/recover', Trigger.Request(),
+                        30.0).success
+        self.wait_state('ready')
+        self.set_parameters('crossstrip_driver', motion)
+        self.go(start)
+        self.servo, self.sent, self.trajectories, self.trajectory_msgs = [], [], [], []
+        self.joints = self.joints[-1:]
+        self._refused_at_reset = int(self.driver_state()[1].get('rejected_commands', 0))
+        return self
+
+    def refused_since_reset(self):
+        """Return how many commands the driver refused since the last reset."""
+        return int(self.driver_state()[1].get('rejected_commands', 0)) - self._refused_at_reset
 
     def _on_diagnostics(self, msg):
         self.servo += [s for s in msg.status if s.name == 'crossstrip_trajectory: servo']
