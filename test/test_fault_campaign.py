@@ -10,10 +10,13 @@ import pytest
 # bench_faults.py and bench_load.py (target 50 ms idle); this bound catches a detection that
 # misses its timeout, not a late cycle.
 MARGIN = 0.5
+# The faults come mid-move and the recovery is judged by a goal that succeeds: the dither's
+# five cycles after it would add 3.5 s a row and judge nothing of the campaign's.
+NO_DITHER = {'dither_enabled': False}
 
 
 @pytest.mark.parametrize('kind', list(campaign.KINDS))
 def test_fault_mid_goal(rig, kind):
-    row = campaign.run_row(rig('system').ready(), kind)
+    row = campaign.run_row(rig('system', parameters=NO_DITHER).ready(), kind)
     assert row.onset < row.timeout + MARGIN, row
     assert row.halted < 2.0

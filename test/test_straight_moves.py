@@ -82,7 +82,9 @@ def test_a_segment_out_of_reach_falls_back_to_a_joint_move_or_is_rejected(ideal)
 
 
 def test_a_bounded_dither_keeps_the_tip_within_the_bound(ideal):
-    bench = ideal(dither_enabled=True, dither_max_sweep=0.001, tip_path='joint')
+    # Two cycles: the bound is judged at every joint state of each; five took 15 s.
+    bench = ideal(dither_enabled=True, dither_max_sweep=0.001, dither_cycles=2,
+                  tip_path='joint')
     q = (0.002, 0.035)                  # |dtip/dq1| ~ 7.6: the paper's dither sweeps 7.6 mm
     goal_id = bench.client.send_goal(*tip(q))
 
