@@ -179,7 +179,8 @@ def test_a_trajectory_node_started_late_takes_its_first_goal(lab):
     from crossstrip_testing.processes import start_node
     lab.wait_state('ready')
     lab.until(lambda: False, 2.0)             # duration: the driver's state is seconds old
-    trajectory = start_node('trajectory', stderr=None)
+    # Without the dither: what is judged is that the first goal is taken and ends.
+    trajectory = start_node('trajectory', '-p', 'dither_enabled:=false', stderr=None)
     try:
         # The first goal as soon as the new node listens: it waits for the driver's state
         # (ready_wait) instead of being rejected for not having heard it yet.

@@ -240,6 +240,8 @@ def test_a_new_goal_preempts_the_running_one(action_lab):
     status, result = lab.result(first)
     assert status == GoalStatus.STATUS_ABORTED
     assert result.state == 'preempted' and result.reason.startswith('preempted by goal ')
+    # The preemption is judged: the second goal's rest (its dither) at the fast profile.
+    lab.set_parameters('crossstrip_driver', FAST_MOTION)
     status, result = lab.result(second)
     assert status == GoalStatus.STATUS_SUCCEEDED and result.tip_error <= 1e-4
 
