@@ -120,6 +120,14 @@ def test_goal_beyond_the_straight_tip_is_unreachable():
     assert math.dist(MODEL.tip(result.q1, result.q2), result.nearest) <= 1e-15
 
 
+@pytest.mark.parametrize('x', [1e308, -1e308])
+def test_a_goal_as_far_as_a_float_goes_is_that_far_away_not_inf(x):
+    # The distance is 1e308 m (less the workspace's few cm, lost in the rounding).
+    result = MODEL.inverse(x, 0.07)
+    assert not result.reachable and result.tip_error == pytest.approx(1e308, rel=1e-12)
+    assert 'is 1e+308 m away' in result.reason, result.reason
+
+
 @pytest.mark.parametrize('gap', [1e-6, 1e-8])
 def test_goal_just_outside_the_extreme_x(gap):
     corner = MODEL.tip(0.004, 0.05)          # the largest x of the workspace (Fig. 4)

@@ -501,9 +501,9 @@ def solve(goal, length, diameter, q1_limits, q2_limits, current, length_change=0
         else:
             tip = _scaled_tip(k, u, stretch) * turn
             nearest = (float(tip.imag * length), float(tip.real * length))
-            distance = math.hypot(goal[0] - nearest[0], goal[1] - nearest[1]) / length
-            return unreachable(goal, joints(k, u), nearest, distance * length, q1_limits,
-                               q2_limits)
+            # In metres directly: a far goal (1e308 m) over the length would overflow to inf.
+            distance = math.hypot(goal[0] - nearest[0], goal[1] - nearest[1])
+            return unreachable(goal, joints(k, u), nearest, distance, q1_limits, q2_limits)
     return nearest_first(found, current)
 
 
