@@ -17,10 +17,11 @@ from crossstrip_ros.nodes import driver_node, kinematics_node, trajectory_node  
 from crossstrip_ros.nodes import tracker_node  # noqa: E402
 from crossstrip_ros.nodes.parameters import UNKNOWN_PARAMETERS  # noqa: E402
 
-NODES = (('crossstrip_driver', 'driver', driver_node),
-         ('crossstrip_kinematics', 'kinematics', kinematics_node),
-         ('crossstrip_trajectory', 'trajectory', trajectory_node),
-         ("crossstrip_tracker (the testbed's simulated tracker)", 'testbed', tracker_node))
+# (node name, the executable that starts it, its module, what it is when the name says little)
+NODES = (('crossstrip_driver', 'driver', driver_node, ''),
+         ('crossstrip_kinematics', 'kinematics', kinematics_node, ''),
+         ('crossstrip_trajectory', 'trajectory', trajectory_node, ''),
+         ('crossstrip_tracker', 'testbed', tracker_node, "the testbed's simulated tracker"))
 
 
 def _cell(text):
@@ -30,8 +31,8 @@ def _cell(text):
 def reference():
     """Return the markdown of every node's topics and parameters."""
     out = []
-    for node, executable, module in NODES:
-        out += [f'### `{node}` (`{executable}`)', '']
+    for node, executable, module, what in NODES:
+        out += [f'### `{node}` (`{executable}`)' + (f': {what}' if what else ''), '']
         topics = []
         for line in module.TOPICS:
             if line.startswith('           ') and topics:

@@ -72,3 +72,21 @@ def test_the_readme_is_a_front_page_and_maps_every_page():
     assert len(text.splitlines()) <= 300
     for page in DOC.glob('*.md'):
         assert f'(doc/{page.name})' in text, f'the README does not map doc/{page.name}'
+
+
+def shell_commands(page):
+    """Return the commands of a page's bash blocks, continuation lines joined."""
+    blocks = re.findall(r'```bash\n(.*?)```', page.read_text(), flags=re.S)
+    return [line.strip() for block in blocks for line in block.replace('\\\n', ' ').splitlines()]
+
+
+def test_every_action_send_goal_puts_its_options_after_the_goal():
+    # ros2cli's argparse takes the goal for empty when an option comes before it: `send_goal
+    # ACTION TYPE --feedback GOAL` exits 2 with "unrecognized arguments".
+    found = [command for page in PAGES for command in shell_commands(page)
+             if command.startswith('ros2 action send_goal')]
+    assert found
+    for command in found:
+        words = command.split()
+        assert not any(word.startswith('-') for word in words[3:5]) and \
+            words[5].startswith('"'), command
