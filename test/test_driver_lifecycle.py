@@ -128,6 +128,10 @@ def test_configure_fails_when_the_drives_do_not_boot(rig):
     # Both boots time out together: either may be the one that fails first and trips.
     assert re.search(r'configure failed: fault: (q1: drive node 5|q2: drive node 6) did not '
                      r'answer: no boot-up message within 0\.3 s', reason), reason
+    # What to check, not "call recover" (recover cannot configure a node).
+    assert reason.endswith(f'; check the bus (virtual:{run.channel}), the node ids of the '
+                           f'drives [5, 6] and their power, then configure again'), reason
+    assert 'recover' not in reason
 
 
 def test_autostart_configures_and_activates_by_itself(rig):

@@ -330,7 +330,12 @@ class DriverNode(Commands, Services, Reports, LiveParameters, Shutdown, Lifecycl
         if state is DriverState.STARTING or any(a.busy for a in axes):
             return None
         if state is DriverState.FAULT and not all(a.operational for a in axes):
-            return False, self.master.reason
+            # Not "call recover": the node stays unconfigured, where recover cannot help.
+            config = self.master.config
+            return False, (f'fault: {self.master.fault}; check the bus '
+                           f'({config.can_interface}:{config.can_channel}), the node ids of '
+                           f'the drives {[a.node_id for a in config.axes]} and their power, then '
+                           f'configure again')
         return True, 'configured'
 
     def _refusal(self):
