@@ -170,12 +170,23 @@ def tips(states):
     return np.array([MODEL.tip(*s.position[:2]) for s in states])
 
 
-def tip_speeds(states):
-    """Return the model tip's speed (m/s) between consecutive joint states (by their stamps)."""
+def tip_speeds(states, window=0.15):
+    """
+    Return the model tip's speed (m/s) over each span of ``window`` s of joint states.
+
+    Measured by their stamps, chord over time. Not state to state: a joint state's position
+    is its latest TPDO's, up to a TPDO period old, and over 10 ms that jitter alone doubles or
+    halves the speed; over 0.15 s it is within a few per cent.
+    """
     stamps = np.array([s.header.stamp.sec + s.header.stamp.nanosec * 1e-9 for s in states])
-    steps = np.hypot(*np.diff(tips(states), axis=0).T)
-    intervals = np.diff(stamps)
-    return steps[intervals > 0] / intervals[intervals > 0]
+    points = tips(states)
+    speeds = []
+    for first, start in enumerate(stamps):
+        last = int(np.searchsorted(stamps, start + window))
+        if last >= len(stamps):
+            break
+        speeds.append(math.dist(points[last], points[first]) / (stamps[last] - start))
+    return np.array(speeds)
 
 
 def line_check(path, start_tip, velocity):
