@@ -149,10 +149,14 @@ def test_cancel_driver_fault_timeout_and_lost_joint_states():
     assert plant.statuses[-1].reason == 'driver not ready: fault: q1: heartbeat lost'
     plant.take(plant.executor.on_driver_state(True, '', plant.now))
     plant.submit(*MODEL.tip(0.001, 0.03), goal_id='4.000000000')
-    plant.now += 0.6                                 # no joint states for 0.6 s
+    plant.now += 0.6                                 # no joint states for 0.6 s: paused
+    plant.take(plant.executor.tick(plant.now))
+    assert plant.states('4.000000000')[-1] == 'executing' and plant.stops == 2
+    plant.now += 1.01                                # and none for the pause after it
     plant.take(plant.executor.tick(plant.now))
     assert plant.states('4.000000000')[-1] == 'aborted'
-    assert 'joint states lost' in plant.statuses[-1].reason and plant.stops == 2
+    assert plant.statuses[-1].reason.startswith('joint states lost: none for 1.610 s') and \
+        plant.stops == 3
     slow = Plant(goal_timeout=0.05)
     slow.submit(*MODEL.tip(0.001, 0.03))
     slow.executor.on_joint_state(0.0, 0.035, 0.0, 0.0, slow.now + 0.04)   # not arrived
@@ -411,3 +415,110 @@ def test_a_bounded_dither_says_its_amplitudes_and_moves_both_joints_together():
     # The approach is a straight tip path (the default) and every dither step a timed joint
     # line: the approach, ten excursions and the return to the set point.
     assert len(plant.paths) == 12 and len(plant.sent) == 12
+
+
+# -- a goal rides through a gap (Pausing) --------------------------------------------------
+
+
+def test_late_joint_states_pause_the_goal_and_it_resumes_from_where_the_slides_stopped():
+    plant = Plant()
+    goal = MODEL.tip(0.002, 0.03)
+    plant.submit(*goal)
+    assert plant.paths, 'a straight move'
+    plant.q = (0.0011, 0.0322)              # the slides were part way when the states stopped
+    plant.now += 0.51
+    plant.take(plant.executor.tick(plant.now))
+    assert plant.stops == 1
+    paused = plant.statuses[-1]
+    assert paused.state == 'executing' and paused.values['phase'] == 'paused'
+    assert paused.reason == ('paused: joint states late: none for 0.510 s (timeout 0.5 s); the '
+                             'slides were told to hold')
+    # Back, still braking: the stop again after STOP_RESEND, no resume while they move.
+    plant.feed(velocity=0.004)
+    plant.now += STOP_RESEND
+    plant.feed(velocity=0.004)
+    assert plant.stops == 2 and plant.executor.progress().values['phase'] == 'paused'
+    before = len(plant.paths)
+    for _ in range(STOP_REST_STATES):        # at rest where they stopped: resumed at the last
+        plant.feed()
+    resumed = plant.statuses[-1]
+    assert resumed.reason.startswith('resumed after ') and resumed.reason.endswith(
+        'paused (joint states late: none for 0.510 s (timeout 0.5 s)): re-planned from q1 '
+        '1.100 mm, q2 32.200 mm')
+    # The approach planned anew, from where the slides stand, to the goal's IK solution.
+    assert len(plant.paths) == before + 1
+    assert plant.paths[-1].joints[0] == pytest.approx((0.0011, 0.0322), abs=1e-12)
+    assert plant.paths[-1].joints[-1] == pytest.approx((0.002, 0.03), abs=1e-9)
+    plant.run(200)
+    assert plant.states()[-1] == 'succeeded'
+    assert plant.q == pytest.approx((0.002, 0.03), abs=1e-9)
+
+
+def test_a_pause_mid_dither_resumes_the_dither_where_it_was():
+    plant = Plant(tip_path='joint')
+    plant.submit(*MODEL.tip(0.002, 0.03))
+    for _ in range(4):                      # the approach and two excursions
+        plant.feed()
+    at = len(plant.sent)
+    plant.now += 0.6
+    plant.take(plant.executor.tick(plant.now))
+    assert plant.statuses[-1].values['dither_cycle'] == 2
+    # The slides arrive where the last set-point took them, then show rest there.
+    for _ in range(1 + STOP_REST_STATES):
+        plant.feed()
+    assert plant.statuses[-1].reason.startswith('resumed after ')
+    assert plant.sent[-1] == plant.sent[at - 1]      # the same set-point again
+    plant.run(200)
+    assert plant.states()[-1] == 'succeeded'
+    dither = [s for s in plant.statuses if s.values.get('phase') == 'dithering']
+    assert max(int(s.values['dither_cycle']) for s in dither) == 5
+
+
+def test_a_driver_whose_state_lapsed_pauses_the_goal_and_its_return_resumes_it():
+    plant = Plant(tip_path='joint')
+    plant.submit(*MODEL.tip(0.002, 0.03))
+    plant.take(plant.executor.on_driver_lost('driver gone: its driver_state lost liveliness',
+                                             plant.now))
+    assert plant.stops == 1 and plant.statuses[-1].reason == (
+        'paused: driver gone: its driver_state lost liveliness; the slides were told to hold')
+    plant.feed_until_seen_at_rest()          # its joint states, but not yet its state: paused
+    assert plant.executor.progress().values['phase'] == 'paused'
+    plant.take(plant.executor.on_driver_state(True, '', plant.now))
+    plant.feed()
+    assert plant.statuses[-1].reason.startswith('resumed after ')
+    plant.run(200)
+    assert plant.states()[-1] == 'succeeded'
+
+
+def test_a_paused_goal_ends_at_once_when_the_driver_says_it_is_not_ready():
+    plant = Plant()
+    plant.submit(*MODEL.tip(0.002, 0.03))
+    plant.take(plant.executor.on_driver_lost('driver gone', plant.now))
+    plant.take(plant.executor.on_driver_state(False, 'fault: q1: heartbeat lost', plant.now))
+    assert plant.states()[-1] == 'aborted'
+    assert plant.statuses[-1].reason == 'driver not ready: fault: q1: heartbeat lost'
+
+
+def test_a_driver_that_stays_gone_ends_the_goal_past_the_pause_with_its_reason():
+    plant = Plant(joint_states_pause=0.8)
+    plant.submit(*MODEL.tip(0.002, 0.03))
+    plant.take(plant.executor.on_driver_lost('driver gone', plant.now))
+    plant.now += 0.8
+    plant.take(plant.executor.tick(plant.now))
+    assert plant.states()[-1] == 'executing'
+    plant.now += 0.01
+    plant.take(plant.executor.tick(plant.now))
+    assert plant.states()[-1] == 'aborted'
+    assert plant.statuses[-1].reason == ('driver not ready: driver gone; paused 0.810 s '
+                                         '(joint_states_pause 0.8 s) after driver gone; the '
+                                         'slides were told to stop')
+
+
+def test_no_pause_aborts_at_once_as_before():
+    plant = Plant(joint_states_pause=0.0)
+    plant.submit(*MODEL.tip(0.002, 0.03))
+    plant.now += 0.6
+    plant.take(plant.executor.tick(plant.now))
+    assert plant.states()[-1] == 'aborted' and plant.stops == 1
+    assert plant.statuses[-1].reason == ('joint states lost: none for 0.600 s (timeout 0.5 s); '
+                                         'the slides were told to stop')

@@ -196,7 +196,7 @@ def test_a_jammed_slide_ends_the_goal_within_5_s(lab):
     assert lab.terminal(lab.goal(0.002, 0.045)).message == 'succeeded'
 
 
-def test_a_dead_driver_aborts_the_goal_within_1_s_and_its_successor_does_not_home(joint_lab):
+def test_a_dead_driver_aborts_the_goal_past_its_pause_and_its_successor_does_not_home(joint_lab):
     # A joint move: the drives go on to its one set-point after the driver died, until they
     # miss its heartbeat (a straight move's set-points stop with the driver).
     lab = joint_lab
@@ -207,10 +207,13 @@ def test_a_dead_driver_aborts_the_goal_within_1_s_and_its_successor_does_not_hom
     killed = time.monotonic()
     stop(lab.driver, signal.SIGKILL)
     aborted = lab.terminal(goal, 5.0)
-    assert time.monotonic() - killed < 1.0
+    # The goal pauses (joint states late 0.5 s, or the driver's state lapsed) and, nothing
+    # coming back, ends past joint_states_pause (1 s): 1.5 s, and a margin for the process.
+    assert time.monotonic() - killed < 0.5 + 1.0 + 0.5
     assert aborted.message == 'aborted'
-    assert values(aborted)['reason'].startswith(('driver not ready: driver gone',
-                                                 'joint states lost'))
+    reason = values(aborted)['reason']
+    assert reason.startswith(('driver not ready: driver gone', 'joint states lost')), reason
+    assert '; paused 1.' in reason and reason.endswith('the slides were told to stop'), reason
     # The slides stop by themselves (the drives miss our heartbeat) part-way through the move.
     # A new driver must not re-zero them where they stand: not homed, motion refused.
     lab.start_driver()
@@ -278,3 +281,64 @@ def test_a_paused_driver_keeps_its_goals_and_still_sees_a_real_fault(lab):
     lab.wait_state('fault', 5.0)
     assert time.monotonic() - sent < 0.1 + 0.4     # stale timeout + hub and process margins
     assert 'q1: feedback stale' in lab.driver_state()[1]['reason']
+
+
+@pytest.fixture
+def production_lab(hub):
+    """Return a lab whose trajectory node watches the joint states as it does by default."""
+    made = Lab(hub, joint_states_timeout=0.5)
+    yield made
+    made.close()
+
+
+def test_a_stalled_trajectory_node_keeps_its_goal(production_lab):
+    # The trajectory node's own process stalls for 1 s mid-goal (a busy lab PC): when it runs
+    # again its joint states are 1 s old. Before, the goal was lost ("joint states lost");
+    # now it pauses, the slides hold, and it goes on from where they stand.
+    lab = production_lab
+    lab.ready()
+    for q1, q2 in [(0.003, 0.045), (-0.002, 0.025)]:
+        goal = lab.goal(q1, q2)
+        assert lab.until(lambda: 'executing' in lab.client.states(goal))
+        assert lab.until(lambda: abs(lab.client.joint_states[-1].velocity[1]) > 0.0, 10.0)
+        lab.trajectory.send_signal(signal.SIGSTOP)
+        time.sleep(1.0)             # duration: the stall itself, what the test is about
+        lab.trajectory.send_signal(signal.SIGCONT)
+        done = lab.terminal(goal)
+        assert done.message == 'succeeded', values(done)
+        assert done_at(lab, q1, q2)
+
+
+def done_at(lab, q1, q2):
+    position = lab.client.joint_states[-1].position
+    return abs(position[0] - q1) <= 1e-5 and abs(position[1] - q2) <= 1e-5
+
+
+@pytest.fixture
+def watchful_lab(hub):
+    """Return a lab whose trajectory node calls joint states late after 0.12 s."""
+    made = Lab(hub, joint_states_timeout=0.12)
+    yield made
+    made.close()
+
+
+def test_a_stalled_driver_pauses_the_goal_and_it_resumes_from_where_the_slides_stopped(
+        watchful_lab):
+    # The driver stalls 0.25 s mid-move (shorter than the drives' consumer time, 0.4 s): its
+    # joint states stop for longer than the trajectory node's 0.12 s, so the goal pauses and
+    # the slides are told to hold; then it resumes and ends where it was going.
+    lab = watchful_lab
+    lab.ready()
+    goal = lab.goal(0.003, 0.045)
+    assert lab.until(lambda: 'executing' in lab.client.states(goal))
+    assert lab.until(lambda: abs(lab.client.joint_states[-1].velocity[1]) > 0.0, 10.0)
+    lab.driver.send_signal(signal.SIGSTOP)
+    time.sleep(0.25)                # duration: the stall itself, what the test is about
+    lab.driver.send_signal(signal.SIGCONT)
+    done = lab.terminal(goal)
+    assert done.message == 'succeeded', values(done)
+    said = [values(s).get('reason', '') for s in lab.client.history(goal)]
+    assert any(r.startswith('paused: joint states late: none for ') for r in said), said
+    assert any(r.startswith('resumed after ') for r in said), said
+    assert done_at(lab, 0.003, 0.045)
+    assert lab.driver_state()[0] == 'ready'

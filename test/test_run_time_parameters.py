@@ -26,6 +26,7 @@ TRAJECTORY = {
     'settle_time': (0.1, -1.0, 'out of range'),
     'goal_timeout': (10.0, 0.0, 'out of range'),
     'joint_states_timeout': (1.0, 100.0, 'out of range'),
+    'joint_states_pause': (2.0, -1.0, 'out of range'),
     'ready_wait': (2.0, -1.0, 'out of range'),
     'unreachable_policy': ('nearest', 'closest', "'reject' or 'nearest'"),
     'out_of_plane_tolerance': (0.002, float('nan'), 'out of range'),

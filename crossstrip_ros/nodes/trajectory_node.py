@@ -73,8 +73,11 @@ PARAMETERS = ROBOT_PARAMETERS + (
     settable('settle_time', 0.0, 'for this long (s)', 0.0, 10.0),
     settable('goal_timeout', 60.0, 'abort a goal not done within this time (s)', 0.01,
              3600.0),
-    settable('joint_states_timeout', 0.5, 'abort when joint states stop this long (s)',
-             0.01, 60.0),
+    settable('joint_states_timeout', 0.5, 'joint states stopped this long: the slides are '
+             'told to hold and the goal pauses (s)', 0.01, 60.0),
+    settable('joint_states_pause', 1.0, 'a paused goal (late joint states, a driver whose '
+             'state lapsed) resumes from where the slides stand if they are back within this '
+             'long, else aborts; 0 aborts at once (s)', 0.0, 60.0),
     settable('ready_wait', 1.0, 'a goal that comes before the first driver_state, or while '
              'joint states are late, waits this long for them before it is rejected (s)',
              0.0, 60.0),
@@ -120,7 +123,8 @@ STOP_ACK_TIMEOUT = 1.0      # s the node waits at its end for the driver to have
 RUN_TIME = tuple(spec.name for spec in PARAMETERS if not spec.read_only)
 _SETTINGS = ('q1_limits', 'q2_limits', 'base_frame', 'out_of_plane_tolerance', 'dither_enabled',
              'dither_amplitude', 'dither_cycles', 'position_tolerance', 'velocity_tolerance',
-             'settle_time', 'goal_timeout', 'joint_states_timeout', 'ready_wait',
+             'settle_time', 'goal_timeout', 'joint_states_timeout', 'joint_states_pause',
+             'ready_wait',
              'unreachable_policy',
              'closed_loop', 'closed_loop_tolerance', 'closed_loop_iterations',
              'closed_loop_samples', 'closed_loop_timeout', 'closed_loop_outlier',
@@ -371,9 +375,9 @@ class TrajectoryNode(Node):
     def _on_driver_liveliness(self, info):
         if info.alive_count == 0:
             self._report(self.servo.end('driver gone: its driver_state lost liveliness'))
-            self._apply(self.goals.on_driver_state(
-                False, 'driver gone: its driver_state lost liveliness (the driver process '
-                       'stopped or hangs)', time.monotonic()))
+            self._apply(self.goals.on_driver_lost(
+                'driver gone: its driver_state lost liveliness (the driver process stopped or '
+                'hangs)', time.monotonic()))
 
     def _on_cancel(self, request, response):
         active = self.goals.active

@@ -36,6 +36,9 @@ class DriverLink:
         self._driver_heard = True
         if self._waiting is not None:
             return self._retry_waiting(now)
+        if not ready and self._active is not None and self._active.paused is not None:
+            # Paused through a gap, and the driver says why it is not ready: no gap, an end.
+            return [self._end(ABORTED, f'driver not ready: {reason}')], None
         if was_ready and not ready and self._active is not None:
             if self._active.stopping is not None:
                 # The driver stopped the slides itself (a halt, a fault).
@@ -43,6 +46,19 @@ class DriverLink:
                 return [self._end(state, f'{why}; driver not ready: {reason}')], None
             return [self._end(ABORTED, f'driver not ready: {reason}')], None
         return [], None
+
+    def on_driver_lost(self, reason, now):
+        """
+        Note that the driver's state lapsed (its process stopped or hangs): not ready.
+
+        A goal moving then is paused, not ended (Pausing): a stalled process comes back, and
+        the goal goes on; one that does not ends it past ``joint_states_pause``.
+        """
+        self._driver_ready, self._driver_reason = False, reason
+        active = self._active
+        if active is None or active.stopping is not None or active.paused is not None:
+            return [], None
+        return self._pause_or_abort(reason, f'driver not ready: {reason}', now)
 
     def on_driver_refusals(self, count, reason, now):
         """

@@ -24,18 +24,15 @@ from crossstrip_ros.trajectory.closed_loop import TipAverager
 from crossstrip_ros.trajectory.correcting import Correcting
 from crossstrip_ros.trajectory.driver_link import DriverLink
 from crossstrip_ros.trajectory.goals import ABORTED, ACCEPTED, CANCELED, EXECUTING, PREEMPTED, \
-    REJECTED, SUCCEEDED, TipGoal
+    REJECTED, STOP, STOP_RESEND, STOP_REST_STATES, STOP_TIMEOUT, SUCCEEDED, TipGoal
 from crossstrip_ros.trajectory.moves import Moves, sent
+from crossstrip_ros.trajectory.pausing import Pausing
 from crossstrip_ros.trajectory.settings import Settings
 from crossstrip_ros.trajectory.status import StatusReports
 from crossstrip_ros.validation import is_finite_number
 
-__all__ = ['GoalExecutor', 'Settings', 'STOP']
-
-STOP = 'stop'              # the set-point that asks the driver to brake to a hold
-STOP_TIMEOUT = 3.0         # s to see the slides at rest after a stop before ending anyway
-STOP_RESEND = 0.5          # s between repeated stops while the slides still move
-STOP_REST_STATES = 3       # joint states in a row at rest that end a stopping goal
+__all__ = ['GoalExecutor', 'Settings', 'STOP', 'STOP_RESEND', 'STOP_REST_STATES',
+           'STOP_TIMEOUT']
 
 
 @dataclass
@@ -59,9 +56,10 @@ class _Active:
     stopping: tuple = None         # (state, reason, since, last stop sent): ending at rest
     path: str = 'joint'            # how the move went: 'straight' (a timed path) or 'joint'
     dither: tuple = (0.0, 0.0)     # the dither's q1 and q2 amplitudes used (m)
+    paused: tuple = None           # (since, why, last stop sent): holding through a gap
 
 
-class GoalExecutor(Correcting, DriverLink, Moves, StatusReports):
+class GoalExecutor(Correcting, DriverLink, Moves, Pausing, StatusReports):
     """
     Run tip goals one at a time; every method returns (statuses, set-point or None).
 
@@ -342,6 +340,8 @@ class GoalExecutor(Correcting, DriverLink, Moves, StatusReports):
                 active.stopping = active.stopping[:3] + (now,)
                 return [], STOP                  # still moving: ask again
             return [], None
+        if active is not None and active.paused is not None:
+            return self._paused_joint_state(now)
         if active is None or active.measuring:
             return [], None
         target = active.set_points[active.index]
@@ -400,6 +400,8 @@ class GoalExecutor(Correcting, DriverLink, Moves, StatusReports):
         if now - active.started > self.settings.goal_timeout:
             return self._stop(ABORTED, f'timeout: not done within '
                                        f'{self.settings.goal_timeout} s', now)
+        if active.paused is not None:
+            return self._paused_tick(now)
         if active.measuring:
             last_frame = max(self._tracker_seen or 0.0, active.measure_started)
             if now - last_frame > self.settings.closed_loop_timeout:
@@ -411,12 +413,14 @@ class GoalExecutor(Correcting, DriverLink, Moves, StatusReports):
                 return [self._end(SUCCEEDED, active.note)], None
             return [], None
         last = self._joints[4] if self._joints else active.started
-        if now - max(last, active.started) > self.settings.joint_states_timeout:
-            # Nothing to watch the stop by: ask for it and end at once.
-            return [self._end(ABORTED, f'joint states lost: none for '
-                                       f'{now - max(last, active.started):.3f} s (timeout '
-                                       f'{self.settings.joint_states_timeout} s); the slides '
-                                       f'were told to stop')], STOP
+        gap = now - max(last, active.started)
+        if gap > self.settings.joint_states_timeout:
+            # Hold, and wait a little longer for them (Pausing); with no pause, end at once.
+            late = (f'joint states late: none for {gap:.3f} s (timeout '
+                    f'{self.settings.joint_states_timeout} s)')
+            return self._pause_or_abort(late, f'joint states lost: none for {gap:.3f} s '
+                                              f'(timeout {self.settings.joint_states_timeout} '
+                                              f's); the slides were told to stop', now)
         return [], None
 
     # -- helpers ------------------------------------------------------------------------------

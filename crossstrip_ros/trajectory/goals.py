@@ -34,6 +34,12 @@ ACCEPTED, EXECUTING, SUCCEEDED = GoalState.ACCEPTED, GoalState.EXECUTING, GoalSt
 REJECTED, ABORTED = GoalState.REJECTED, GoalState.ABORTED
 PREEMPTED, CANCELED = GoalState.PREEMPTED, GoalState.CANCELED
 
+# The set-point that asks the driver to brake to a hold, and how a stop is watched.
+STOP = 'stop'
+STOP_TIMEOUT = 3.0         # s to see the slides at rest after a stop before ending anyway
+STOP_RESEND = 0.5          # s between repeated stops while the slides still move
+STOP_REST_STATES = 3       # joint states in a row at rest that end a stopping goal
+
 TERMINAL = frozenset((GoalState.SUCCEEDED, GoalState.REJECTED, GoalState.ABORTED,
                       GoalState.PREEMPTED, GoalState.CANCELED))
 OK, WARN, ERROR = 0, 1, 2

@@ -21,6 +21,7 @@ class Settings:
     settle_time: float = 0.0
     goal_timeout: float = 60.0
     joint_states_timeout: float = 0.5
+    joint_states_pause: float = 1.0
     ready_wait: float = 1.0
     unreachable_policy: str = 'reject'
     closed_loop: bool = False

@@ -17,7 +17,9 @@ class StatusReports:
 
     @staticmethod
     def _phase(active):
-        """Return what the goal does now: approaching, dithering, measuring or correcting."""
+        """Return what the goal does now: approaching, dithering, measuring, correcting, paused."""
+        if active.paused is not None:
+            return 'paused'
         if active.measuring:
             return 'measuring'
         if active.iterations:
@@ -57,7 +59,7 @@ class StatusReports:
             values['phase'] = self._phase(active)
             if dither_cycle is None:
                 dither_cycle = self._dither_cycle(active.index) if values['phase'] in (
-                    'approaching', 'dithering') else self._dithered()
+                    'approaching', 'dithering', 'paused') else self._dithered()
         if dither_cycle is not None:
             values['dither_cycle'] = dither_cycle
         if state in (REJECTED, ABORTED, PREEMPTED, CANCELED) and not reason:
