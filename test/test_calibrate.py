@@ -130,7 +130,9 @@ def test_goals_need_the_trajectory_node(rig, tmp_path, capsys):
         status = calibrate.main(['--grid', '1x2', '--samples', '5', '--timeout', '2', '--out',
                                  str(tmp_path / 'lab.csv'), '--yaml', str(tmp_path / 'lab.yaml')])
     err = capsys.readouterr().err
-    assert status == 1 and 'had no outcome within 2 s: is crossstrip_trajectory running?' in err
+    # Said before a first goal is sent (one sent before the match would be lost to discovery).
+    assert status == 1 and 'nothing subscribes tip_goal within 2 s: is crossstrip_trajectory ' \
+        'running?' in err, err
 
 
 def test_goals_in_closed_loop_are_refused(rig, tmp_path, capsys):

@@ -120,6 +120,10 @@ def main(argv=None):
         print(f'  skipped q1 = {q1 * 1e3:+7.3f} mm, q2 = {q2 * 1e3:6.3f} mm: {reason}',
               flush=True)
 
+    def retrying(q1, q2, attempt, why):
+        print(f'  again (try {attempt + 1}) q1 = {q1 * 1e3:+7.3f} mm, q2 = {q2 * 1e3:6.3f} mm: '
+              f'the goal ended {why}', flush=True)
+
     def progress(number, pose):
         x, z = (float(v) for v in model.tip(pose.q1, pose.q2))
         print(f'[{number:2d}/{len(poses)}] q1 = {pose.q1 * 1e3:+7.3f} mm, q2 = '
@@ -145,8 +149,13 @@ def main(argv=None):
                 print(f'calibrate: {error}', file=sys.stderr)
                 return 1
             if goals is not None:
+                try:
+                    goals.wait_listener(args.timeout)
+                except RuntimeError as error:
+                    print(f'calibrate: {error}', file=sys.stderr)
+                    return 1
                 run = measure_goal_poses(client, goals, poses, model, args.samples,
-                                         args.timeout, on_skip=skipped)
+                                         args.timeout, on_skip=skipped, on_retry=retrying)
             else:
                 run = measure_poses(client, poses, args.samples, (args.dither_amplitude, 5),
                                     q1_limits=tuple(args.q1_limits), timeout=args.timeout)

@@ -55,6 +55,19 @@ class GoalClient:
         self.goals.publish(msg)
         return goal_id
 
+    def wait_listener(self, timeout):
+        """
+        Wait until a trajectory node subscribes ``tip_goal``; RuntimeError if none does.
+
+        A goal published before the match is lost to discovery, never answered.
+        """
+        deadline = time.monotonic() + timeout
+        while self.goals.get_subscription_count() == 0:
+            if time.monotonic() >= deadline:
+                raise RuntimeError(f'nothing subscribes tip_goal within {timeout:g} s: is '
+                                   'crossstrip_trajectory running?')
+            time.sleep(0.05)        # pace: DDS matching has no event to wait on here
+
     def history(self, goal_id):
         """Return the goal's statuses so far."""
         with self._changed:

@@ -110,15 +110,26 @@ class SkippedPose(Exception):
     """A configuration whose goal the trajectory node rejected as unreachable (not an error)."""
 
 
+# How many times a pose is tried again after its goal ended for a reason that passes (a pause
+# that timed out on a busy machine, a preemption, a driver recovering) before it is skipped.
+RETRIES = 2
+# Ends that a second try cannot mend: said and the run stops (canceled: someone meant it).
+FINAL = ('canceled',)
+
+
 def measure_goal_poses(joint_client, goal_client, poses, model, samples=30, timeout=30.0,
-                       on_skip=None):
+                       on_skip=None, on_retry=None, retries=RETRIES):
     """
     Reach each (q1, q2) as a tip goal of the trajectory node; yield a Pose for each.
 
     The goal is ``model``'s tip of the configuration; the trajectory node solves it with its
     own model, so the pose's joints are the measured ones after the goal (what the fit
-    needs). A goal rejected as outside the workspace is skipped (``on_skip(q1, q2, reason)``);
-    any other end raises RuntimeError, as does a trajectory node in closed loop (its
+    needs). A goal rejected as outside the workspace is skipped (``on_skip(q1, q2, reason)``).
+    A goal that ended otherwise (aborted, preempted, rejected while the driver was not ready)
+    is tried again once the driver is ready, up to ``retries`` times (``on_retry(q1, q2,
+    attempt, why)``), then skipped with why: the run goes on and is fitted from the poses it
+    has. RuntimeError for a goal with no outcome (no trajectory node answers), a driver not
+    ready again within ``timeout``, a canceled goal, or a trajectory node in closed loop (its
     corrections would end the goals differently from the open loop being calibrated).
     """
     from crossstrip_ros.clients.goal_client import status_values
@@ -126,23 +137,34 @@ def measure_goal_poses(joint_client, goal_client, poses, model, samples=30, time
     for q1, q2 in poses:
         start = time.monotonic()
         x, z = (float(v) for v in model.tip(q1, q2))
-        goal_id = goal_client.send(x, z)
-        end = goal_client.wait(goal_id, timeout)
-        if end is None:
-            raise RuntimeError(f'the goal for q1 {q1 * 1e3:.3f} mm, q2 {q2 * 1e3:.3f} mm had '
-                               f'no outcome within {timeout:g} s: is crossstrip_trajectory '
-                               'running?')
-        values = status_values(end)
-        if 'iterations' in values:
-            raise RuntimeError('the trajectory node runs in closed loop: calibrate measures '
-                               'the open loop (set its closed_loop false for the run)')
-        if end.message == 'rejected' and 'outside the workspace' in values.get('reason', ''):
-            if on_skip is not None:
-                on_skip(q1, q2, values['reason'])
-            continue
+        where = f'q1 {q1 * 1e3:.3f} mm, q2 {q2 * 1e3:.3f} mm'
+        for attempt in range(1 + retries):
+            goal_id = goal_client.send(x, z)
+            end = goal_client.wait(goal_id, timeout)
+            if end is None:
+                raise RuntimeError(f'the goal for {where} had no outcome within {timeout:g} '
+                                   's: is crossstrip_trajectory running?')
+            values = status_values(end)
+            if 'iterations' in values:
+                raise RuntimeError('the trajectory node runs in closed loop: calibrate '
+                                   'measures the open loop (set its closed_loop false for the '
+                                   'run)')
+            why = f"{end.message}: {values.get('reason', '')}"
+            if end.message == 'succeeded' or (
+                    end.message == 'rejected' and 'outside the workspace' in why):
+                break
+            if end.message in FINAL:
+                raise RuntimeError(f'the goal for {where} {why}')
+            if attempt < retries:
+                if on_retry is not None:
+                    on_retry(q1, q2, attempt + 1, why)
+                joint_client.wait_ready(timeout)
         if end.message != 'succeeded':
-            raise RuntimeError(f'the goal for q1 {q1 * 1e3:.3f} mm, q2 {q2 * 1e3:.3f} mm '
-                               f"{end.message}: {values.get('reason', '')}")
+            if on_skip is not None:
+                on_skip(q1, q2, values['reason'] if end.message == 'rejected' and
+                        'outside the workspace' in why else
+                        f"{1 + retries} {'try' if retries == 0 else 'tries'}, the last {why}")
+            continue
         joints = joint_client.joints
         tip, spread = joint_client.measure(samples, timeout)
         yield Pose(float(joints[0]), float(joints[1]), tuple(joints[:2]), tip, spread,
