@@ -24,7 +24,9 @@ def test_a_goal_that_succeeds_prints_its_states_and_exits_0(rig, capsys, way):
     assert executing == ['executing (approaching, dither cycle 0)'] + [
         f'executing (dithering, dither cycle {cycle})' for cycle in range(1, 6)] + [
         'executing (measuring, dither cycle 5)']
-    assert lines[-1].startswith(f'succeeded (goal_x {x!r}, goal_z {z!r}, q1 ')
+    assert lines[-1].startswith(f'succeeded (goal_x {x:.6g}, goal_z {z:.6g}, q1 ')
+    # Joints to the micrometre, not to float noise (0.029457000000000004).
+    assert re.search(r', q1 -?[0-9]\.[0-9]{6}, q2 [0-9]\.[0-9]{6}, ', lines[-1]), lines[-1]
     measured = float(re.search(r'measured_error ([0-9.e-]+)', lines[-1]).group(1))
     assert 0.0 < measured < 0.01    # measured by the tracker (the nominal model: mm off)
     # Whichever way it came, goal_status reported the goal under the id printed.

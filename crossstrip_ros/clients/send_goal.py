@@ -47,6 +47,27 @@ def build_parser():
     return parser
 
 
+JOINTS = ('q1', 'q2')
+
+
+def shown(name, value):
+    """
+    Return a value as it is worth reading: joints to the micrometre, other metres to 6 digits.
+
+    goal_status carries every float at full precision (``repr``); printed so, a joint reads
+    0.029457000000000004 m. Text that is not a number is returned as it is.
+    """
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        return str(value)
+    if not math.isfinite(number):
+        return 'nan' if math.isnan(number) else str(number)
+    if isinstance(value, int) or (isinstance(value, str) and value.lstrip('-').isdigit()):
+        return str(value)
+    return f'{number:.6f}' if name in JOINTS else f'{number:.6g}'
+
+
 def describe(status):
     """Return one line for a goal_status: the state, its phase and dither cycle, or values."""
     values = {kv.key: kv.value for kv in status.values}
@@ -56,11 +77,11 @@ def describe(status):
         return (f'executing ({values.get("phase", "-")}{correction}, dither cycle '
                 f'{values.get("dither_cycle", "-")})')
     if status.message == 'accepted':
-        return f'accepted: goal {status.hardware_id}, joints q1 {values.get("q1")} m, q2 ' \
-               f'{values.get("q2")} m'
-    shown = ', '.join(f'{k} {v}' for k, v in values.items() if k != 'reason')
+        return f'accepted: goal {status.hardware_id}, joints q1 ' \
+               f'{shown("q1", values.get("q1"))} m, q2 {shown("q2", values.get("q2"))} m'
+    listed = ', '.join(f'{k} {shown(k, v)}' for k, v in values.items() if k != 'reason')
     reason = f': {values["reason"]}' if values.get('reason') else ''
-    return f'{status.message}{reason} ({shown})'
+    return f'{status.message}{reason} ({listed})'
 
 
 def describe_feedback(feedback):
@@ -71,15 +92,12 @@ def describe_feedback(feedback):
 
 def describe_result(result, x, z):
     """Return the last line for a move_tip result: the state, the reason and the values."""
-    def text(value):
-        return repr(value) if math.isfinite(value) else 'nan'
-
-    shown = ', '.join([f'goal_x {x!r}', f'goal_z {z!r}'] + [
-        f'{name} {text(getattr(result, name))}'
+    listed = ', '.join([f'goal_x {shown("goal_x", x)}', f'goal_z {shown("goal_z", z)}'] + [
+        f'{name} {shown(name, getattr(result, name))}'
         for name in ('q1', 'q2', 'tip_error', 'measured_error', 'out_of_plane')] + [
         f'corrections {result.corrections}'])
     reason = f': {result.reason}' if result.reason else ''
-    return f'{result.state}{reason} ({shown})'
+    return f'{result.state}{reason} ({listed})'
 
 
 def main(argv=None):
