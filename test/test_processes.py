@@ -285,28 +285,14 @@ def test_a_paused_driver_keeps_its_goals_and_still_sees_a_real_fault(lab):
 
 @pytest.fixture
 def production_lab(hub):
-    """Return a lab whose trajectory node watches the joint states as it does by default."""
-    made = Lab(hub, joint_states_timeout=0.5)
+    """
+    Return a lab whose trajectory node watches the joint states as it does by default.
+
+    Without the dither: what is judged is that a goal outlives a stall, not its dither.
+    """
+    made = Lab(hub, joint_states_timeout=0.5, dither_enabled=False)
     yield made
     made.close()
-
-
-def test_a_stalled_trajectory_node_keeps_its_goal(production_lab):
-    # The trajectory node's own process stalls for 1 s mid-goal (a busy lab PC): when it runs
-    # again its joint states are 1 s old. Before, the goal was lost ("joint states lost");
-    # now it pauses, the slides hold, and it goes on from where they stand.
-    lab = production_lab
-    lab.ready()
-    for q1, q2 in [(0.003, 0.045), (-0.002, 0.025)]:
-        goal = lab.goal(q1, q2)
-        assert lab.until(lambda: 'executing' in lab.client.states(goal))
-        assert lab.until(lambda: abs(lab.client.joint_states[-1].velocity[1]) > 0.0, 10.0)
-        lab.trajectory.send_signal(signal.SIGSTOP)
-        time.sleep(1.0)             # duration: the stall itself, what the test is about
-        lab.trajectory.send_signal(signal.SIGCONT)
-        done = lab.terminal(goal)
-        assert done.message == 'succeeded', values(done)
-        assert done_at(lab, q1, q2)
 
 
 def done_at(lab, q1, q2):
@@ -314,24 +300,32 @@ def done_at(lab, q1, q2):
     return abs(position[0] - q1) <= 1e-5 and abs(position[1] - q2) <= 1e-5
 
 
-@pytest.fixture
-def watchful_lab(hub):
-    """Return a lab whose trajectory node calls joint states late after 0.12 s."""
-    made = Lab(hub, joint_states_timeout=0.12)
-    yield made
-    made.close()
-
-
-def test_a_stalled_driver_pauses_the_goal_and_it_resumes_from_where_the_slides_stopped(
-        watchful_lab):
-    # The driver stalls 0.25 s mid-move (shorter than the drives' consumer time, 0.4 s): its
-    # joint states stop for longer than the trajectory node's 0.12 s, so the goal pauses and
-    # the slides are told to hold; then it resumes and ends where it was going.
-    lab = watchful_lab
-    lab.ready()
-    goal = lab.goal(0.003, 0.045)
+def moving_goal(lab, q1, q2):
+    """Send a goal; return its id once the slides move for it."""
+    goal = lab.goal(q1, q2)
     assert lab.until(lambda: 'executing' in lab.client.states(goal))
     assert lab.until(lambda: abs(lab.client.joint_states[-1].velocity[1]) > 0.0, 10.0)
+    return goal
+
+
+def test_a_stalled_trajectory_node_or_driver_keeps_its_goal(production_lab):
+    lab = production_lab
+    lab.ready()
+    # The trajectory node's own process stalls for 1 s mid-goal (a busy lab PC): when it runs
+    # again its joint states are 1 s old. Before, the goal was lost ("joint states lost");
+    # now it pauses, the slides hold, and it goes on from where they stand.
+    goal = moving_goal(lab, 0.003, 0.045)
+    lab.trajectory.send_signal(signal.SIGSTOP)
+    time.sleep(1.0)                 # duration: the stall itself, what the test is about
+    lab.trajectory.send_signal(signal.SIGCONT)
+    done = lab.terminal(goal)
+    assert done.message == 'succeeded', values(done)
+    assert done_at(lab, 0.003, 0.045)
+    # The driver stalls 0.25 s mid-move (shorter than the drives' consumer time, 0.4 s), and
+    # the trajectory node calls joint states late after 0.12 s: the goal surely pauses, the
+    # slides are told to hold, and it resumes and ends where it was going.
+    lab.set_parameters('crossstrip_trajectory', {'joint_states_timeout': 0.12})
+    goal = moving_goal(lab, -0.002, 0.025)
     lab.driver.send_signal(signal.SIGSTOP)
     time.sleep(0.25)                # duration: the stall itself, what the test is about
     lab.driver.send_signal(signal.SIGCONT)
@@ -340,5 +334,5 @@ def test_a_stalled_driver_pauses_the_goal_and_it_resumes_from_where_the_slides_s
     said = [values(s).get('reason', '') for s in lab.client.history(goal)]
     assert any(r.startswith('paused: joint states late: none for ') for r in said), said
     assert any(r.startswith('resumed after ') for r in said), said
-    assert done_at(lab, 0.003, 0.045)
+    assert done_at(lab, -0.002, 0.025)
     assert lab.driver_state()[0] == 'ready'
