@@ -30,7 +30,9 @@ MODEL = CrossStripModel()
 # (around a halt, in a run of the whole suite); these tests are about the driver's state
 # reaching the trajectory node, not about lost joint states (the dead driver's test keeps the
 # default).
-TRAJECTORY = {'goal_timeout': 30.0, 'joint_states_timeout': 2.0}
+# dither_enabled: what these tests judge is the driver's state, services and supervision
+# around goals, not the dither (tested on the bus, test_system.py): 2-3 s a goal saved.
+TRAJECTORY = {'goal_timeout': 30.0, 'joint_states_timeout': 2.0, 'dither_enabled': False}
 
 
 class Lab(ClientLab):
@@ -250,12 +252,21 @@ def test_goals_without_a_stamp_get_ids_of_their_own_and_rejections_show(lab):
                                            'outside its limits [-0.004, 0.004] m')
 
 
-def test_a_paused_driver_keeps_its_goals_and_still_sees_a_real_fault(lab):
+@pytest.fixture
+def dithering_lab(hub):
+    """Return a lab whose goals dither: motion long enough for two pauses in each."""
+    made = Lab(hub, dither_enabled=True)
+    yield made
+    made.close()
+
+
+def test_a_paused_driver_keeps_its_goals_and_still_sees_a_real_fault(dithering_lab):
     """
     Pause the driver (SIGSTOP/SIGCONT) for 150 ms, twice per goal.
 
     Longer than its stale timeout (0.1 s), shorter than the drives' consumer time (0.4 s).
     """
+    lab = dithering_lab
     lab.ready()
     for number, (q1, q2) in enumerate([(0.003, 0.045), (-0.002, 0.025), (0.001, 0.035)]):
         goal = lab.goal(q1, q2)
@@ -285,12 +296,8 @@ def test_a_paused_driver_keeps_its_goals_and_still_sees_a_real_fault(lab):
 
 @pytest.fixture
 def production_lab(hub):
-    """
-    Return a lab whose trajectory node watches the joint states as it does by default.
-
-    Without the dither: what is judged is that a goal outlives a stall, not its dither.
-    """
-    made = Lab(hub, joint_states_timeout=0.5, dither_enabled=False)
+    """Return a lab whose trajectory node watches the joint states as it does by default."""
+    made = Lab(hub, joint_states_timeout=0.5)
     yield made
     made.close()
 
