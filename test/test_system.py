@@ -142,7 +142,8 @@ def test_two_testbeds_in_two_namespaces_each_take_their_own_goal():
     processes = [start_node('testbed', '-r', f'__ns:=/{robot}',
                             '-p', f'base_frame:={robot}/crossstrip_base',
                             '-p', 'profile_velocity:=[0.02, 0.02]',
-                            '-p', 'profile_acceleration:=[0.5, 0.5]', stderr=None)
+                            '-p', 'profile_acceleration:=[0.5, 0.5]',
+                            '-p', 'dither_enabled:=false', stderr=None)   # namespaces judged
                  for robot in robots]
     context = rclpy.Context()
     rclpy.init(context=context)
