@@ -16,7 +16,7 @@ import argparse
 import sys
 
 from crossstrip_ros.clients.grid import dithered_from_below, parse_grid, random_configurations
-from crossstrip_ros.clients.ros import client_node, split_ros_args
+from crossstrip_ros.clients.ros import check_ros_args, client_node, split_ros_args
 from crossstrip_ros.measured.cli import add_folds_option
 
 NODE_NAME = 'crossstrip_calibrate'
@@ -87,6 +87,7 @@ def main(argv=None):
     ours, ros_args = split_ros_args(argv)
     parser = build_parser()
     args = parser.parse_args(ours)
+    check_ros_args('calibrate', ros_args)
     from crossstrip_ros.kinematics import CrossStripModel
 
     try:

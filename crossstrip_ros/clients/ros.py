@@ -14,6 +14,16 @@ def split_ros_args(argv):
     return argv, []
 
 
+def check_ros_args(prog, ros_args):
+    """Exit 2 with one line when a ``--params-file`` of ``ros_args`` cannot be read."""
+    from crossstrip_ros.nodes.parameter_names import params_file_problem
+
+    problem = params_file_problem([prog, *ros_args])
+    if problem:
+        print(f'{prog}: error: {problem}', file=sys.stderr)
+        raise SystemExit(2)
+
+
 @contextmanager
 def client_node(name, ros_args=()):
     """

@@ -13,7 +13,7 @@ import math
 import sys
 import time
 
-from crossstrip_ros.clients.ros import client_node, split_ros_args
+from crossstrip_ros.clients.ros import check_ros_args, client_node, split_ros_args
 
 NODE_NAME = 'crossstrip_send_goal'
 EXIT_FAILED, EXIT_NO_ANSWER, EXIT_ARGUMENTS = 1, 1, 2
@@ -105,6 +105,7 @@ def main(argv=None):
     ours, ros_args = split_ros_args(argv)
     parser = build_parser()
     args = parser.parse_args(ours)
+    check_ros_args('send_goal', ros_args)
     if not args.timeout > 0.0:
         parser.exit(EXIT_ARGUMENTS, f'send_goal: error: --timeout must be > 0, got '
                                     f'{args.timeout}\n')

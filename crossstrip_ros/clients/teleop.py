@@ -18,7 +18,7 @@ import select
 import sys
 import time
 
-from crossstrip_ros.clients.ros import client_node, split_ros_args
+from crossstrip_ros.clients.ros import check_ros_args, client_node, split_ros_args
 
 NODE_NAME = 'crossstrip_teleop'
 EXIT_FAILED, EXIT_ARGUMENTS = 1, 2
@@ -152,6 +152,7 @@ def main(argv=None):
     """Entry point of ``ros2 run crossstrip_ros teleop``."""
     ours, ros_args = split_ros_args(argv)
     args = build_parser().parse_args(ours)
+    check_ros_args('teleop', ros_args)
     wrong = check(args)
     if wrong:
         print(f'teleop: {wrong}', file=sys.stderr)

@@ -14,6 +14,40 @@ import difflib
 import yaml
 
 
+def params_file_problem(argv):
+    """
+    Return why a ``--params-file`` of the command line cannot be read ('' if each can).
+
+    Judged before rclpy starts: rcl's own refusal is a traceback of an RCLError, and its
+    words name neither the line nor what to fix.
+    """
+    tokens = ros_arguments(argv)
+    for flag, path in zip(tokens, tokens[1:] + [None]):
+        if flag != '--params-file':
+            continue
+        if path is None:
+            return '--params-file needs a file name'
+        try:
+            with open(path) as handle:
+                yaml.safe_load(handle)
+        except FileNotFoundError:
+            return f'--params-file {path}: no such file'
+        except OSError as error:
+            return f'--params-file {path}: {error.strerror}'
+        except yaml.YAMLError as error:
+            mark = getattr(error, 'problem_mark', None)
+            where = f' at line {mark.line + 1}, column {mark.column + 1}' if mark else ''
+            problem = getattr(error, 'problem', None) or str(error).splitlines()[0]
+            return f'--params-file {path} is not YAML: {problem}{where}'
+    return ''
+
+
+def rcl_refusal(error):
+    """Return the words of rcl's refusal of the command line, without its source locations."""
+    text = str(error).split(', at /')[0].strip()
+    return text.replace('failed to initialize rcl: ', '') or type(error).__name__
+
+
 def ros_arguments(argv):
     """Return the tokens of every ``--ros-args`` block of ``argv`` (up to ``--`` or the end)."""
     tokens, inside = [], False

@@ -236,7 +236,18 @@ def run(node_factory, argv=None, name='node', summary='', specs=(), topics=()):
     # that every line of the controlled stop that follows (drives braking, disabled) failed to
     # reach rosout ('publisher's context is invalid'). Ours ends the spin; the stop runs with
     # ROS still up; the context is shut down last.
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    from crossstrip_ros.nodes.parameter_names import params_file_problem, rcl_refusal
+    from rclpy._rclpy_pybind11 import RCLError
+
+    problem = params_file_problem(argv)
+    if problem:
+        print(f'[{name}] error: {problem}', file=sys.stderr)
+        return 2
+    try:
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    except RCLError as error:          # what rcl refuses beyond YAML (its own line before)
+        print(f'[{name}] error: {rcl_refusal(error)}', file=sys.stderr)
+        return 2
     stop_on_signals(name)
     route_python_logging(name)
     node = spinner = None
