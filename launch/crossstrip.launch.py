@@ -57,9 +57,10 @@ def generate_launch_description():
              parameters=[params_file, frames], output='screen',
              condition=IfCondition(testbed)),
     ]
+    # Our quiet wrapper of python-can-remote's server (its own main logs at DEBUG).
     hub = ExecuteProcess(
-        cmd=[sys.executable, '-m', 'can_remote', '-i', 'virtual', '-c', 'crossstrip', '-H',
-             '127.0.0.1', '-p', hub_port], output='screen', condition=simulated)
+        cmd=[sys.executable, '-m', 'crossstrip_ros.slide_sim.hub', '--channel', 'crossstrip',
+             '--port', hub_port], output='screen', condition=simulated)
     # The hub listens within a second; the drives and the driver connect to it after.
     on_hub = TimerAction(period=1.5, actions=[
         Node(package=PACKAGE, executable='slide_sim', output='screen', condition=simulated,

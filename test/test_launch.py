@@ -73,8 +73,9 @@ def test_no_ansi_colours_by_default_and_sim_runs_on_a_loopback_hub():
     assert "SetEnvironmentVariable('RCUTILS_COLORIZED_OUTPUT'" in text
     assert "'colorized_output', default_value='0'" in text
     # The hub, the drives and the driver on it: loopback only.
-    assert "'-m', 'can_remote', '-i', 'virtual'" in text and "'-H',\n             '127.0.0.1'" \
-        in text
+    assert "'-m', 'crossstrip_ros.slide_sim.hub', '--channel', 'crossstrip'" in text
+    from crossstrip_ros.slide_sim.hub import build_parser
+    assert build_parser().parse_args([]).host == '127.0.0.1'
     assert "{'can_interface': 'remote', 'can_channel': hub_url}" in text
     assert "hub_url = ['ws://127.0.0.1:', hub_port, '/']" in text
 

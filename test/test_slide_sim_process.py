@@ -163,3 +163,29 @@ def test_sigkill_faults_the_drives_and_a_restarted_driver_recovers(hub, slide_si
         executor.shutdown()
         client.node.destroy_node()
         rclpy.try_shutdown(context=context)
+
+
+def test_the_hub_carries_frames_and_says_one_line_only():
+    # python-can-remote's own main logs every connection at DEBUG into a launch's output.
+    import subprocess
+    import sys
+
+    from crossstrip_testing.isolation import claim_port
+    from crossstrip_testing.processes import environment
+
+    port = claim_port()
+    hub = subprocess.Popen([sys.executable, '-m', 'crossstrip_ros.slide_sim.hub', '--port',
+                            str(port), '--channel', f'quiet-{port}'], env=environment(),
+                           stderr=subprocess.PIPE, text=True)
+    try:
+        first = hub.stderr.readline()
+        assert first == f"[hub] virtual CAN channel 'quiet-{port}' on ws://127.0.0.1:{port}/\n"
+        url = f'ws://127.0.0.1:{port}/'
+        with can.Bus(interface='remote', channel=url) as one, \
+                can.Bus(interface='remote', channel=url) as other:
+            one.send(can.Message(arbitration_id=0x123, data=[1, 2], is_extended_id=False))
+            got = other.recv(5.0)
+            assert got is not None and got.arbitration_id == 0x123 and list(got.data) == [1, 2]
+    finally:
+        assert stop(hub) == 0
+    assert hub.stderr.read() == ''          # no connection, config or browser lines

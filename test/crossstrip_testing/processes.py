@@ -57,8 +57,8 @@ class Hub:
             if _listening(self.port):
                 continue                      # taken by a process that is not ours
             self.process = subprocess.Popen(
-                [sys.executable, '-m', 'can_remote', '-i', 'virtual', '-c', f'hub-{self.port}',
-                 '-H', '127.0.0.1', '-p', str(self.port)],
+                [sys.executable, '-m', 'crossstrip_ros.slide_sim.hub', '--channel',
+                 f'hub-{self.port}', '--port', str(self.port)], env=environment(),
                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
             deadline = time.monotonic() + timeout
             while not _listening(self.port) and self.process.poll() is None and \

@@ -1,0 +1,58 @@
+"""
+A loopback CAN hub for the simulated drives and the driver, quiet: python-can-remote's server.
+
+``python -m can_remote`` sets the root logger to DEBUG when it is imported, so a launch with
+``sim:=true`` printed every connection and "Open browser to …" in its output. This runs the
+same server with warnings only, says one line when it listens, and ends on SIGINT or SIGTERM::
+
+    python -m crossstrip_ros.slide_sim.hub --port 54701 --channel crossstrip
+"""
+
+import argparse
+import logging
+import signal
+import sys
+import threading
+
+
+def build_parser():
+    """Return the hub's argument parser."""
+    parser = argparse.ArgumentParser(
+        prog='hub', description='a python-can-remote hub of a virtual CAN channel, on loopback')
+    parser.add_argument('--host', default='127.0.0.1', help='address (default 127.0.0.1)')
+    parser.add_argument('--port', type=int, default=54701, help='port (default 54701)')
+    parser.add_argument('--channel', default='crossstrip',
+                        help='the virtual channel served (default crossstrip)')
+    return parser
+
+
+def main(argv=None):
+    """Serve until SIGINT or SIGTERM; return the exit status."""
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(format='[hub] %(levelname)s: %(message)s', level=logging.WARNING)
+    from can_remote.server import RemoteServer
+
+    try:
+        server = RemoteServer(args.host, args.port, channel=args.channel, bustype='virtual')
+    except OSError as error:
+        print(f'[hub] error: cannot listen on {args.host}:{args.port}: {error.strerror}',
+              file=sys.stderr)
+        return 1
+    ended = threading.Event()
+
+    def end(signum, frame):
+        ended.set()
+    signal.signal(signal.SIGINT, end)
+    signal.signal(signal.SIGTERM, end)
+    serving = threading.Thread(target=server.serve_forever, name='hub', daemon=True)
+    serving.start()
+    print(f"[hub] virtual CAN channel '{args.channel}' on ws://{args.host}:{args.port}/",
+          file=sys.stderr, flush=True)
+    ended.wait()
+    server.shutdown()
+    server.server_close()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
