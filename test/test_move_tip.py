@@ -43,8 +43,8 @@ class ActionLab(ClientLab):
         domain = claim_domain()
         env = {'ROS_DOMAIN_ID': str(domain)}
         super().__init__('move_tip_client', domain)
-        self.trajectory = start_node('trajectory', *ros_args({'goal_timeout': 60.0}),
-                                     stderr=None, env=env)
+        self.env = env
+        self.start_trajectory()
         # The driver's own supervision values: the action is judged with what a lab runs.
         self.driver = driver_on_hub(hub.url, *ros_args(motion), stderr=None, env=env)
         self.action = ActionClient(self.client.node, MoveTip, 'move_tip')
@@ -55,6 +55,11 @@ class ActionLab(ClientLab):
 
     def _on_joints(self, msg):
         self.joints.append(msg)
+
+    def start_trajectory(self):
+        """Start the trajectory node (again, after a test ended it)."""
+        self.trajectory = start_node('trajectory', *ros_args({'goal_timeout': 60.0}),
+                                     stderr=None, env=self.env)
 
     def processes(self):
         return [self.sim, self.trajectory, self.driver]
@@ -334,3 +339,32 @@ def test_a_goal_moves_only_once_accepted_and_a_rejected_one_never(context):
         assert node.goals.active is None and published == []
     finally:
         node.destroy_node()
+
+
+def test_send_goal_ends_within_a_second_when_its_server_goes_away(action_lab):
+    # Before, it waited out its --timeout (60 s) and Ctrl-C did not help.
+    import subprocess
+    import sys
+
+    from crossstrip_testing.processes import environment, stop
+
+    lab = action_lab(SLOW)
+    x, z = (float(v) for v in MODEL.tip(-0.003, 0.045))
+    run = subprocess.Popen([sys.executable, '-m', 'crossstrip_ros.clients.send_goal', str(x),
+                            str(z), '--timeout', '60'], env=environment(**lab.env),
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert lab.until(lambda: lab.joints and abs(lab.joints[-1].velocity[1]) > 0.0, 30.0)
+        stop(lab.trajectory)             # SIGTERM: it stops the slides and leaves the graph
+        gone = time.monotonic()
+        assert lab.until(lambda: run.poll() is not None, 10.0)
+        assert time.monotonic() - gone < 1.5
+        out, err = run.communicate()
+        assert run.returncode == 1, (out, err)
+        assert err.strip().endswith('the move_tip server went away during goal '
+                                    f"{out.split()[2].rstrip(':')}: is crossstrip_trajectory "
+                                    'still running?'), (out, err)
+    finally:
+        if run.poll() is None:
+            run.kill()
+        lab.start_trajectory()           # the module's lab goes on with a trajectory node

@@ -10,6 +10,8 @@ import threading
 import time
 
 ANSWER_WAIT = 2.0     # s for a goal's answer before it is sent again
+SERVER_CHECK = 0.25   # s between looks at whether the action server is still there
+SERVER_GONE = 'server gone'    # what follow returns when the server went away mid-goal
 
 
 class MoveTipClient:
@@ -54,6 +56,8 @@ class MoveTipClient:
         Wait for the goal's result; return it (status, result), or None after ``timeout`` s.
 
         ``on_feedback(feedback)`` is called for every feedback message, in this thread.
+        Returns SERVER_GONE once the action server has left the graph (its process ended) for
+        two looks in a row: its result will never come.
         """
         key = bytes(handle.goal_id.uuid)
         if key not in self._results:            # asked once per goal, followed again after a
@@ -61,6 +65,7 @@ class MoveTipClient:
             self._results[key].add_done_callback(lambda _: self._notify())
         result = self._results[key]
         deadline = time.monotonic() + timeout
+        absent = 0
         with self._changed:
             while True:
                 feedback, self._feedback = self._feedback, []
@@ -68,10 +73,13 @@ class MoveTipClient:
                     on_feedback(each)
                 if result.done():
                     return result.result().status, result.result().result
+                absent = 0 if self.action.server_is_ready() else absent + 1
+                if absent >= 2:
+                    return SERVER_GONE
                 remaining = deadline - time.monotonic()
                 if remaining <= 0.0:
                     return None
-                self._changed.wait(remaining)
+                self._changed.wait(min(remaining, SERVER_CHECK))
 
     def _on_feedback(self, message):
         with self._changed:

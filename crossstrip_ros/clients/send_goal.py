@@ -18,6 +18,7 @@ from crossstrip_ros.clients.ros import check_ros_args, client_node, split_ros_ar
 NODE_NAME = 'crossstrip_send_goal'
 EXIT_FAILED, EXIT_NO_ANSWER, EXIT_ARGUMENTS = 1, 1, 2
 REJECTION_WAIT = 2.0       # s for a rejected goal's goal_status to follow the answer
+CANCEL_ANSWER_WAIT = 1.0   # s for the answer to a cancel (none: the server is gone)
 CANCEL_WAIT = 10.0         # s for a canceled goal to stop and end
 
 
@@ -121,7 +122,7 @@ def through_action(node, args, deadline):
     """Send the goal through move_tip and follow it; return the exit status."""
     from action_msgs.msg import GoalStatus
     from crossstrip_ros.clients.goal_client import GoalClient, status_values
-    from crossstrip_ros.clients.move_tip_client import MoveTipClient
+    from crossstrip_ros.clients.move_tip_client import MoveTipClient, SERVER_GONE
 
     statuses = GoalClient(node, args.frame, publish=False)     # for a rejection's reason
     client = MoveTipClient(node)
@@ -153,15 +154,25 @@ def through_action(node, args, deadline):
             shown.append(line)
             print(line, flush=True)
 
+    gone = (f'send_goal: the move_tip server went away during goal {goal_id}: is '
+            'crossstrip_trajectory still running?')
     try:
         end = client.follow(handle, max(deadline - time.monotonic(), 0.0), show)
     except KeyboardInterrupt:
         print(f'send_goal: canceling goal {goal_id} (the slides brake to a hold)',
               file=sys.stderr, flush=True)
-        client.cancel(handle, CANCEL_WAIT)
+        if client.cancel(handle, CANCEL_ANSWER_WAIT) is None:
+            print(f'send_goal: no answer to the cancel within {CANCEL_ANSWER_WAIT:g} s: is '
+                  'crossstrip_trajectory running?', file=sys.stderr)
+            return EXIT_FAILED
         end = client.follow(handle, CANCEL_WAIT, show)
-        if end is not None:
+        if end == SERVER_GONE:
+            print(gone, file=sys.stderr)
+        elif end is not None:
             print(describe_result(end[1], args.x, args.z), flush=True)
+        return EXIT_FAILED
+    if end == SERVER_GONE:
+        print(gone, file=sys.stderr)
         return EXIT_FAILED
     if end is None:
         print(f'send_goal: goal {goal_id} did not end within {args.timeout:g} s',
