@@ -522,3 +522,14 @@ def test_no_pause_aborts_at_once_as_before():
     assert plant.states()[-1] == 'aborted' and plant.stops == 1
     assert plant.statuses[-1].reason == ('joint states lost: none for 0.600 s (timeout 0.5 s); '
                                          'the slides were told to stop')
+
+
+def test_a_driver_lost_while_the_tip_is_measured_ends_the_goal_at_once():
+    plant = Plant(tip_path='joint', dither_enabled=False)
+    plant.submit(*MODEL.tip(0.002, 0.03))
+    plant.take(plant.executor.on_tip_measured(0.0, 0.0, 0.07, plant.now, plant.now))
+    plant.feed()                             # arrived: measuring (a tracker was seen)
+    assert plant.executor.progress().values['phase'] == 'measuring'
+    plant.take(plant.executor.on_driver_lost('driver gone', plant.now))
+    assert plant.states()[-1] == 'aborted' and plant.stops == 0
+    assert plant.statuses[-1].reason == 'driver not ready: driver gone'

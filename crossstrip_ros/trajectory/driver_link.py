@@ -58,6 +58,9 @@ class DriverLink:
         active = self._active
         if active is None or active.stopping is not None or active.paused is not None:
             return [], None
+        if active.measuring:
+            # At rest and being measured: nothing to hold, and no motion to resume.
+            return [self._end(ABORTED, f'driver not ready: {reason}')], None
         return self._pause_or_abort(reason, f'driver not ready: {reason}', now)
 
     def on_driver_refusals(self, count, reason, now):
