@@ -62,6 +62,28 @@ def test_a_streamed_twist_moves_the_tip_along_its_line_then_brakes_to_a_hold(twi
     assert lab.refused_since_reset() == 0
 
 
+def test_a_driver_late_by_more_than_the_horizon_refuses_no_set_point_of_the_stream(twist_lab):
+    # The driver process stalls 80 ms mid-stream (a busy machine): the trajectories sent
+    # meanwhile come later than their 0.05 s horizon. Stamped when planned, they had ended
+    # and the driver refused them; stamped 0 it plays each from its receipt.
+    import signal
+    import time
+
+    lab = twist_lab()
+    lab.streaming = (0.002, 0.0, 'crossstrip_base', 0.0)
+    assert lab.until(lambda: lab.joints and abs(lab.joints[-1].velocity[0]) +
+                     abs(lab.joints[-1].velocity[1]) > 0.0, 5.0)
+    for _ in range(3):
+        lab.driver.send_signal(signal.SIGSTOP)
+        time.sleep(0.08)            # duration: the stall, what the test is about
+        lab.driver.send_signal(signal.SIGCONT)
+        lab.until(lambda: False, 0.2)           # window: the stream goes on meanwhile
+    lab.streaming = None
+    lab.settle(0.5)
+    assert lab.driver_state()[0] == 'ready'
+    assert lab.refused_since_reset() == 0, lab.driver_state()[1].get('last_rejection')
+
+
 def test_bad_commands_are_ignored_a_fast_one_clamped_and_the_tip_stops_at_a_limit(twist_lab):
     lab = twist_lab()
     # Bad commands: ignored (nothing moves), said on diagnostics.

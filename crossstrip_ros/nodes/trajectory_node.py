@@ -297,10 +297,11 @@ class TrajectoryNode(Node):
                                              self.goals.profile(), now, self._tracked)
         if motion is not None:
             self._apply(self.goals.yield_to_servo(now))
-            trajectory = _timed_trajectory(self.joint_names, motion)
-            # Stamped now: the driver plays it from the moment it was planned for.
-            trajectory.header.stamp = self.get_clock().now().to_msg()
-            self.joint_trajectory.publish(trajectory)
+            # Stamp 0, as moveit_servo sends its trajectories: the driver plays each from its
+            # receipt. Stamped now, one delivered later than its 0.05 s horizon (a driver
+            # cycle 61 ms late, seen in an idle CI run) ended in the past and was refused:
+            # 17 refused set-points in one stream. The horizon bounds the run-on either way.
+            self.joint_trajectory.publish(_timed_trajectory(self.joint_names, motion))
         self._report(reports)
 
     def _report(self, reports):
