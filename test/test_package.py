@@ -92,6 +92,9 @@ def test_installed_driver_finds_the_shipped_eds(installed):
 ROSDEP_KEYS = {'numpy': 'python3-numpy', 'can': 'python3-can', 'canopen': 'python3-canopen',
                'yaml': 'python3-yaml', 'scipy': 'python3-scipy',
                'matplotlib': 'python3-matplotlib'}
+# Python modules with no rosdep key, and the pip package in requirements.in that provides each:
+# python-can-remote serves the loopback hub (slide_sim.hub) and python-can's 'remote' interface.
+PIP_ONLY = {'can_remote': 'python-can-remote'}
 
 
 def imported_modules(folder):
@@ -112,9 +115,11 @@ def test_every_runtime_import_is_declared_in_package_xml():
     declared = {dependency.name for dependency in package.exec_depends}
     third_party = imported_modules(ROOT / 'crossstrip_ros') - set(sys.stdlib_module_names) - {
         'crossstrip_ros'}
-    missing = {module for module in third_party
+    missing = {module for module in third_party - set(PIP_ONLY)
                if ROSDEP_KEYS.get(module, module) not in declared}
     assert missing == set()
+    required = (ROOT / 'requirements.in').read_text().split()
+    assert {PIP_ONLY[module] for module in third_party & set(PIP_ONLY)} <= set(required)
     launch = imported_modules(ROOT / 'launch') - set(sys.stdlib_module_names)
     assert launch <= declared
 
