@@ -533,3 +533,19 @@ def test_a_driver_lost_while_the_tip_is_measured_ends_the_goal_at_once():
     plant.take(plant.executor.on_driver_lost('driver gone', plant.now))
     assert plant.states()[-1] == 'aborted' and plant.stops == 0
     assert plant.statuses[-1].reason == 'driver not ready: driver gone'
+
+
+def test_a_pause_that_ends_with_the_slides_moving_ends_the_goal_at_rest():
+    # Joint states back but the slides still moving past the pause: aborted once seen at rest.
+    plant = Plant(joint_states_pause=0.3)
+    plant.submit(*MODEL.tip(0.002, 0.03))
+    plant.now += 0.6
+    plant.take(plant.executor.tick(plant.now))
+    for _ in range(40):                      # 0.4 s of states that move
+        plant.feed(velocity=0.004)
+        plant.take(plant.executor.tick(plant.now))
+    assert plant.states()[-1] == 'executing' and plant.executor.stopping is not None
+    plant.feed_until_seen_at_rest()
+    assert plant.states()[-1] == 'aborted'
+    assert 'the slides were not seen at rest; paused ' in plant.statuses[-1].reason
+    assert '; stopped at q1 ' in plant.statuses[-1].reason

@@ -56,9 +56,13 @@ class Pausing:
                       f'{self.settings.joint_states_timeout} s)')
         else:
             reason = 'the slides were not seen at rest'
-        return [self._end(ABORTED, f'{reason}; paused {now - since:.3f} s (joint_states_pause '
-                                   f'{self.settings.joint_states_pause} s) after {why}; the '
-                                   f'slides were told to stop')], STOP
+        why = (f'{reason}; paused {now - since:.3f} s (joint_states_pause '
+               f'{self.settings.joint_states_pause} s) after {why}')
+        if self.joints_current(now):
+            # The slides can be watched: the goal ends once they are seen at rest (Stopping).
+            active.paused = None
+            return self._stop(ABORTED, why, now)
+        return [self._end(ABORTED, f'{why}; the slides were told to stop')], STOP
 
     def _resume(self, now):
         """Go on from where the slides stand: the current set-point's move planned anew."""
