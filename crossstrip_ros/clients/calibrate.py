@@ -150,10 +150,9 @@ def main(argv=None):
                 print(f'calibrate: {error}', file=sys.stderr)
                 return 1
             if goals is not None:
-                try:
-                    goals.wait_listener(args.timeout)
-                except RuntimeError as error:
-                    print(f'calibrate: {error}', file=sys.stderr)
+                if not goals.wait_listener(args.timeout):
+                    print(f'calibrate: nothing subscribes tip_goal within {args.timeout:g} s: '
+                          'is crossstrip_trajectory running?', file=sys.stderr)
                     return 1
                 run = measure_goal_poses(client, goals, poses, model, args.samples,
                                          args.timeout, on_skip=skipped, on_retry=retrying)

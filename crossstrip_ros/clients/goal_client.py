@@ -57,16 +57,16 @@ class GoalClient:
 
     def wait_listener(self, timeout):
         """
-        Wait until a trajectory node subscribes ``tip_goal``; RuntimeError if none does.
+        Return True once a trajectory node subscribes ``tip_goal`` (False after ``timeout`` s).
 
         A goal published before the match is lost to discovery, never answered.
         """
         deadline = time.monotonic() + timeout
         while self.goals.get_subscription_count() == 0:
             if time.monotonic() >= deadline:
-                raise RuntimeError(f'nothing subscribes tip_goal within {timeout:g} s: is '
-                                   'crossstrip_trajectory running?')
+                return False
             time.sleep(0.05)        # pace: DDS matching has no event to wait on here
+        return True
 
     def history(self, goal_id):
         """Return the goal's statuses so far."""

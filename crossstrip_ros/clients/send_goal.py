@@ -189,13 +189,11 @@ def on_topic(node, args, deadline):
 
     client = GoalClient(node, args.frame)
     # A goal published before the trajectory node has matched us would be lost.
-    while client.goals.get_subscription_count() == 0:
-        if time.monotonic() > deadline:
-            print(f'send_goal: no subscriber on {client.goals.topic_name} within '
-                  f'{args.timeout:g} s: is crossstrip_trajectory running (same '
-                  f'ROS_DOMAIN_ID, namespace)?', file=sys.stderr)
-            return EXIT_NO_ANSWER
-        time.sleep(0.05)
+    if not client.wait_listener(max(deadline - time.monotonic(), 0.0)):
+        print(f'send_goal: no subscriber on {client.goals.topic_name} within '
+              f'{args.timeout:g} s: is crossstrip_trajectory running (same '
+              f'ROS_DOMAIN_ID, namespace)?', file=sys.stderr)
+        return EXIT_NO_ANSWER
     goal_id = client.send(args.x, args.z, args.y)
     print(f'sent goal {goal_id}: x {args.x} m, z {args.z} m', flush=True)
     end = client.wait(goal_id, max(deadline - time.monotonic(), 0.0),
