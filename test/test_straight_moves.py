@@ -1,5 +1,7 @@
 """Straight tip moves and the bounded dither through the stack: nodes, CAN, simulated drives."""
 
+import re
+
 from crossstrip_ros.kinematics import CrossStripModel
 from crossstrip_ros.trajectory.tip_path import deviation
 from crossstrip_testing import values, wait_terminal
@@ -42,6 +44,13 @@ def test_the_tip_moves_along_the_segment_to_the_goal(ideal):
     # within 0.5 mm of the segment from the first goal's tip to the second's.
     start_tip = tip((float(values(first)['q1']), float(values(first)['q2'])))
     assert deviation(MODEL, joints, start_tip, tip(SECOND)) <= 0.5e-3
+    # The values on the topic as a user reads them: joints to the micrometre, the goal (a
+    # model tip, 17 digits as sent) and the errors to 0.1 um; no binary noise.
+    for key, text in values(end).items():
+        decimals = re.fullmatch(r'-?[0-9]+\.([0-9]+)', text)
+        if decimals:
+            assert len(decimals.group(1)) <= (6 if key[0] in 'qd' else 7), (key, text)
+    assert len(values(end)['goal_x']) > 5           # the goal, not rounded to the millimetre
 
 
 def test_a_straight_move_is_timed_by_the_drivers_profile_not_the_nodes_parameters(ideal):

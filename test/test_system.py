@@ -29,7 +29,7 @@ def test_goal_succeeds_with_the_dither_on_the_bus(system):
     assert done.message == 'succeeded' and done.level == DiagnosticStatus.OK
     result = values(done)
     assert float(result['tip_error']) <= 1e-4
-    assert float(result['goal_x']) == pytest.approx(x) and result['reason'] == ''
+    assert float(result['goal_x']) == pytest.approx(x, abs=1e-7) and result['reason'] == ''
     states = run.client.states(goal_id)
     assert states[:2] == ['accepted', 'executing'] and states.count('succeeded') == 1
     phases = [(values(s)['phase'], values(s)['dither_cycle'])

@@ -16,6 +16,7 @@ from crossstrip_ros.nodes.move_tip_server import MoveTipServer
 from crossstrip_ros.nodes.parameters import accepted, declare_all, model_from, \
     ParameterSpec, proposed, refused, ROBOT_PARAMETERS, settable
 from crossstrip_ros.nodes.process import run
+from crossstrip_ros.nodes.value_text import value_text
 from crossstrip_ros.trajectory import goal_id_from_stamp, GoalExecutor, Settings, TipGoal
 from crossstrip_ros.trajectory.executor import STOP
 from crossstrip_ros.trajectory.goals import ERROR
@@ -153,12 +154,6 @@ def _timed_trajectory(joint_names, path):
     return msg
 
 
-def _text(value):
-    if isinstance(value, float):
-        return repr(value) if math.isfinite(value) else 'nan'
-    return str(value)
-
-
 def driver_profile(values):
     """Return the driver's (velocities, accelerations) from driver_state's values, or None."""
     try:
@@ -247,7 +242,7 @@ class TrajectoryNode(Node):
             msg = DiagnosticStatus(level=_LEVELS[status.level], name='crossstrip_trajectory',
                                    message=status.state.value, hardware_id=status.goal_id)
             values = dict(status.values, reason=status.reason)
-            msg.values = [KeyValue(key=k, value=_text(val)) for k, val in values.items()]
+            msg.values = [KeyValue(key=k, value=value_text(k, val)) for k, val in values.items()]
             self.goal_status.publish(msg)
             self.move_tip.on_status(status)
             if status.level == ERROR:
@@ -316,7 +311,7 @@ class TrajectoryNode(Node):
                 level=_LEVELS[report.level], name='crossstrip_trajectory: servo',
                 message=f'{report.state}: {report.message}' if report.message
                 else str(report.state), hardware_id='tip_twist',
-                values=[KeyValue(key=k, value=_text(v)) for k, v in values.items()]))
+                values=[KeyValue(key=k, value=value_text(k, v)) for k, v in values.items()]))
             # One call site per severity: rclpy refuses a call site that changes it.
             if report.level:
                 self.get_logger().warning(f'servo {array.status[-1].message}')
