@@ -292,7 +292,7 @@ def test_invalid_parameters_stop_the_node_with_one_line(ros_args, named):
 @pytest.mark.lab
 def test_a_misspelt_parameter_stops_the_node_naming_the_nearest_valid_name(tmp_path):
     shared = tmp_path / 'lab.yaml'
-    shared.write_text('/**:\n  ros__parameters:\n    length: 0.078\n'      # shared: not judged
+    shared.write_text('/**:\n  ros__parameters:\n    length: 0.078\n'      # the stack's: passes
                       'crossstrip_driver:\n  ros__parameters:\n    can_interfce: socketcan\n')
     done = run_driver('--params-file', str(shared))
     assert done.returncode == 2, done.stderr
@@ -302,6 +302,14 @@ def test_a_misspelt_parameter_stops_the_node_naming_the_nearest_valid_name(tmp_p
         f'warns, for files shared by several nodes)')
     done = run_driver('-p', 'homing_metod:=17')
     assert done.returncode == 2 and 'did you mean homing_method?' in done.stderr
+    # A shared section is judged against every node of the stack: the trajectory's name,
+    # misspelt, stops the driver too.
+    shared.write_text('/**:\n  ros__parameters:\n    length: 0.078\n    dither_cycels: 3\n')
+    done = run_driver('--params-file', str(shared))
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.strip().startswith(
+        f'[driver] error: parameter dither_cycels ({shared}, a /** section) is not a '
+        f'parameter of any crossstrip_ros node; did you mean dither_cycles?'), done.stderr
 
 
 @pytest.mark.lab

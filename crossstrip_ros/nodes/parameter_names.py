@@ -6,12 +6,39 @@ file would leave the driver on the default interface. :func:`unknown_parameters`
 the command line gives a node -- ``-p name:=value`` and the sections of ``--params-file`` files
 that name the node -- and returns each name the node does not declare, with the nearest
 declared name. Wildcard sections (``/**``) are shared by every node of a stack (the robot's
-parameters in config/crossstrip.yaml), so their names are not judged.
+parameters in config/crossstrip.yaml, calibrate's YAML): a driver started alone with one must
+take ``length`` (the kinematics' and trajectory's), so their names are judged against every
+crossstrip_ros node's parameters, and ``lenght`` there is still found.
 """
 
 import difflib
+from typing import NamedTuple
 
 import yaml
+
+STACK = 'any crossstrip_ros node'
+# rclpy declares these on every node.
+RCLPY_PARAMETERS = ('use_sim_time', 'start_type_description_service')
+
+
+class Unknown(NamedTuple):
+    """A parameter given that nothing declares: whose, where and the nearest valid name."""
+
+    node: str           # the node whose unknown_parameters mode decides
+    name: str
+    where: str          # '-p' or the file's path
+    nearest: str
+    judged_by: str      # the node it is not a parameter of, or STACK (a wildcard section)
+
+
+def stack_parameters():
+    """Return the names every node of the stack declares (imported only when asked)."""
+    from crossstrip_ros.nodes import driver_node, kinematics_node, tracker_node, \
+        trajectory_node
+    from crossstrip_ros.nodes.parameters import UNKNOWN_PARAMETERS
+    specs = driver_node.PARAMETERS + kinematics_node.PARAMETERS + trajectory_node.PARAMETERS \
+        + tracker_node.PARAMETERS + (UNKNOWN_PARAMETERS,)
+    return {spec.name for spec in specs} | set(RCLPY_PARAMETERS)
 
 
 def params_file_problem(argv):
@@ -96,38 +123,60 @@ def _flat(parameters, prefix=''):
     return names
 
 
+def _tree(path):
+    with open(path) as stream:
+        return yaml.safe_load(stream) or {}
+
+
 def file_parameters(path, node_name, fully_qualified_name):
     """Return the parameter names a file's own sections give the node (wildcards left out)."""
-    with open(path) as stream:
-        tree = yaml.safe_load(stream) or {}
     names = []
-    for section, parameters in _sections(tree):
-        if '*' in section:
-            continue
-        if section in (fully_qualified_name, '/' + node_name):
+    for section, parameters in _sections(_tree(path)):
+        if '*' not in section and section in (fully_qualified_name, '/' + node_name):
             names += _flat(parameters)
     return names
 
 
-def unknown_parameters(argv, nodes):
+def wildcard_parameters(path):
+    """Return the parameter names of a file's wildcard sections (``/**``, ``/**/name``)."""
+    names = []
+    for section, parameters in _sections(_tree(path)):
+        if '*' in section:
+            names += [name for name in _flat(parameters) if name not in names]
+    return names
+
+
+def unknown_parameters(argv, nodes, stack=stack_parameters):
     """
-    Return [(node name, parameter, where, nearest declared name or '')] of what is unknown.
+    Return the :class:`Unknown` parameters of the command line, in the order given.
 
     ``nodes`` are (name, fully qualified name, declared names) of the process's nodes. A ``-p``
-    name is given to every node of the process: unknown only if none declares it. ``where``
-    says where the name was given (``-p`` or the file's path).
+    name is given to every node of the process: unknown only if none declares it. A wildcard
+    section's name is unknown if no node of the process and none of the stack (``stack()``)
+    declares it.
     """
+    if not nodes:
+        return []
     names, files = given_parameters(argv)
     unknown = []
-    everyone = set().union(*(declared for _, _, declared in nodes)) if nodes else set()
+    everyone = set().union(*(declared for _, _, declared in nodes))
+    first = nodes[0][0]
     for name in names:
-        if name not in everyone and nodes and not name.startswith('qos_overrides.'):
-            unknown.append((nodes[0][0], name, '-p', _nearest(name, everyone)))
-    for node_name, fully_qualified_name, declared in nodes:
-        for path in files:
+        if name not in everyone and not name.startswith('qos_overrides.'):
+            unknown.append(Unknown(first, name, '-p', _nearest(name, everyone), first))
+    stack_names = None
+    for path in files:
+        for node_name, fully_qualified_name, declared in nodes:
             for name in file_parameters(path, node_name, fully_qualified_name):
                 if name not in declared and not name.startswith('qos_overrides.'):
-                    unknown.append((node_name, name, path, _nearest(name, declared)))
+                    unknown.append(Unknown(node_name, name, path, _nearest(name, declared),
+                                           node_name))
+        for name in wildcard_parameters(path):
+            if name in everyone or name.startswith('qos_overrides.'):
+                continue
+            stack_names = stack() if stack_names is None else stack_names
+            if name not in stack_names:
+                unknown.append(Unknown(first, name, path, _nearest(name, stack_names), STACK))
     return unknown
 
 
@@ -138,7 +187,8 @@ def _nearest(name, declared):
 
 def describe(unknown):
     """Return one line naming an unknown parameter and the nearest valid name."""
-    node_name, name, where, nearest = unknown
-    hint = f'; did you mean {nearest}?' if nearest else '; see --help for its parameters'
-    return (f'parameter {name} ({where}) is not a parameter of {node_name}{hint} '
-            f'(unknown_parameters:=warn only warns, for files shared by several nodes)')
+    hint = f'; did you mean {unknown.nearest}?' if unknown.nearest \
+        else '; see --help for its parameters'
+    where = f'{unknown.where}, a /** section' if unknown.judged_by == STACK else unknown.where
+    return (f'parameter {unknown.name} ({where}) is not a parameter of {unknown.judged_by}'
+            f'{hint} (unknown_parameters:=warn only warns, for files shared by several nodes)')

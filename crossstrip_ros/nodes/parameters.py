@@ -64,8 +64,9 @@ def accepted(logger, parameters, note=''):
 # Declared by every node (declare_all), listed by every --help.
 UNKNOWN_PARAMETERS = ParameterSpec(
     'unknown_parameters', 'error', "a parameter given to the node (-p, or the node's own "
-    "section of a --params-file) that it does not declare: 'error' stops the node naming it, "
-    "'warn' logs it (files shared by several nodes)")
+    'section of a --params-file) that it does not declare, or one in a /** section that no '
+    "crossstrip_ros node declares: 'error' stops the node naming it, 'warn' logs it (files "
+    "shared with other packages' nodes)")
 
 
 def declare_all(node, specs):

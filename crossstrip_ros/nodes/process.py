@@ -308,9 +308,9 @@ def check_parameter_names(argv, nodes):
     declared = [(node.get_name(), node.get_fully_qualified_name(),
                  set(node.list_parameters([], 0).names)) for node in nodes]
     for unknown in unknown_parameters(argv, declared):
-        if modes[unknown[0]] == 'error':
+        if modes[unknown.node] == 'error':
             raise ValueError(describe(unknown))
-        by_name[unknown[0]].get_logger().warning(describe(unknown))
+        by_name[unknown.node].get_logger().warning(describe(unknown))
 
 
 def stop_on_signals(name):
