@@ -161,6 +161,35 @@ def test_max_rate_set_while_running(kinematics):
     assert client.paths[-1].poses[-1].pose.position.x == pytest.approx(MODEL.tip(0.002, 0.03)[0])
 
 
+def test_an_undeclared_name_is_refused_naming_it_and_the_nearest(kinematics):
+    # Through the node's own services, as `ros2 param set` calls them; rclpy's words alone
+    # were "Invalid access to undeclared parameter(s): []".
+    from rcl_interfaces.msg import Parameter as ParameterMsg
+    from rcl_interfaces.srv import SetParameters, SetParametersAtomically
+    from crossstrip_testing import call
+
+    def request(service_type, **values):
+        return service_type.Request(parameters=[
+            ParameterMsg(name=name, value=Parameter(name, value=value).get_parameter_value())
+            for name, value in values.items()])
+
+    each = call(kinematics, SetParameters, '/crossstrip_kinematics/set_parameters',
+                request(SetParameters, backbone_ponits=7, max_rate=5.0, zzz=1))
+    assert [(r.successful, r.reason) for r in each.results] == [
+        (False, 'backbone_ponits is not a parameter of crossstrip_kinematics; did you mean '
+                'backbone_points? (ros2 param list shows its parameters)'),
+        (True, ''),
+        (False, 'zzz is not a parameter of crossstrip_kinematics (ros2 param list shows its '
+                'parameters)')]
+    atomic = call(kinematics, SetParametersAtomically,
+                  '/crossstrip_kinematics/set_parameters_atomically',
+                  request(SetParametersAtomically, max_rate=4.0, max_rte=3.0))
+    assert not atomic.result.successful and atomic.result.reason == (
+        'max_rte is not a parameter of crossstrip_kinematics; did you mean max_rate? (ros2 '
+        'param list shows its parameters)')
+    assert kinematics.node.get_parameter('max_rate').value == 5.0      # all or nothing
+
+
 @pytest.fixture
 def driver(rig):
     return rig('driver').ready()

@@ -1,6 +1,7 @@
 """Declaring ROS parameters with descriptors and ranges, and reading them back as one object."""
 
 from crossstrip_ros.kinematics import CrossStripModel
+from crossstrip_ros.nodes.undeclared_names import name_undeclared_parameters
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 
 
@@ -75,6 +76,7 @@ def declare_all(node, specs):
     for spec in tuple(specs) + (UNKNOWN_PARAMETERS,):
         values[spec.name] = node.declare_parameter(spec.name, spec.default,
                                                    spec.descriptor()).value
+    name_undeclared_parameters(node)
     return values
 
 
