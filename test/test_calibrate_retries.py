@@ -41,6 +41,10 @@ class Joints:
     def __init__(self):
         self.joints = (0.0, 0.03, 0.0, 0.0)
         self.readied = 0
+        self.moves = []
+
+    def move(self, q1, q2, timeout):
+        self.moves.append((q1, q2))
 
     def wait_ready(self, timeout):
         self.readied += 1
@@ -101,3 +105,36 @@ def test_no_outcome_and_closed_loop_stop_the_run():
 def test_no_retries_skips_at_the_first_failure():
     poses, goals, _, said = run([end('aborted', 'x'), end('succeeded')], retries=0)
     assert len(poses) == 1 and said == [('skip', 0.0, 0.03, '1 try, the last aborted: x')]
+
+
+def test_every_pose_of_the_paper_grid_starts_where_its_goal_ends_on_the_grids_branch():
+    # Seven of the 28 tips have a second configuration in the limits, and every q2 solves the
+    # straight robot's: from where the previous pose left the slides, the node's IK and
+    # straight path took them to [1/28] q1 +2.312, q2 25.357 mm for (-2, 20) mm, and the
+    # q1 = 0 poses to q2 22.6-23.5 mm. Judged by the node's own planning.
+    from crossstrip_ros.clients.grid import branch_start, dithered_from_below, parse_grid
+    from crossstrip_ros.trajectory.tip_path import plan_straight
+    limits = ((-0.004, 0.004), (0.020, 0.050))
+    starts = {}
+    for q1, q2 in dithered_from_below(parse_grid('paper')):
+        start = branch_start(MODEL, q1, q2, *limits)
+        x, z = (float(v) for v in MODEL.tip(q1, q2))
+        solution = MODEL.inverse(x, z, *limits, current=start)
+        assert (solution.q1, solution.q2) == pytest.approx((q1, q2), abs=1e-9)
+        path = plan_straight(MODEL, start, (x, z), *limits, (0.02, 0.02), (0.2, 0.2))
+        assert path.reason or tuple(path.joints[-1]) == pytest.approx((q1, q2), abs=1e-9)
+        starts[(q1, q2)] = start
+    assert starts[(-0.002, 0.020)] == (0.0, 0.020)      # from the straight robot, bent in
+    assert starts[(0.0, 0.035)] == (0.0, 0.035)         # the straight robot's q2 is kept
+    assert starts[(0.002, 0.050)] != (0.0, 0.050)       # q2's limit: that path takes the other
+
+
+def test_each_goal_starts_from_its_branch_start_and_an_off_grid_end_is_said():
+    goals, joints, said = Goals([end('succeeded'), end('succeeded')]), Joints(), []
+    poses = list(measure_goal_poses(
+        joints, goals, POSES, MODEL, limits=((-0.004, 0.004), (0.020, 0.050)),
+        on_off_grid=lambda *a: said.append(a)))
+    assert joints.moves == [(0.0, 0.03), (0.0, 0.04)]
+    assert len(poses) == 2
+    # The scripted joints stay at (0, 30) mm: the second pose, (2, 40) mm, ended off its grid.
+    assert said == [(0.002, 0.04, (0.0, 0.03))]

@@ -7,7 +7,7 @@ line by line with bash, in a directory that holds the build's ``install/`` and t
 terminal 1: each stops the testbed before it (SIGINT), starts its own and waits, as the README
 says, for it to log ``activate: ready``; every other line is terminal 2 and runs to its end.
 The one substitution: ``ROS_DOMAIN_ID=42`` becomes this run's domain, so parallel runs never
-meet.
+meet; and HOME is a directory of the run's own (calibrate writes under ~/.ros by default).
 """
 
 import os
@@ -36,10 +36,9 @@ EXPECTED = [
      r'accepted: .*\n(.*\n)*executing \(dithering, dither cycle 5\)\n(.*\n)*succeeded .*'
      r'measured_error'),
     ('send_goal 0.2 0.0', 1, r'rejected: unreachable'),
-    ('calibrate --out lab.csv --yaml lab.yaml', 0,
-     r'calibrate: 28 configurations(.*\n)*.*<- chosen'),
-    ('testbed --ros-args --params-file config/crossstrip.yaml --params-file lab.yaml '
-     '-p closed_loop:=true', 'terminal 1', None),
+    ('calibrate', 0, r'calibrate: 28 configurations(.*\n)*.*<- chosen'),
+    ('testbed --ros-args --params-file config/crossstrip.yaml --params-file '
+     '~/.ros/crossstrip_ros/calibration.yaml -p closed_loop:=true', 'terminal 1', None),
     ('send_goal 0.015 0.076', 0, r'\(correcting, correction 1, dither cycle 5\)(.*\n)*succeeded'),
     ('teleop --vx -0.002 --seconds 1', 0, r'servo active(.*\n)*servo stopped by timeout'),
 ]
@@ -75,6 +74,9 @@ class Session:
     def __init__(self, workdir, domain):
         self.workdir = workdir
         self.domain = domain
+        (workdir / 'home').mkdir()
+        self.env = {k: v for k, v in os.environ.items() if k != 'ROS_HOME'}
+        self.env['HOME'] = str(workdir / 'home')
         self.prelude = []
         self.terminal_1 = None
 
@@ -85,13 +87,13 @@ class Session:
 
     def run(self, line, timeout):
         return subprocess.run(['bash', '-c', self.script(line)], cwd=self.workdir,
-                              capture_output=True, text=True, timeout=timeout)
+                              capture_output=True, text=True, timeout=timeout, env=self.env)
 
     def start_terminal_1(self, line):
         self.stop_terminal_1()
         self.log = open(self.workdir / f'terminal-1-{time.monotonic_ns()}.log', 'w')
         self.terminal_1 = subprocess.Popen(['bash', '-c', self.script('exec ' + line)],
-                                           cwd=self.workdir, stdout=self.log,
+                                           cwd=self.workdir, env=self.env, stdout=self.log,
                                            stderr=subprocess.STDOUT)
         log = Path(self.log.name)
         deadline = time.monotonic() + READY_TIMEOUT
@@ -142,7 +144,11 @@ def test_example_session_runs_as_written(colcon_install, tmp_path):
         if session.terminal_1 is not None and session.terminal_1.poll() is None:
             session.terminal_1.kill()
             session.terminal_1.wait()
-    assert (workdir / 'lab.csv').is_file() and (workdir / 'lab.yaml').is_file()
+    written = workdir / 'home' / '.ros' / 'crossstrip_ros'
+    assert (written / 'calibration.csv').is_file() and (written / 'calibration.yaml').is_file()
+    # Nothing lands in the working directory (the repository root, for a README reader).
+    assert sorted(p.name for p in workdir.iterdir() if not p.name.startswith('terminal-1')) \
+        == ['config', 'home', 'install']
     last = outputs[-2][1].splitlines()[-1]                  # the closed-loop goal's result
     measured = float(re.search(r'measured_error ([-+0-9.e]+)', last).group(1))
     assert measured <= CLOSED_LOOP_MEASURED_ERROR, last

@@ -143,3 +143,13 @@ def test_plot_workspace_command(tmp_path, capsys):
     assert 'tip x from -49.747 to 49.747 mm, z from 53.919 to 78.000 mm' in out
     assert output.stat().st_size > 10000
     assert workspace_main(['--q1-limits', '0.004', '-0.004']) == 2
+
+
+def test_the_per_q2_rows_take_measured_joints_a_count_apart_as_one():
+    from crossstrip_ros.measured.report import PoseError, summarize
+    errors = [PoseError(q1, q2, (0.0, 0.0, 0.0), (0.0, 0.0), error, error, 0.0)
+              for q1, q2, error in ((0.0, 0.025, 1e-3), (0.002, 0.024999, 3e-3),
+                                    (0.004, 0.025001, 2e-3), (0.0, 0.030, 4e-3))]
+    rows = summarize(errors, 0.078)['per_q2']
+    assert [row[0] for row in rows] == [0.025, 0.03]
+    assert rows[0][1] == pytest.approx(2e-3)

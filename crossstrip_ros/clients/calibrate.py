@@ -3,7 +3,8 @@
 
 Reaches a grid of joint configurations (plus ``--random`` more) the way goals are executed: as
 tip goals of the trajectory node (``--via goals``, the default: its path, dither and settling;
-the pose's joints are the measured ones), or by joint commands to the driver with the same
+the pose's joints are the measured ones; each goal starts from joints that make the node's IK
+end it on the grid's branch), or by joint commands to the driver with the same
 dither (``--via joints``). At each it averages ``tip_measured`` over ``--samples`` frames and
 writes the pose to the measurement CSV as it is measured (s = L: a tip-only tracker). Then it
 fits the model as ``model_report --calibrate`` does (the parameter set chosen by the error on
@@ -13,6 +14,7 @@ unusable frames) says why, keeps the CSV and exits 1.
 """
 
 import argparse
+import os
 import sys
 
 from crossstrip_ros.clients.grid import dithered_from_below, parse_grid, random_configurations
@@ -22,6 +24,12 @@ from crossstrip_ros.measured.cli import add_folds_option
 NODE_NAME = 'crossstrip_calibrate'
 
 DRIVER_STATE_WAIT = 10.0    # s, at least, for the driver's latched state
+
+
+def default_csv():
+    """Return $ROS_HOME/crossstrip_ros/calibration.csv (~/.ros when ROS_HOME is not set)."""
+    home = os.environ.get('ROS_HOME') or os.path.join(os.path.expanduser('~'), '.ros')
+    return os.path.join(home, 'crossstrip_ros', 'calibration.csv')
 
 
 def build_parser():
@@ -60,10 +68,11 @@ def build_parser():
                              'pushing q1 in')
     parser.add_argument('--samples', type=int, default=30,
                         help='tip_measured frames averaged per pose (default 30)')
-    parser.add_argument('--out', default='calibration.csv',
-                        help='measurement CSV (default calibration.csv)')
-    parser.add_argument('--yaml', default='calibration.yaml',
-                        help='parameter YAML (default calibration.yaml)')
+    parser.add_argument('--out', default=default_csv(),
+                        help='measurement CSV (default $ROS_HOME/crossstrip_ros/calibration.csv, '
+                             '~/.ros when ROS_HOME is not set: outside any source tree)')
+    parser.add_argument('--yaml', default=None,
+                        help='parameter YAML (default: beside --out, its name ending .yaml)')
     parser.add_argument('--figures', default='',
                         help="directory for Figs. 7-9 before and after ('' none, the default)")
     parser.add_argument('--q1-limits', type=float, nargs=2, default=(-0.004, 0.004),
@@ -110,6 +119,12 @@ def main(argv=None):
             raise ValueError(f'--folds must be >= 0, got {args.folds}')
         if not args.timeout > 0.0:
             raise ValueError(f'--timeout must be > 0, got {args.timeout}')
+        if args.yaml is None:
+            args.yaml = os.path.splitext(args.out)[0] + '.yaml'
+        for path in (args.out, args.yaml):
+            os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    except OSError as error:
+        parser.exit(2, f'calibrate: error: cannot write {error.filename}: {error.strerror}\n')
     except ValueError as error:
         parser.exit(2, f'calibrate: error: {error}\n')
     from crossstrip_ros.clients.goal_client import GoalClient
@@ -124,6 +139,11 @@ def main(argv=None):
     def retrying(q1, q2, attempt, why):
         print(f'  again (try {attempt + 1}) q1 = {q1 * 1e3:+7.3f} mm, q2 = {q2 * 1e3:6.3f} mm: '
               f'the goal ended {why}', flush=True)
+
+    def off_grid(q1, q2, joints):
+        print(f'  note: the goal for q1 = {q1 * 1e3:+7.3f} mm, q2 = {q2 * 1e3:6.3f} mm ended at '
+              f'q1 = {joints[0] * 1e3:+7.3f} mm, q2 = {joints[1] * 1e3:6.3f} mm: the trajectory '
+              "node's model solves that tip on another branch (kept as measured)", flush=True)
 
     def progress(number, pose):
         x, z = (float(v) for v in model.tip(pose.q1, pose.q2))
@@ -154,8 +174,10 @@ def main(argv=None):
                     print(f'calibrate: nothing subscribes tip_goal within {args.timeout:g} s: '
                           'is crossstrip_trajectory running?', file=sys.stderr)
                     return 1
-                run = measure_goal_poses(client, goals, poses, model, args.samples,
-                                         args.timeout, on_skip=skipped, on_retry=retrying)
+                run = measure_goal_poses(
+                    client, goals, poses, model, args.samples, args.timeout, on_skip=skipped,
+                    on_retry=retrying, on_off_grid=off_grid,
+                    limits=(tuple(args.q1_limits), tuple(args.q2_limits)))
             else:
                 run = measure_poses(client, poses, args.samples, (args.dither_amplitude, 5),
                                     q1_limits=tuple(args.q1_limits), timeout=args.timeout)

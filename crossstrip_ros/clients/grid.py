@@ -106,6 +106,43 @@ def measure_poses(client, poses, samples=30, dither=(0.001, 5), approach=None,
         yield Pose(q1, q2, tuple(joints[:2]), tip, spread, time.monotonic() - start)
 
 
+# A pose reached this far (m, either joint) from its grid configuration is said: the goal's
+# IK took another branch (or the trajectory node's model is another than calibrate's).
+OFF_GRID = 1e-4
+# The profile a start is judged with: a straight path's joints do not depend on its timing.
+_PLAN_PROFILE = ((0.02, 0.02), (0.2, 0.2))
+
+
+def _same(a, b, tolerance=1e-6):
+    return abs(a[0] - b[0]) <= tolerance and abs(a[1] - b[1]) <= tolerance
+
+
+def branch_start(model, q1, q2, q1_limits=(-0.004, 0.004), q2_limits=(0.020, 0.050)):
+    """
+    Return joints from which the tip goal of (q1, q2) ends at (q1, q2), as the node plans it.
+
+    A tip has up to two configurations in the limits ((-2, 20) mm and (+2.312, 25.357) mm
+    share one), and every q2 solves the straight robot's: the trajectory node takes the
+    solution nearest to where the slides stand and follows a straight tip path from there.
+    Tried in turn: the straight robot at the pose's q2 (the goal then bends the strip in, as
+    the goals it calibrates do), half way in, and the pose itself (no path: the dither only).
+    The first whose nearest solution and straight path (``plan_straight``, or its joint-move
+    fallback) end at (q1, q2) is returned.
+    """
+    from crossstrip_ros.trajectory.tip_path import plan_straight
+
+    x, z = (float(v) for v in model.tip(q1, q2))
+    for start_q1 in (0.0, 0.5 * q1):
+        start = (min(max(start_q1, q1_limits[0]), q1_limits[1]), q2)
+        solution = model.inverse(x, z, q1_limits, q2_limits, current=start)
+        if not solution.reachable or not _same((solution.q1, solution.q2), (q1, q2)):
+            continue
+        path = plan_straight(model, start, (x, z), q1_limits, q2_limits, *_PLAN_PROFILE)
+        if path.reason or _same(path.joints[-1], (q1, q2)):
+            return start
+    return (q1, q2)
+
+
 class SkippedPose(Exception):
     """A configuration whose goal the trajectory node rejected as unreachable (not an error)."""
 
@@ -118,27 +155,35 @@ FINAL = ('canceled',)
 
 
 def measure_goal_poses(joint_client, goal_client, poses, model, samples=30, timeout=30.0,
-                       on_skip=None, on_retry=None, retries=RETRIES):
+                       on_skip=None, on_retry=None, retries=RETRIES, limits=None,
+                       on_off_grid=None):
     """
     Reach each (q1, q2) as a tip goal of the trajectory node; yield a Pose for each.
 
     The goal is ``model``'s tip of the configuration; the trajectory node solves it with its
     own model, so the pose's joints are the measured ones after the goal (what the fit
-    needs). A goal rejected as outside the workspace is skipped (``on_skip(q1, q2, reason)``).
-    A goal that ended otherwise (aborted, preempted, rejected while the driver was not ready)
-    is tried again once the driver is ready, up to ``retries`` times (``on_retry(q1, q2,
-    attempt, why)``), then skipped with why: the run goes on and is fitted from the poses it
-    has. RuntimeError for a goal with no outcome (no trajectory node answers), a driver not
-    ready again within ``timeout``, a canceled goal, or a trajectory node in closed loop (its
-    corrections would end the goals differently from the open loop being calibrated).
+    needs). With ``limits`` ((q1 low, high), (q2 low, high)) the slides are first moved by
+    joint commands to the pose's :func:`branch_start`, so the goal ends on the grid's branch;
+    one that still ends more than OFF_GRID away is said (``on_off_grid(q1, q2, joints)``) and
+    kept: it is a measured pose all the same. A goal rejected as outside the workspace is
+    skipped (``on_skip(q1, q2, reason)``). A goal that ended otherwise (aborted, preempted,
+    rejected while the driver was not ready) is tried again once the driver is ready, up to
+    ``retries`` times (``on_retry(q1, q2, attempt, why)``), then skipped with why: the run
+    goes on and is fitted from the poses it has. RuntimeError for a goal with no outcome (no
+    trajectory node answers), a driver not ready again within ``timeout``, a canceled goal,
+    or a trajectory node in closed loop (its corrections would end the goals differently
+    from the open loop being calibrated).
     """
     from crossstrip_ros.clients.goal_client import status_values
 
     for q1, q2 in poses:
-        start = time.monotonic()
+        began = time.monotonic()
         x, z = (float(v) for v in model.tip(q1, q2))
         where = f'q1 {q1 * 1e3:.3f} mm, q2 {q2 * 1e3:.3f} mm'
+        start = None if limits is None else branch_start(model, q1, q2, *limits)
         for attempt in range(1 + retries):
+            if start is not None:
+                joint_client.move(*start, timeout)
             goal_id = goal_client.send(x, z)
             end = goal_client.wait(goal_id, timeout)
             if end is None:
@@ -166,6 +211,8 @@ def measure_goal_poses(joint_client, goal_client, poses, model, samples=30, time
                         f"{1 + retries} {'try' if retries == 0 else 'tries'}, the last {why}")
             continue
         joints = joint_client.joints
+        if on_off_grid is not None and not _same(joints, (q1, q2), OFF_GRID):
+            on_off_grid(q1, q2, tuple(joints[:2]))
         tip, spread = joint_client.measure(samples, timeout)
         yield Pose(float(joints[0]), float(joints[1]), tuple(joints[:2]), tip, spread,
-                   time.monotonic() - start)
+                   time.monotonic() - began)

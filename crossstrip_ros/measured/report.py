@@ -41,13 +41,21 @@ def evaluate(model, data):
     return errors
 
 
+Q2_DECIMALS = 4        # of a metre: the per-q2 rows of the report, 0.1 mm apart
+
+
 def summarize(errors, length):
     """Return the report's numbers: mean/worst tip error and the per-q2 curves (m and % of L)."""
     tip = np.array([e.tip_error for e in errors])
     in_plane = np.array([e.in_plane_error for e in errors])
-    q2_values = sorted({e.q2 for e in errors})
-    per_q2 = [(q2, float(np.mean([e.tip_error for e in errors if e.q2 == q2])),
-               float(np.max([e.out_of_plane for e in errors if e.q2 == q2])))
+
+    # Measured joints differ from their grid's by a count or so: one row per 0.1 mm of q2.
+    def q2_bin(e):
+        return round(e.q2, Q2_DECIMALS)
+
+    q2_values = sorted({q2_bin(e) for e in errors})
+    per_q2 = [(q2, float(np.mean([e.tip_error for e in errors if q2_bin(e) == q2])),
+               float(np.max([e.out_of_plane for e in errors if q2_bin(e) == q2])))
               for q2 in q2_values]
     return {
         'poses': len(errors),
