@@ -138,6 +138,7 @@ def test_testbed_process_takes_goals_from_another_process():
 def test_two_testbeds_in_two_namespaces_each_take_their_own_goal():
     """Two robots on one graph: namespaces and frame prefixes keep them apart."""
     from crossstrip_testing import Client
+    from crossstrip_testing.diagnostic_config import matching
     robots = ('left', 'right')
     processes = [start_node('testbed', '-r', f'__ns:=/{robot}',
                             '-p', f'base_frame:={robot}/crossstrip_base',
@@ -168,6 +169,13 @@ def test_two_testbeds_in_two_namespaces_each_take_their_own_goal():
             assert float(end['q1']) == pytest.approx(targets[robot][0], abs=2e-6)
             # Each namespace saw one goal only: its own.
             assert {s.hardware_id for s in client.statuses} == {goals[robot]}
+            # Its diagnostics name their robot, so one global aggregator keeps them apart,
+            # and each falls to an analyzer of config/diagnostic_aggregator.yaml.
+            names = {s.name for array in client.diagnostics for s in array.status}
+            assert {f'{robot}/crossstrip_driver: q1', f'{robot}/crossstrip_driver: bus'} \
+                <= names, names
+            assert all(name.startswith(f'{robot}/crossstrip_') and matching(name)
+                       for name in names), names
         # A goal in the other robot's frame is refused.
         wrong = clients['left'].send_goal(*MODEL.tip(0.0, 0.03), stamp=8,
                                           frame='right/crossstrip_base')

@@ -22,6 +22,7 @@ from crossstrip_ros.clients.ros import check_ros_args, client_node, split_ros_ar
 
 NODE_NAME = 'crossstrip_teleop'
 EXIT_FAILED, EXIT_ARGUMENTS = 1, 2
+# The servo's status (diagnostic_names): 'left/crossstrip_trajectory: servo' in /left.
 SERVO_STATUS = 'crossstrip_trajectory: servo'
 DISCOVERY_WAIT = 10.0      # s for the trajectory node to subscribe tip_twist
 STOP_WAIT = 3.0            # s for the servo to say the stream's stop
@@ -108,7 +109,7 @@ class Teleop:
 
     def _on_diagnostics(self, msg):
         for status in msg.status:
-            if status.name == SERVO_STATUS:
+            if status.name == SERVO_STATUS or status.name.endswith('/' + SERVO_STATUS):
                 self.states.append(status.message)
                 print(f'servo {status.message}', flush=True)
 

@@ -9,6 +9,7 @@ and every new EMCY at once. :class:`Reports` is a part of :class:`DriverNode`.
 import time
 
 from crossstrip_ros.driver.state import DriverState
+from crossstrip_ros.nodes.diagnostic_names import diagnostic_name
 from crossstrip_ros.nodes.driver_parameters import _LEVELS
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from sensor_msgs.msg import JointState
@@ -84,7 +85,7 @@ class Reports:
         master = self.master
         if master is None:
             msg.status.append(DiagnosticStatus(
-                level=DiagnosticStatus.STALE, name='crossstrip_driver: bus',
+                level=DiagnosticStatus.STALE, name=diagnostic_name(self, 'bus'),
                 message=self._refusal(),
                 hardware_id=f"{self.values['can_interface']}:{self.values['can_channel']}",
                 values=[KeyValue(key='bus_state', value='closed'),
@@ -117,7 +118,7 @@ class Reports:
             msg.status.append(DiagnosticStatus(
                 level=DiagnosticStatus.ERROR if axis.stalled or axis.callback_errors.count
                 else level,
-                name=f'crossstrip_driver: {axis.config.joint}', message=master.reason,
+                name=diagnostic_name(self, axis.config.joint), message=master.reason,
                 hardware_id=f'canopen node {axis.config.node_id}',
                 values=[KeyValue(key=k, value=v) for k, v in values.items()]))
         bus = master.network.bus
@@ -134,7 +135,7 @@ class Reports:
         msg.status.append(DiagnosticStatus(
             level=DiagnosticStatus.ERROR if master.state is DriverState.FAULT
             else DiagnosticStatus.OK,
-            name='crossstrip_driver: bus', message=master.reason,
+            name=diagnostic_name(self, 'bus'), message=master.reason,
             hardware_id=f'{master.config.can_interface}:{master.config.can_channel}',
             values=[KeyValue(key=k, value=v) for k, v in values.items()]))
         self.diagnostics.publish(msg)

@@ -10,6 +10,7 @@ import time
 
 from crossstrip_ros.driver.state import DriverState
 from crossstrip_ros.nodes import qos
+from crossstrip_ros.nodes.diagnostic_names import diagnostic_name
 from crossstrip_ros.nodes.discovery import announce_often
 from crossstrip_ros.nodes.lifetime import destroy_actions, destroyed_if_it_fails
 from crossstrip_ros.nodes.move_tip_server import MoveTipServer
@@ -239,7 +240,7 @@ class TrajectoryNode(Node):
     def _apply(self, result):
         statuses, set_point = result
         for status in statuses:
-            msg = DiagnosticStatus(level=_LEVELS[status.level], name='crossstrip_trajectory',
+            msg = DiagnosticStatus(level=_LEVELS[status.level], name=diagnostic_name(self),
                                    message=status.state.value, hardware_id=status.goal_id)
             values = dict(status.values, reason=status.reason)
             msg.values = [KeyValue(key=k, value=value_text(k, val)) for k, val in values.items()]
@@ -308,7 +309,7 @@ class TrajectoryNode(Node):
         for report in reports:
             values = dict(report.values, state=report.state.value)
             array.status.append(DiagnosticStatus(
-                level=_LEVELS[report.level], name='crossstrip_trajectory: servo',
+                level=_LEVELS[report.level], name=diagnostic_name(self, 'servo'),
                 message=f'{report.state}: {report.message}' if report.message
                 else str(report.state), hardware_id='tip_twist',
                 values=[KeyValue(key=k, value=value_text(k, v)) for k, v in values.items()]))
