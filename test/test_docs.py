@@ -90,3 +90,41 @@ def test_every_action_send_goal_puts_its_options_after_the_goal():
         words = command.split()
         assert not any(word.startswith('-') for word in words[3:5]) and \
             words[5].startswith('"'), command
+
+
+# The figures the README quotes from bench/bench_readme.py: (its words around the figure, the
+# benchmark's FIGURES key, the unit). A figure's number must be one the benchmark prints.
+README_FIGURES = [
+    (r'about ([0-9.]+) mm open loop on the physical robot', 'open_loop', 'mm'),
+    (r"the paper's grid as goals, ~([0-9.]+) min", 'calibrate', 'min'),
+    (r'measured_error <= 0.2 mm \(([0-9.]+) mm, [0-9]+ corrections\)', 'closed_loop', 'mm'),
+]
+
+
+def bench_readme():
+    import sys
+    sys.path.insert(0, str(ROOT / 'bench'))
+    try:
+        spec = importlib.util.spec_from_file_location('bench_readme',
+                                                      ROOT / 'bench' / 'bench_readme.py')
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        return module
+    finally:
+        sys.path.remove(str(ROOT / 'bench'))
+
+
+def test_every_figure_the_readme_quotes_is_one_the_named_benchmark_prints():
+    figures = bench_readme().FIGURES
+    readme = README.read_text()
+    for words, key, unit in README_FIGURES:
+        quoted = re.findall(words, readme)
+        assert quoted, f'the README no longer says {words!r}: change README_FIGURES with it'
+        # The benchmark prints that figure in that unit (its format, filled in as it would be).
+        line = figures[key].format(*([float(quoted[0])] + [3] * 4)[:figures[key].count('{')])
+        assert re.search(rf'\b[0-9.]+ {unit}\b', line), (key, line)
+    # The page that names the run the README's figures come from, and its date.
+    page = (DOC / 'tests-and-benchmarks.md').read_text()
+    assert '`bench_readme`' in page
+    assert re.search(r'The run the README quotes,\s+20[0-9]{2}-[0-9]{2}-[0-9]{2}\b', page)
+    assert readme.count('bench/bench_readme.py') >= 1
