@@ -58,11 +58,14 @@ demo: build
 	"$$prefix/lib/crossstrip_ros/paper_experiment"
 
 # The suite's tiers (doc/tests-and-benchmarks.md), each a pytest marker: unit in parallel on
-# both cores; the others one test at a time (they judge timing on a machine they share). Every
-# tier runs even when one before failed; the recipe fails if any did, and prints their times.
+# both cores; stack and lab one test at a time (they judge timing on a machine they share);
+# the studies on two workers (they judge no timing: each is the other's busy neighbour, and
+# the tests of the one colcon build share a worker). Every tier runs even when one before
+# failed; the recipe fails if any did, and prints their times.
 define run_tiers
 @source $(INTERFACES_ENV) && failed='' && times='' && for tier in $(1); do \
-	case $$tier in unit) parallel='-n 2';; *) parallel='';; esac; \
+	case $$tier in unit) parallel='-n 2';; study) parallel='-n 2 --dist loadgroup';; \
+	*) parallel='';; esac; \
 	start=$$(date +%s); echo "== tier $$tier"; \
 	$(BIN)/python -m pytest -q -m $$tier $$parallel || failed="$$failed $$tier"; \
 	times="$$times $$tier $$(( $$(date +%s) - start )) s,"; done; \

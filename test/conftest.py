@@ -62,6 +62,10 @@ def pytest_collection_modifyitems(config, items):
             tier = next((tier for tier, names in _TIER_BY_FIXTURE if names & fixtures),
                         'unit')
             item.add_marker(getattr(pytest.mark, tier))
+        # The studies run on two workers (--dist loadgroup): the tests of the one colcon
+        # build share a worker, so it is built once.
+        if 'colcon_install' in item.fixturenames:
+            item.add_marker(pytest.mark.xdist_group('colcon'))
 
 
 def pytest_collection_finish(session):
