@@ -112,15 +112,30 @@ def test_a_tracker_that_stops_mid_run_keeps_what_was_recorded(rig, tmp_path, cap
     FakeTracker(bench.client.node, point=(0.001, 0.0005, 0.077), stop_at_q2=0.050)
     out = tmp_path / 'lab.csv'
     with spinning(bench.executor):
-        status = calibrate.main(['--grid', '1x2', '--samples', '5', '--timeout', '2', '--out',
+        status = calibrate.main(['--grid', '1x3', '--samples', '5', '--timeout', '2', '--out',
                                  str(out), '--yaml', str(tmp_path / 'lab.yaml'), '--via',
                                  'joints'])
     captured = capsys.readouterr()
     assert status == 1 and 'the tracker stopped' in captured.err, captured.err
-    assert '[ 1/2] q1 =  +0.000 mm, q2 = 20.000 mm' in captured.out
+    assert '[ 2/3] q1 =  +0.000 mm, q2 = 35.000 mm' in captured.out
     data = load_csv(out)
-    assert len(data) == 1 and (data.q2[0], data.s[0], data.x[0]) == (0.020, 0.078, 0.001)
+    assert len(data) == 2 and (data.q2[0], data.s[0], data.x[0]) == (0.020, 0.078, 0.001)
     assert not (tmp_path / 'lab.yaml').exists()
+    # --resume takes up the run where it stopped: the poses it holds are not measured again.
+    FakeTracker(bench.client.node, point=(0.002, 0.0005, 0.076))
+    with spinning(bench.executor):
+        status = calibrate.main(['--grid', '1x3', '--samples', '5', '--timeout', '2',
+                                 '--resume', str(out), '--yaml', str(tmp_path / 'lab.yaml'),
+                                 '--via', 'joints', '--folds', '0'])
+    captured = capsys.readouterr()
+    assert 'resuming' in captured.out and 'it holds 2 poses; 1 configurations to go' in \
+        captured.out, captured.out
+    assert '[ 3/3] q1 =  +0.000 mm, q2 = 50.000 mm' in captured.out
+    data = load_csv(out)
+    assert [(q2, x) for q2, x in zip(data.q2, data.x)] == [
+        (0.020, 0.001), (0.035, 0.001), (0.050, 0.002)]
+    assert out.read_text().count('q1,q2,s,x,y,z') == 1        # one header: appended
+    assert status == 0 and (tmp_path / 'lab.yaml').exists()   # fitted from all three
 
 
 def test_goals_need_the_trajectory_node(rig, tmp_path, capsys):
@@ -154,8 +169,13 @@ def test_goals_in_closed_loop_are_refused(rig, tmp_path, capsys):
     (['--dither-amplitude', 'nan'], '--dither-amplitude must be >= 0, got nan'),
     (['--grid', '1x1', '--q1-limits', '-0.004', '-0.0035'],
      'no configuration lies a dither amplitude above the q1 limit'),
+    (['--resume', 'MISSING'], '--resume: /nonexistent/lab.csv: cannot read'),
+    (['--resume', 'a.csv', '--out', 'b.csv'],
+     '--resume a.csv adds to that CSV: --out b.csv would be another (leave --out out)'),
 ])
 def test_bad_arguments_exit_2_without_ros(capsys, arguments, message):
+    if arguments == ['--resume', 'MISSING']:
+        arguments = ['--resume', '/nonexistent/lab.csv']
     with pytest.raises(SystemExit) as stop:
         calibrate.main(arguments)
     assert stop.value.code == 2

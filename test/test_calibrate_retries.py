@@ -138,3 +138,22 @@ def test_each_goal_starts_from_its_branch_start_and_an_off_grid_end_is_said():
     assert len(poses) == 2
     # The scripted joints stay at (0, 30) mm: the second pose, (2, 40) mm, ended off its grid.
     assert said == [(0.002, 0.04, (0.0, 0.03))]
+
+
+def test_the_configurations_still_to_measure_are_those_no_pose_of_the_csv_lies_near():
+    from crossstrip_ros.clients.grid import MEASURED_MATCH, still_to_measure
+    grid = [(0.0, 0.02), (0.002, 0.02), (0.0, 0.025)]
+    measured = [(0.0, 0.02 + 0.5 * MEASURED_MATCH), (0.002 + 2 * MEASURED_MATCH, 0.02)]
+    assert still_to_measure(grid, measured) == [(0.002, 0.02), (0.0, 0.025)]
+    assert still_to_measure(grid, []) == grid
+
+
+def test_a_csv_appended_to_keeps_its_header_and_rows(tmp_path):
+    from crossstrip_ros.measured.data import CsvWriter, load_csv
+    path = tmp_path / 'run.csv'
+    with CsvWriter(path, 'first run') as writer:
+        writer.write([(0.0, 0.02, 0.078, 0.001, 0.0, 0.077)])
+    with CsvWriter(path, 'second run', append=True) as writer:
+        writer.write([(0.002, 0.03, 0.078, 0.002, 0.0, 0.076)])
+    data = load_csv(path)
+    assert list(data.q2) == [0.02, 0.03] and path.read_text().count('# ') == 1

@@ -32,6 +32,24 @@ def default_csv():
     return os.path.join(home, 'crossstrip_ros', 'calibration.csv')
 
 
+def resume(args, parser, poses):
+    """Return (the poses --resume's CSV does not hold yet, how many it holds); exit 2 if bad."""
+    from crossstrip_ros.clients.grid import still_to_measure
+    from crossstrip_ros.measured.data import load_csv, MeasurementError
+
+    if args.out != parser.get_default('out') and os.path.abspath(args.out) != \
+            os.path.abspath(args.resume):
+        raise ValueError(f'--resume {args.resume} adds to that CSV: --out {args.out} would be '
+                         'another (leave --out out)')
+    try:
+        data = load_csv(args.resume)
+    except MeasurementError as error:
+        raise ValueError(f'--resume: {error}') from None
+    measured = [(q1, q2) for q1, q2, _ in data.poses()]
+    args.out = args.resume
+    return still_to_measure(poses, measured), len(measured)
+
+
 def build_parser():
     parser = argparse.ArgumentParser(
         prog='calibrate',
@@ -73,6 +91,10 @@ def build_parser():
                              '~/.ros when ROS_HOME is not set: outside any source tree)')
     parser.add_argument('--yaml', default=None,
                         help='parameter YAML (default: beside --out, its name ending .yaml)')
+    parser.add_argument('--resume', default='', metavar='CSV',
+                        help='continue a run that stopped: the configurations CSV already holds '
+                             'a pose of are not measured again, new poses are added to it, and '
+                             'the fit uses them all (--out is CSV then)')
     parser.add_argument('--figures', default='',
                         help="directory for Figs. 7-9 before and after ('' none, the default)")
     parser.add_argument('--q1-limits', type=float, nargs=2, default=(-0.004, 0.004),
@@ -119,6 +141,9 @@ def main(argv=None):
             raise ValueError(f'--folds must be >= 0, got {args.folds}')
         if not args.timeout > 0.0:
             raise ValueError(f'--timeout must be > 0, got {args.timeout}')
+        resumed, planned = 0, len(poses)
+        if args.resume:
+            poses, resumed = resume(args, parser, poses)
         if args.yaml is None:
             args.yaml = os.path.splitext(args.out)[0] + '.yaml'
         for path in (args.out, args.yaml):
@@ -147,7 +172,7 @@ def main(argv=None):
 
     def progress(number, pose):
         x, z = (float(v) for v in model.tip(pose.q1, pose.q2))
-        print(f'[{number:2d}/{len(poses)}] q1 = {pose.q1 * 1e3:+7.3f} mm, q2 = '
+        print(f'[{number + resumed:2d}/{planned}] q1 = {pose.q1 * 1e3:+7.3f} mm, q2 = '
               f'{pose.q2 * 1e3:6.3f} mm: tip ({pose.tip[0] * 1e3:8.3f}, '
               f'{pose.tip[1] * 1e3:7.3f}, {pose.tip[2] * 1e3:7.3f}) mm, nominal '
               f'model ({x * 1e3:8.3f}, 0, {z * 1e3:7.3f}) ({pose.seconds:.1f} s)', flush=True)
@@ -157,11 +182,14 @@ def main(argv=None):
             client = JointClient(node)
             goals = GoalClient(node) if args.via == 'goals' else None
             random = f' + {args.random} random' if args.random else ''
-            print(f'calibrate: {len(poses)} configurations ({args.grid}{random}; {left_out} '
+            print(f'calibrate: {planned} configurations ({args.grid}{random}; {left_out} '
                   f'with q1 under {(args.q1_limits[0] + args.dither_amplitude) * 1e3:g} mm '
                   f'left out: the dither cannot end them pushing q1 in), reached by '
                   f'{args.via}, {args.samples} tip_measured frames each; waiting for the '
                   'driver ...', flush=True)
+            if args.resume:
+                print(f'calibrate: resuming {args.resume}: it holds {resumed} poses; '
+                      f'{len(poses)} configurations to go', flush=True)
             try:
                 # A late-joining subscriber may get the driver's latched state only at the
                 # writer's next DDS heartbeat (seconds): wait for it at least that long.
@@ -184,7 +212,8 @@ def main(argv=None):
             return measure_and_report(run, args.out, model, args.figures, 'calibrate',
                                       progress, f'calibrate: grid {args.grid}{random}, by '
                                       f'{args.via}, {args.samples} tip_measured frames per '
-                                      'pose', yaml_path=args.yaml, folds=args.folds)
+                                      'pose', yaml_path=args.yaml, folds=args.folds,
+                                      append=bool(args.resume))
     except KeyboardInterrupt:
         print(f'calibrate: interrupted; the poses measured so far are in {args.out}',
               file=sys.stderr)

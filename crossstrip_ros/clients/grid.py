@@ -56,6 +56,17 @@ def random_configurations(count, q1_limits=(-0.004, 0.004), q2_limits=(0.020, 0.
             for _ in range(int(count))]
 
 
+# A configuration counts as measured (calibrate --resume) when a pose of the CSV lies this
+# close to it in both joints (m): a goal ends within the driver's position tolerance of it.
+MEASURED_MATCH = 2e-4
+
+
+def still_to_measure(poses, measured, match=MEASURED_MATCH):
+    """Return the (q1, q2) of ``poses`` that no (q1, q2) of ``measured`` lies ``match`` near."""
+    return [(q1, q2) for q1, q2 in poses
+            if not any(abs(q1 - m1) <= match and abs(q2 - m2) <= match for m1, m2 in measured)]
+
+
 def dithered_from_below(poses, q1_limits=(-0.004, 0.004), amplitude=0.001):
     """
     Return the configurations the dither ends pushing q1 in by its whole ``amplitude``.

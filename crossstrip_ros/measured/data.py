@@ -94,13 +94,15 @@ class CsvWriter:
     A with-statement closes the file; :func:`load_csv` reads what it wrote.
     """
 
-    def __init__(self, path, comment=''):
+    def __init__(self, path, comment='', append=False):
         self.path = path
-        self._handle = open(path, 'w', newline='')
-        for line in comment.splitlines():
-            self._handle.write(f'# {line}\n')
+        # Appending continues a CSV this class wrote (calibrate --resume): its header stands.
+        self._handle = open(path, 'a' if append else 'w', newline='')
         self._writer = csv.writer(self._handle)
-        self._writer.writerow(COLUMNS)
+        if not append:
+            for line in comment.splitlines():
+                self._handle.write(f'# {line}\n')
+            self._writer.writerow(COLUMNS)
         self._handle.flush()
         self.rows = 0
 

@@ -36,20 +36,21 @@ def record(poses, writer, length, on_pose=None):
 
 
 def measure_and_report(run, out, model, figures, prog, on_pose, comment, yaml_path=None,
-                       folds=5):
+                       folds=5, append=False):
     """
     Record the poses of ``run`` to the CSV ``out``, then report them as the paper does.
 
-    With ``yaml_path``, also fit the model and write the calibrated parameters. Returns the
+    With ``yaml_path``, also fit the model and write the calibrated parameters; with
+    ``append``, the poses are added to those ``out`` holds and all are reported. Returns the
     exit status: 0, or 1 when the run stopped early (the CSV keeps the poses before).
     """
     os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
-    with CsvWriter(out, comment) as writer, closing(run):
+    with CsvWriter(out, comment, append) as writer, closing(run):
         recorded, error = record(run, writer, model.length, on_pose)
     print(f'measurements: {os.path.abspath(out)} ({len(recorded)} poses)')
     if error is not None:
         print(f'{prog}: stopped: {error}', file=sys.stderr)
-    if not recorded:
+    if not recorded and not append:
         return 1
     try:
         data = load_csv(out)
