@@ -343,3 +343,55 @@ def test_a_stalled_trajectory_node_or_driver_keeps_its_goal(production_lab):
     assert any(r.startswith('resumed after ') for r in said), said
     assert done_at(lab, -0.002, 0.025)
     assert lab.driver_state()[0] == 'ready'
+
+
+def test_a_calibration_rides_through_a_stalled_trajectory_node(production_lab, tmp_path):
+    # calibrate as a user runs it, against a trajectory node whose process stalls for 1 s in
+    # the middle of the second pose's goal: the goal pauses and completes, and the calibration
+    # keeps every pose (before, such a stall aborted the goal and, with it, the whole run).
+    import subprocess
+    import sys
+    from crossstrip_ros.nodes import qos
+    from crossstrip_testing.processes import environment
+    from geometry_msgs.msg import PointStamped
+
+    lab = production_lab
+    lab.ready()
+    tracker = lab.client.node.create_publisher(PointStamped, 'tip_measured', qos.JOINT_STATES)
+
+    def frame():
+        msg = PointStamped()
+        msg.header.stamp = lab.client.node.get_clock().now().to_msg()
+        msg.header.frame_id = 'crossstrip_base'
+        msg.point.x, msg.point.z = 0.001, 0.077
+        tracker.publish(msg)
+    lab.client.node.create_timer(1.0 / 60.0, frame)       # a tracker at 60 Hz
+    before = {s.hardware_id for s in lab.client.statuses}
+    out = tmp_path / 'lab.csv'
+    with open(tmp_path / 'calibrate.log', 'w') as log:
+        run = subprocess.Popen(
+            [sys.executable, '-m', 'crossstrip_ros.clients.calibrate', '--grid', '1x3',
+             '--samples', '5', '--folds', '0', '--out', str(out)],
+            env=environment(), stdout=log, stderr=subprocess.STDOUT)
+        try:
+            def executing():
+                return sorted({s.hardware_id for s in lab.client.statuses
+                               if s.message == 'executing'} - before)
+            assert lab.until(lambda: len(executing()) >= 2, 60.0), \
+                (tmp_path / 'calibrate.log').read_text()
+            stalled = executing()[1]
+            lab.trajectory.send_signal(signal.SIGSTOP)
+            lab.until(lambda: False, 1.0)   # duration: the stall itself (the tracker goes on)
+            lab.trajectory.send_signal(signal.SIGCONT)
+            assert lab.until(lambda: run.poll() is not None, 120.0)
+        finally:
+            if run.poll() is None:
+                run.kill()
+                run.wait()
+    said = (tmp_path / 'calibrate.log').read_text()
+    assert run.returncode == 0, said
+    assert said.count('] q1 =') == 3 and 'skipped' not in said, said
+    reasons = [values(s).get('reason', '') for s in lab.client.history(stalled)]
+    assert lab.client.terminal(stalled).message == 'succeeded', reasons
+    assert any(r.startswith('paused: joint states late') for r in reasons), reasons
+    assert (tmp_path / 'lab.yaml').is_file()
