@@ -148,8 +148,13 @@ def bench_node_latency(rate=100.0, seconds=3.0):
     client.create_subscription(Path, 'backbone', on_backbone, QoSProfile(depth=1000))
     publisher = client.create_publisher(JointState, 'joint_states', QoSProfile(depth=10))
 
+    sent = [0]
+
     def publish():
-        msg = JointState(name=['q1', 'q2'], position=[0.002, 0.03])
+        # Joints that move (a micrometre back and forth): ones that stand still are published
+        # once a second only.
+        sent[0] += 1
+        msg = JointState(name=['q1', 'q2'], position=[0.002 + 1e-6 * (sent[0] % 2), 0.03])
         msg.header.stamp = client.get_clock().now().to_msg()
         publisher.publish(msg)
 

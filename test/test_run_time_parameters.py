@@ -151,7 +151,8 @@ def test_max_rate_set_while_running(kinematics):
         return stamp.sec, stamp.nanosec
 
     # backbone is latched with depth 1: wait for each output before the next joint state.
-    client.publish_joint_state(['q1', 'q2'], [0.0, 0.03], sec=10)
+    # (Joints that moved: ones that stand still are published once a second whatever the rate.)
+    client.publish_joint_state(['q1', 'q2'], [0.0005, 0.03], sec=10)
     assert kinematics.until(lambda: last() == (10, 0))
     client.publish_joint_state(['q1', 'q2'], [0.001, 0.03], sec=10, nanosec=100_000_000)
     # Absence takes a while to show: at 100 Hz it would be out in a few milliseconds.
@@ -188,6 +189,24 @@ def test_an_undeclared_name_is_refused_naming_it_and_the_nearest(kinematics):
         'max_rte is not a parameter of crossstrip_kinematics; did you mean max_rate? (ros2 '
         'param list shows its parameters)')
     assert kinematics.node.get_parameter('max_rate').value == 5.0      # all or nothing
+
+
+def test_joints_that_stand_still_are_published_once_a_second(kinematics):
+    client = kinematics.client
+
+    def last():
+        stamp = client.paths[-1].header.stamp
+        return stamp.sec, stamp.nanosec
+
+    client.publish_joint_state(['q1', 'q2'], [0.001, 0.03], sec=20)
+    assert kinematics.until(lambda: last() == (20, 0))
+    for nanosec in (100_000_000, 500_000_000, 900_000_000):    # the same joints: held
+        client.publish_joint_state(['q1', 'q2'], [0.001, 0.03], sec=20, nanosec=nanosec)
+    assert not kinematics.until(lambda: last() != (20, 0), timeout=0.5)
+    client.publish_joint_state(['q1', 'q2'], [0.001, 0.03], sec=21, nanosec=10_000_000)
+    assert kinematics.until(lambda: last() == (21, 10_000_000))     # a second on: again
+    client.publish_joint_state(['q1', 'q2'], [0.0011, 0.03], sec=21, nanosec=50_000_000)
+    assert kinematics.until(lambda: last() == (21, 50_000_000))     # moved: at max_rate
 
 
 @pytest.fixture

@@ -22,10 +22,10 @@ from sensor_msgs.msg import JointState
 from visualization_msgs.msg import Marker, MarkerArray
 
 NAME = 'kinematics'
-SUMMARY = ('Runs node crossstrip_kinematics: for each joint state (at most max_rate per second) '
-           'publishes the backbone as a path from s = 0 to s = L, the tip pose, and markers of '
-           'the sheath, the crossover disc and the tip disc for RViz, all in base_frame and '
-           'stamped with the joint state.')
+SUMMARY = ('Runs node crossstrip_kinematics: for each joint state (at most max_rate per second; '
+           'joints that stand still once a second) publishes the backbone as a path from s = 0 '
+           'to s = L, the tip pose, and markers of the sheath, the crossover disc and the tip '
+           'disc for RViz, all in base_frame and stamped with the joint state.')
 TOPICS = (
     'subscribes joint_states (sensor_msgs/JointState): measured q1, q2 (m)',
     'publishes  backbone (nav_msgs/Path): backbone_points equally spaced poses, s = 0 ... L',
@@ -33,6 +33,10 @@ TOPICS = (
     'publishes  backbone_markers (visualization_msgs/MarkerArray): sheath (sphere list of the',
     '           outer diameter), crossover disc, tip disc (cylinders)',
 )
+# Joints that stand still are published again at most this often (s, by the stamps): the shape
+# is latched, and an idle testbed spent a third of a core on 50 identical backbones a second.
+HOLD_PERIOD = 1.0
+
 PARAMETERS = ROBOT_PARAMETERS + (
     ParameterSpec('sheath_outer_diameter', 0.0045, 'outer diameter of the sheath, for markers '
                   '(m)', 1e-5, 1.0),
@@ -68,6 +72,7 @@ class KinematicsNode(Node):
                                  f'{self.joint_names}')
             self._min_period = 1.0 / self.values['max_rate']
             self._last = -math.inf
+            self._last_joints = None
             self.backbone = self.create_publisher(Path, 'backbone', qos.LATCHED)
             self.tip_pose = self.create_publisher(PoseStamped, 'tip_pose', qos.LATCHED)
             self.markers = self.create_publisher(MarkerArray, 'backbone_markers', qos.LATCHED)
@@ -88,6 +93,7 @@ class KinematicsNode(Node):
         """Apply a new rate or number of backbone poses (ranges checked by their descriptors)."""
         self.values = proposed(self.values, parameters)
         self._min_period = 1.0 / self.values['max_rate']
+        self._last_joints = None        # the next joint state shows the new settings
         self._build_messages()
         return accepted(self.get_logger(), parameters)
 
@@ -108,9 +114,12 @@ class KinematicsNode(Node):
         if seconds == 0.0:
             stamp = self.get_clock().now().to_msg()
             seconds = stamp.sec + stamp.nanosec * 1e-9
-        if seconds - self._last < self._min_period and seconds >= self._last:
+        period = self._min_period
+        if (q1, q2) == self._last_joints:
+            period = max(period, HOLD_PERIOD)
+        if seconds - self._last < period and seconds >= self._last:
             return
-        self._last = seconds
+        self._last, self._last_joints = seconds, (q1, q2)
         self.publish(q1, q2, stamp)
 
     def publish(self, q1, q2, stamp):
