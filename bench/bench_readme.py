@@ -67,39 +67,34 @@ def result_value(output, name):
     return float(re.findall(rf'\b{name} ([-+0-9.e]+|nan)', output)[-1])
 
 
+def session_step(directory, name, testbed_arguments, module, *arguments):
+    """
+    Start terminal 1 (``testbed_arguments``), run one client in terminal 2, stop terminal 1.
+
+    Return (its output, its seconds); RuntimeError if it did not exit 0.
+    """
+    with open(os.path.join(directory, f'testbed-{name}.log'), 'w') as log:
+        testbed = start_testbed(log, *testbed_arguments)
+        try:
+            status, output, seconds = client(module, *arguments)
+        finally:
+            stop(testbed, timeout=30.0)
+    if status != 0:
+        raise RuntimeError(f'{name}: {module} exited {status}: {output[-2000:]}')
+    return output, seconds
+
+
 def open_loop(directory, runs):
-    errors = []
-    for run in range(runs):
-        with open(os.path.join(directory, f'testbed-{run}.log'), 'w') as log:
-            testbed = start_testbed(log)
-            try:
-                status, output, _ = client('send_goal', *GOAL)
-            finally:
-                stop(testbed, timeout=30.0)
-        if status != 0:
-            raise RuntimeError(f'send_goal exited {status}: {output}')
-        errors.append(result_value(output, 'measured_error'))
-    return errors
+    return [result_value(session_step(directory, f'open-{run}', (), 'send_goal', *GOAL)[0],
+                         'measured_error') for run in range(runs)]
 
 
 def calibrated(directory):
     csv, parameters = os.path.join(directory, 'c.csv'), os.path.join(directory, 'c.yaml')
-    with open(os.path.join(directory, 'testbed-calibrate.log'), 'w') as log:
-        testbed = start_testbed(log)
-        try:
-            status, output, seconds = client('calibrate', '--out', csv, '--yaml', parameters)
-        finally:
-            stop(testbed, timeout=30.0)
-    if status != 0:
-        raise RuntimeError(f'calibrate exited {status}: {output[-2000:]}')
-    with open(os.path.join(directory, 'testbed-closed.log'), 'w') as log:
-        testbed = start_testbed(log, '--params-file', parameters, '-p', 'closed_loop:=true')
-        try:
-            status, output, _ = client('send_goal', *GOAL)
-        finally:
-            stop(testbed, timeout=30.0)
-    if status != 0:
-        raise RuntimeError(f'the closed-loop send_goal exited {status}: {output}')
+    _, seconds = session_step(directory, 'calibrate', (), 'calibrate', '--out', csv, '--yaml',
+                              parameters)
+    output, _ = session_step(directory, 'closed', ('--params-file', parameters, '-p',
+                                                   'closed_loop:=true'), 'send_goal', *GOAL)
     return seconds, result_value(output, 'measured_error'), int(result_value(output,
                                                                              'corrections'))
 
@@ -115,7 +110,7 @@ def main():
     with tempfile.TemporaryDirectory() as directory:
         errors = open_loop(directory, 1 if args.quick else args.runs)
         mean = sum(errors) / len(errors)
-        report(FIGURES['open_loop'].format(mean * 1e3), 'the README says about 0.9 mm: '
+        report(FIGURES['open_loop'].format(mean * 1e3), 'the README says about 0.8 mm: '
                '0.5-1.3 mm', 0.5e-3 <= mean <= 1.3e-3)
         detail('each run: ' + ', '.join(f'{e * 1e3:.2f} mm' for e in errors))
         if args.quick:
