@@ -109,12 +109,13 @@ def test_unusable_frames_stop_the_run_with_what_came(rig, tmp_path, capsys, trac
 
 def test_a_tracker_that_stops_mid_run_keeps_what_was_recorded(rig, tmp_path, capsys):
     bench = rig('driver').ready(30.0)
+    # No dither: what is judged is the CSV as the run goes and resumes (the dither: elsewhere).
     FakeTracker(bench.client.node, point=(0.001, 0.0005, 0.077), stop_at_q2=0.050)
     out = tmp_path / 'lab.csv'
     with spinning(bench.executor):
         status = calibrate.main(['--grid', '1x3', '--samples', '5', '--timeout', '2', '--out',
                                  str(out), '--yaml', str(tmp_path / 'lab.yaml'), '--via',
-                                 'joints'])
+                                 'joints', '--dither-amplitude', '0'])
     captured = capsys.readouterr()
     assert status == 1 and 'the tracker stopped' in captured.err, captured.err
     assert '[ 2/3] q1 =  +0.000 mm, q2 = 35.000 mm' in captured.out
@@ -126,7 +127,7 @@ def test_a_tracker_that_stops_mid_run_keeps_what_was_recorded(rig, tmp_path, cap
     with spinning(bench.executor):
         status = calibrate.main(['--grid', '1x3', '--samples', '5', '--timeout', '2',
                                  '--resume', str(out), '--yaml', str(tmp_path / 'lab.yaml'),
-                                 '--via', 'joints', '--folds', '0'])
+                                 '--via', 'joints', '--folds', '0', '--dither-amplitude', '0'])
     captured = capsys.readouterr()
     assert 'resuming' in captured.out and 'it holds 2 poses; 1 configurations to go' in \
         captured.out, captured.out
