@@ -347,8 +347,8 @@ def test_a_stalled_trajectory_node_or_driver_keeps_its_goal(production_lab):
 
 def test_a_calibration_rides_through_a_stalled_trajectory_node(production_lab, tmp_path):
     # calibrate as a user runs it, against a trajectory node whose process stalls for 1 s in
-    # the middle of the second pose's goal: the goal pauses and completes, and the calibration
-    # keeps every pose (before, such a stall aborted the goal and, with it, the whole run).
+    # the middle of the second pose's goal: the goal completes, and the calibration keeps every
+    # pose with no try again (before, such a stall aborted the goal and, with it, the run).
     import subprocess
     import sys
     from crossstrip_ros.nodes import qos
@@ -381,6 +381,7 @@ def test_a_calibration_rides_through_a_stalled_trajectory_node(production_lab, t
                 (tmp_path / 'calibrate.log').read_text()
             stalled = executing()[1]
             lab.trajectory.send_signal(signal.SIGSTOP)
+            mid_goal = lab.client.terminal(stalled) is None
             lab.until(lambda: False, 1.0)   # duration: the stall itself (the tracker goes on)
             lab.trajectory.send_signal(signal.SIGCONT)
             assert lab.until(lambda: run.poll() is not None, 120.0)
@@ -390,8 +391,10 @@ def test_a_calibration_rides_through_a_stalled_trajectory_node(production_lab, t
                 run.wait()
     said = (tmp_path / 'calibrate.log').read_text()
     assert run.returncode == 0, said
-    assert said.count('] q1 =') == 3 and 'skipped' not in said, said
+    assert said.count('] q1 =') == 3 and 'skipped' not in said and 'again' not in said, said
+    # The stall came in the middle of that goal, and the goal succeeded: paused on the gap,
+    # or, when the node's first work after the stall was the joint states that came in the
+    # meantime, without seeing one (which comes first after SIGCONT is the executor's).
     reasons = [values(s).get('reason', '') for s in lab.client.history(stalled)]
-    assert lab.client.terminal(stalled).message == 'succeeded', reasons
-    assert any(r.startswith('paused: joint states late') for r in reasons), reasons
+    assert mid_goal and lab.client.terminal(stalled).message == 'succeeded', reasons
     assert (tmp_path / 'lab.yaml').is_file()
