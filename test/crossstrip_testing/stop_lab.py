@@ -28,6 +28,7 @@ LATENCY = 0.15                      # s of cruise allowed between a request and 
 # m: the braking after the last joint state at cruise speed may exceed its ramp's distance by
 # this (a joint state's position is its latest TPDO's, up to 5 ms old; 100 Hz between them).
 RAMP_SLACK = 0.15e-3
+STATE_PERIOD = 0.01                 # s between joint states: the driver's state_rate, 100 Hz
 TRAJECTORY = {'goal_timeout': 30.0}
 
 
@@ -150,7 +151,11 @@ class StopLab(ClientLab):
 
         By positions (speed = step between joint states / their stamps' interval), not the
         driver's velocity estimate (which spans 20 ms): the distance the ramp itself took,
-        whatever the latency before it.
+        whatever the latency before it. The ramp began somewhere in the gap after the last
+        joint state at cruise; RAMP_SLACK covers a gap of one state period, and a longer one
+        (a driver cycle late on a busy machine: 0.356 mm "braked" on a 0.1 mm ramp) is credited
+        at cruise speed beyond that period, so a late sample is not taken for braking while
+        a stop on the profile ramp (0.5 mm) still fails on an idle machine.
         """
         states = self.client.joint_states_since(self._cruise_mark)
         stamps = [s.header.stamp.sec + s.header.stamp.nanosec * 1e-9 for s in states]
@@ -159,7 +164,10 @@ class StopLab(ClientLab):
                     abs(positions[i] - positions[i - 1]) / (stamps[i] - stamps[i - 1]) >=
                     0.9 * CRUISE]
         assert cruising, 'no joint state at cruise speed since the mark'
-        return abs(positions[-1] - positions[cruising[-1]])
+        last = cruising[-1]
+        gap = stamps[last + 1] - stamps[last] if last + 1 < len(states) else 0.0
+        return max(0.0, abs(positions[-1] - positions[last]) -
+                   CRUISE * max(0.0, gap - STATE_PERIOD))
 
     def accepted_goal(self, x, z, timeout=20.0):
         """Send a tip goal until the trajectory node takes it (it may not know the driver yet)."""
