@@ -28,8 +28,8 @@ DRIVER_STATE_WAIT = 10.0    # s, at least, for the driver's latched state
 
 def default_csv():
     """Return $ROS_HOME/crossstrip_ros/calibration.csv (~/.ros when ROS_HOME is not set)."""
-    home = os.environ.get('ROS_HOME') or os.path.join(os.path.expanduser('~'), '.ros')
-    return os.path.join(home, 'crossstrip_ros', 'calibration.csv')
+    from crossstrip_ros.driver.session import ros_home
+    return os.path.join(ros_home(), 'crossstrip_ros', 'calibration.csv')
 
 
 def resume(args, parser, poses):

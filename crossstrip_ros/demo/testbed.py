@@ -13,6 +13,7 @@ from crossstrip_ros.nodes import driver_node, kinematics_node, tracker_node, tra
 from crossstrip_ros.nodes.discovery import announce_often
 from crossstrip_ros.nodes.driver_node import DriverNode
 from crossstrip_ros.nodes.kinematics_node import KinematicsNode
+from crossstrip_ros.nodes.parameter_names import stack_specs
 from crossstrip_ros.nodes.process import run
 from crossstrip_ros.nodes.tracker_node import TrackerNode
 from crossstrip_ros.nodes.trajectory_node import TrajectoryNode
@@ -94,9 +95,7 @@ class Testbed:
 
 def main(argv=None):
     """Entry point of ``ros2 run crossstrip_ros testbed``."""
-    specs = driver_node.PARAMETERS + kinematics_node.PARAMETERS + trajectory_node.PARAMETERS \
-        + tracker_node.PARAMETERS
-    unique = list({spec.name: spec for spec in specs}.values())
+    unique = list({spec.name: spec for spec in stack_specs()}.values())
     topics = driver_node.TOPICS + kinematics_node.TOPICS + trajectory_node.TOPICS \
         + tracker_node.TOPICS
     announce_often()                # the driver's participant: late joiners find it at once

@@ -20,16 +20,20 @@ import yaml
 RUNNING, STOPPED, UNCLEAN = 'running', 'stopped', 'unclean'
 
 
+def ros_home():
+    """Return $ROS_HOME, or ~/.ros when it is not set (where ROS 2 keeps a user's files)."""
+    return os.environ.get('ROS_HOME') or os.path.join(os.path.expanduser('~'), '.ros')
+
+
 def default_path(node_name, interface, channel):
     """
     Return $ROS_HOME/crossstrip_ros/<node>@<interface>-<channel>.session.yaml (~/.ros).
 
     One record per node and bus: the record is about the drives on that bus.
     """
-    home = os.environ.get('ROS_HOME') or os.path.join(os.path.expanduser('~'), '.ros')
     name = f'{node_name.strip("/") or "crossstrip_driver"}@{interface}-{channel}'
     safe = ''.join(c if c.isalnum() or c in '-_.@' else '_' for c in name)
-    return os.path.join(home, 'crossstrip_ros', f'{safe}.session.yaml')
+    return os.path.join(ros_home(), 'crossstrip_ros', f'{safe}.session.yaml')
 
 
 class UnreadableRecord(Exception):

@@ -31,13 +31,18 @@ class Unknown(NamedTuple):
     judged_by: str      # the node it is not a parameter of, or STACK (a wildcard section)
 
 
-def stack_parameters():
-    """Return the names every node of the stack declares (imported only when asked)."""
+def stack_specs():
+    """Return the ParameterSpecs of every node of the stack, in order (imported when asked)."""
     from crossstrip_ros.nodes import driver_node, kinematics_node, tracker_node, \
         trajectory_node
+    return driver_node.PARAMETERS + kinematics_node.PARAMETERS + trajectory_node.PARAMETERS \
+        + tracker_node.PARAMETERS
+
+
+def stack_parameters():
+    """Return the names every node of the stack declares (imported only when asked)."""
     from crossstrip_ros.nodes.parameters import UNKNOWN_PARAMETERS
-    specs = driver_node.PARAMETERS + kinematics_node.PARAMETERS + trajectory_node.PARAMETERS \
-        + tracker_node.PARAMETERS + (UNKNOWN_PARAMETERS,)
+    specs = stack_specs() + (UNKNOWN_PARAMETERS,)
     return {spec.name for spec in specs} | set(RCLPY_PARAMETERS)
 
 
@@ -163,24 +168,25 @@ def unknown_parameters(argv, nodes, stack=stack_parameters):
     first = nodes[0][0]
     for name in names:
         if name not in everyone and not name.startswith('qos_overrides.'):
-            unknown.append(Unknown(first, name, '-p', _nearest(name, everyone), first))
+            unknown.append(Unknown(first, name, '-p', nearest_name(name, everyone), first))
     stack_names = None
     for path in files:
         for node_name, fully_qualified_name, declared in nodes:
             for name in file_parameters(path, node_name, fully_qualified_name):
                 if name not in declared and not name.startswith('qos_overrides.'):
-                    unknown.append(Unknown(node_name, name, path, _nearest(name, declared),
+                    unknown.append(Unknown(node_name, name, path, nearest_name(name, declared),
                                            node_name))
         for name in wildcard_parameters(path):
             if name in everyone or name.startswith('qos_overrides.'):
                 continue
             stack_names = stack() if stack_names is None else stack_names
             if name not in stack_names:
-                unknown.append(Unknown(first, name, path, _nearest(name, stack_names), STACK))
+                unknown.append(Unknown(first, name, path, nearest_name(name, stack_names), STACK))
     return unknown
 
 
-def _nearest(name, declared):
+def nearest_name(name, declared):
+    """Return the declared name nearest to ``name`` ('' when none is near)."""
     nearest = difflib.get_close_matches(name, sorted(declared), n=1, cutoff=0.6)
     return nearest[0] if nearest else ''
 

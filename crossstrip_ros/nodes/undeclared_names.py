@@ -7,8 +7,7 @@ node's set_parameters and set_parameters_atomically services keep rclpy's callba
 of that kind is reworded to name the parameter, the node and the nearest declared name.
 """
 
-import difflib
-
+from crossstrip_ros.nodes.parameter_names import nearest_name
 from rcl_interfaces.srv import SetParameters, SetParametersAtomically
 
 UNDECLARED = 'Invalid access to undeclared parameter'
@@ -25,15 +24,15 @@ def name_undeclared_parameters(node):
 
 def undeclared_reason(node, names):
     """Return the words for ``names`` the node does not declare ('' if it declares them all)."""
-    declared = sorted(node.list_parameters([], 0).names)
+    declared = node.list_parameters([], 0).names
     unknown = [name for name in names if not node.has_parameter(name)]
     if not unknown:
         return ''
     hints = []
     for name in unknown:
-        nearest = difflib.get_close_matches(name, declared, n=1, cutoff=0.6)
+        nearest = nearest_name(name, declared)
         hints.append(f'{name} is not a parameter of {node.get_name()}' +
-                     (f'; did you mean {nearest[0]}?' if nearest else ''))
+                     (f'; did you mean {nearest}?' if nearest else ''))
     return '; '.join(hints) + ' (ros2 param list shows its parameters)'
 
 
