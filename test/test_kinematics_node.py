@@ -101,7 +101,7 @@ def test_outputs_are_rate_limited_by_the_joint_state_stamps(kinematics):
         stamp = (1, step * 10_000_000)
         run.client.publish_joint_state(['q1', 'q2'], [0.0001 * step, 0.03], *stamp)
         published.append(stamp)
-        run.executor.spin_once(timeout_sec=0.02)
+        run.until(lambda: False, timeout=0.01)        # pace: the stream's period, spun throughout
     run.client.publish_joint_state(['q1', 'q2'], [0.0, 0.03], sec=2)     # the last one
     assert run.until(lambda: stamps(run.client.paths)[-1:] == [(2, 0)])
     out = stamps(run.client.paths)[:-1]

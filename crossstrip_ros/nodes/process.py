@@ -104,6 +104,43 @@ def freeze_garbage():
     sys.setswitchinterval(0.001)
 
 
+EXECUTOR_VARIABLE = 'CROSSSTRIP_ROS_EXECUTOR'
+
+
+def single_threaded_executor(context=None):
+    """
+    Return the executor of the nodes that share one thread: rclpy's EventsExecutor.
+
+    rclpy's SingleThreadedExecutor rebuilds its wait set from every timer, subscription,
+    service and QoS event handler of its nodes at each wake (about 70 entities in the
+    testbed's group, 190 wakes a second at 100 Hz joint states): measured, 0.46 of a core
+    for an idle testbed's group, 0.13 with the EventsExecutor (C++, rclpy 7.1.4 and later).
+    ``CROSSSTRIP_ROS_EXECUTOR=single`` in the environment takes the SingleThreadedExecutor.
+    """
+    import os
+
+    from rclpy.executors import SingleThreadedExecutor
+
+    choice = os.environ.get(EXECUTOR_VARIABLE, 'events')
+    if choice == 'single':
+        return SingleThreadedExecutor(context=context)
+    if choice != 'events':
+        raise StartupError(f'{EXECUTOR_VARIABLE}={choice!r}: expected events or single')
+    import faulthandler
+
+    import rclpy
+    from rclpy.impl.implementation_singleton import rclpy_implementation
+
+    # What rclpy.experimental.EventsExecutor() does, but its faulthandler.enable() needs a
+    # sys.stderr with a file descriptor (not so under pytest's capture): the process's own.
+    if sys.__stderr__ is not None:
+        faulthandler.enable(file=sys.__stderr__)
+    context = context or rclpy.get_default_context()
+    executor = rclpy_implementation.EventsExecutor(context)
+    context.on_shutdown(executor.wake)
+    return executor
+
+
 class Spinner:
     """
     Spin nodes as each needs: the driver on a multi-threaded executor, the rest on one thread.
@@ -117,7 +154,7 @@ class Spinner:
     """
 
     def __init__(self, nodes, context=None):
-        from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
+        from rclpy.executors import MultiThreadedExecutor
 
         self.context = context
         threaded = [n for n in nodes if getattr(n, 'NEEDS_THREADS', False)]
@@ -125,7 +162,7 @@ class Spinner:
         threads = max([getattr(n, 'EXECUTOR_THREADS', 3) for n in threaded] or [3])
         self.threaded = MultiThreadedExecutor(num_threads=threads, context=context) \
             if threaded else None
-        self.single = SingleThreadedExecutor(context=context) if single else None
+        self.single = single_threaded_executor(context) if single else None
         for executor, group in ((self.threaded, threaded), (self.single, single)):
             for node in group:
                 executor.add_node(node)
