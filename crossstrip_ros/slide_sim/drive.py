@@ -95,6 +95,7 @@ class SimulatedDrive:
         self._last_tick = now
         self._pending = []                       # frames produced outside receive/tick
         self._late = []                          # (due time, frame): answers given later
+        self.settled = False                     # see tick(); the host ticks it sparsely
 
     # -- introspection (tests and the host) -------------------------------------------------
 
@@ -136,20 +137,24 @@ class SimulatedDrive:
 
     def inject_fault(self, code, now, persistent=False):
         """Raise a drive fault with the given EMCY error code (persistent: resets fail)."""
+        self.settled = False
         self.device.fault(code, persistent)
 
     def clear_fault_cause(self, now):
         """Remove a persistent fault's cause (a fault reset clears the fault after this)."""
+        self.settled = False
         self.device.clear_fault_cause()
 
     def power_cycle(self, now):
         """Switch the drive off and on: it boots again after the boot delay."""
+        self.settled = False
         self._reset(Reset.NODE, now)
 
     # -- frames in and out ----------------------------------------------------------------
 
     def receive(self, can_id, data, now):
         """Handle one received frame; return the frames sent in answer, [(can_id, bytes)]."""
+        self.settled = False            # what it changed shows at the next tick
         if self.faults.disconnected or self.faults.refuse_boot:
             return []
         data = bytes(data)
@@ -173,8 +178,33 @@ class SimulatedDrive:
         self._pending = []
         return out
 
+    def _snapshot(self):
+        device = self.device
+        return (device.state, self.store.get(od.STATUSWORD), device.slide.position,
+                device.slide.velocity, self.nmt.state)
+
+    def next_due(self):
+        """
+        Return when this drive next sends by itself, s (inf: never), if :attr:`settled`.
+
+        Its heartbeat, its event-timer TPDO, an answer held back (``sdo_delay``), its boot-up
+        message, the expiry of the master's heartbeat: until the first of these, ticks of a
+        settled drive change nothing.
+        """
+        due = [self.nmt.next_due(), self.tpdo.next_due()] + [when for when, _ in self._late]
+        if self.nmt.state is None and not (self.faults.refuse_boot or self.faults.disconnected):
+            due.append(self.nmt.boot_at + self.faults.boot_delay)
+        return min(due)
+
     def tick(self, now):
         """Advance the drive to time ``now``; return the frames it sends meanwhile."""
+        before = self._snapshot()
+        out = self._tick(now)
+        # Settled: at rest, and this tick changed nothing a further tick could take further.
+        self.settled = not self.device.in_motion and self._snapshot() == before
+        return out
+
+    def _tick(self, now):
         out, self._pending = self._pending, []
         dt, self._last_tick = max(0.0, now - self._last_tick), now
         if self.faults.refuse_boot or self.faults.disconnected:

@@ -16,9 +16,16 @@ Behind by more than a couple of periods, it catches up in longer steps (up to
 ``CATCH_UP_STEP``): fewer ticks, the same motion (a drive integrates a long tick in its own
 small steps), a frame at most a step later than its due time -- as a real drive whose CPU was
 busy. Its lag then stays bounded, and a late frame is answered within a few steps.
+
+While every drive is settled (at rest, and its last tick changed nothing), ticks between its
+timed frames would change nothing either: the host then sleeps until the first heartbeat,
+event-timer TPDO or held-back answer is due (or a frame comes), at most ``QUIET_LIMIT``, and
+ticks once. An idle testbed's drives thus cost about a hundred wake-ups a second, not a
+thousand; a moving or changing drive is ticked every period as before.
 """
 
 import logging
+import math
 import threading
 import time
 
@@ -28,6 +35,7 @@ from crossstrip_ros.slide_sim.drive import DEFAULT_EDS, SimulatedDrive
 _LOG = logging.getLogger(__name__)
 
 CATCH_UP_STEP = 0.02        # s: the longest tick of a late host (the heartbeats' test period)
+QUIET_LIMIT = 0.01          # s: the longest sleep of a host whose drives are all settled
 
 
 def catch_up_step(behind, period):
@@ -104,10 +112,19 @@ class DriveHost:
             except can.CanError as error:
                 _LOG.warning('slide_sim could not send 0x%03X: %s', can_id, error)
 
+    def _quiet_until(self):
+        """Return until when ticks would change nothing (every drive settled), else None."""
+        if not all(drive.settled for drive in self.drives):
+            return None
+        return min((drive.next_due() for drive in self.drives), default=math.inf)
+
     def _tick_until(self, when):
-        """Tick the drives up to ``when`` (in steps of the period, longer when late)."""
+        """Tick the drives up to ``when`` (in steps of the period, longer when late or quiet)."""
         while True:
             step = catch_up_step(when - self._time, self.period)
+            quiet = self._quiet_until()
+            if quiet is not None:
+                step = max(step, quiet - self._time)    # at rest one step is exact
             if self._time + step > when:
                 break
             self._tick(self._time + step)
@@ -134,17 +151,26 @@ class DriveHost:
         for drive in self.drives:
             self._send(drive.receive(message.arbitration_id, message.data, when), when)
 
+    def _next_wake(self):
+        """Return when the thread must tick next: a period on, or later while all is quiet."""
+        quiet = self._quiet_until()
+        if quiet is None:
+            return self._time + self.period
+        # Fault injection from other threads changes a settled drive without a frame: it
+        # shows within QUIET_LIMIT.
+        return max(self._time + self.period, min(quiet, self._time + QUIET_LIMIT))
+
     def _run(self):
         try:
             while not self._stop.is_set():
-                wait = max(0.0, self._time + self.period - self.clock())
-                message = self.bus.recv(timeout=wait)
+                wake = self._next_wake()
+                message = self.bus.recv(timeout=max(0.0, wake - self.clock()))
                 with self._lock:
                     while message is not None:
                         self._handle(message)
                         message = self.bus.recv(timeout=0.0)
                     now = self.clock()
-                    self.late = max(self.late, now - self._time - self.period)
+                    self.late = max(self.late, now - wake)
                     self._tick_until(now)
         except Exception as error:      # noqa: B902 - reported to the owner, never silent
             self.error = error

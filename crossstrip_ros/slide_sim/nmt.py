@@ -1,8 +1,12 @@
 """The simulated drive's NMT slave: state, boot-up, heartbeat producer and consumer."""
 
 import enum
+import math
 
 from crossstrip_ros.cia402 import objects as od
+
+# A frame is due at its time, not a float rounding later (a host at rest ticks exactly then).
+_DUE_SLACK = 1e-9
 
 
 class Reset(enum.Enum):
@@ -54,10 +58,21 @@ class NmtSlave:
         self.last_heartbeat = now
         return od.HEARTBEAT_BASE + self.node_id, bytes([od.NMT_BOOT_UP])
 
+    def next_due(self):
+        """Return when the next heartbeat is due or the master's expires, s (inf: never)."""
+        due = math.inf
+        period = self.store.get(od.PRODUCER_HEARTBEAT_TIME) / 1000.0
+        if period > 0.0 and self.state is not None:
+            due = self.last_heartbeat + period
+        timeout = (self.store.get(od.CONSUMER_HEARTBEAT_TIME, 1) & 0xFFFF) / 1000.0
+        if timeout > 0.0 and self.master_heartbeat is not None:
+            due = min(due, self.master_heartbeat + timeout)
+        return due
+
     def heartbeat_due(self, now):
         """Return True when the producer heartbeat time (0x1017) has passed since the last."""
         period = self.store.get(od.PRODUCER_HEARTBEAT_TIME) / 1000.0
-        if period > 0.0 and now - self.last_heartbeat >= period:
+        if period > 0.0 and now - self.last_heartbeat >= period - _DUE_SLACK:
             self.last_heartbeat = now
             return True
         return False

@@ -1,6 +1,11 @@
 """The simulated drive's PDOs: RPDO1 in, TPDO1 out, as the master has mapped them."""
 
+import math
+
 from crossstrip_ros.cia402 import objects as od
+
+# A frame is due at its time, not a float rounding later (a host at rest ticks exactly then).
+_DUE_SLACK = 1e-9
 
 _EVENT_DRIVEN = 254        # transmission types 254 and 255: event timer / on change
 
@@ -75,9 +80,14 @@ class TransmitPdo(Pdo):
         if not self.event_driven:
             return False
         period = self.store.get(self.communication, 5) / 1000.0
-        if period > 0.0 and now - self.last_time >= period:
+        if period > 0.0 and now - self.last_time >= period - _DUE_SLACK:
             return True
         return self._first_value() != self._last_first
+
+    def next_due(self):
+        """Return when the event timer next sends this TPDO, s (inf: never)."""
+        period = self.store.get(self.communication, 5) / 1000.0 if self.event_driven else 0.0
+        return self.last_time + period if period > 0.0 else math.inf
 
     def _first_value(self):
         # The first object (the statusword) decides "on change"; reading it is cheaper than
