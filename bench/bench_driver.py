@@ -5,8 +5,8 @@ Benchmarks of the CAN driver: prints figures with their targets.
   recorder timestamps the RPDO frames (in-process virtual bus, simulated drives);
 - SDO round trip (median, p99): uploads of 0x1000 through the master's SDO worker;
 - the highest state_rate the node sustains with < 1 % missed joint_states;
-- CPU per axis: the driver process at 100 Hz with the drives in a separate slide_sim process on
-  a loopback python-can-remote hub (so the figure is the driver's own).
+- the idle driver's CPU: the driver process at 100 Hz with the drives in a separate slide_sim
+  process on a loopback python-can-remote hub (so the figure is the driver's own).
 
 Run: make bench (or python bench/bench_driver.py [--quick],
 after source install/setup.bash)
@@ -25,7 +25,8 @@ import can  # noqa: E402
 from crossstrip_ros.driver.state import DriverState  # noqa: E402
 from crossstrip_ros.nodes import qos  # noqa: E402
 from crossstrip_testing import Rig, spin_until  # noqa: E402
-from crossstrip_testing.processes import driver_on_hub, Hub, start_slide_sim, stop  # noqa
+from crossstrip_testing.processes import cpu_seconds, driver_on_hub, Hub, start_slide_sim, \
+    stop  # noqa: E402
 from crossstrip_testing.verdicts import (add_quick_option, detail, quiet_logs,  # noqa: E402
                                          report)
 import numpy as np  # noqa: E402
@@ -125,7 +126,7 @@ def bench_state_rate(rates=(100.0, 200.0, 500.0, 1000.0), seconds=2.0):
 
 
 def bench_cpu(seconds=5.0):
-    """Return the driver process's CPU (% of one core per axis), drives in slide_sim."""
+    """Return the idle driver process's CPU (cores), the drives in slide_sim, at 100 Hz."""
     with Hub() as hub:
         sim = start_slide_sim(hub.url, stderr=None)
         driver = driver_on_hub(hub.url, stderr=None)
@@ -142,10 +143,10 @@ def bench_cpu(seconds=5.0):
                     states[-1].position[1] - 0.035) < 1e-9, 30.0):
                 raise RuntimeError('the driver did not start')
             spin_until(executor, lambda: False, 1.0)      # let homing finish
-            before = _cpu_seconds(driver.pid)
+            before = cpu_seconds(driver.pid)
             start = time.monotonic()
             spin_until(executor, lambda: False, seconds)
-            used = _cpu_seconds(driver.pid) - before
+            used = cpu_seconds(driver.pid) - before
             wall = time.monotonic() - start
         finally:
             executor.shutdown()
@@ -153,14 +154,7 @@ def bench_cpu(seconds=5.0):
             rclpy.try_shutdown(context=context)
             stop(driver)
             stop(sim)
-    return 100.0 * used / wall / 2.0
-
-
-def _cpu_seconds(pid):
-    """Return the user + system CPU seconds a process has used (from /proc)."""
-    with open(f'/proc/{pid}/stat') as stat:
-        fields = stat.read().rsplit(')', 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+    return used / wall
 
 
 def main():
@@ -187,9 +181,9 @@ def main():
            sustained >= 500.0)
     for row in rows:
         detail(row)
-    cpu = bench_cpu(1.0 if quick else 5.0)
-    report(f'driver CPU per axis at 100 Hz (drives in another process): {cpu:.1f} % of one core',
-           '<= 15 %', cpu <= 15.0)
+    cpu = bench_cpu(2.0 if quick else 5.0)
+    report(f'idle driver process at 100 Hz (drives in another process): {cpu:.3f} of a core '
+           f'({50.0 * cpu:.1f} % per axis)', '< 0.1 core', cpu < 0.1)
 
 
 if __name__ == '__main__':

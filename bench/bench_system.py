@@ -2,13 +2,18 @@
 Benchmarks of the whole system on the testbed: prints figures with their targets.
 
 - goal completion time / ideal motion time: tip goals (with the 5-cycle dither) against the
-  time the same moves take on the trapezoidal profile at the configured velocity and
-  acceleration, with no waiting in between;
+  time the same moves take with no waiting in between: the straight tip path as the trajectory
+  node plans it (``plan_straight``'s duration; the joint move's trapezoids where the line is
+  refused and the node falls back), then the dither's steps on the trapezoidal profile at the
+  configured velocity and acceleration;
 - joint_states -> backbone latency (median, p99): backbone reception time minus the stamp of
   the joint state it was computed from, in the testbed and for the node on its own executor
   (as when it runs as its own process);
 - the highest backbone rate the kinematics node sustains: joint states published at rising
-  rates, backbones counted.
+  rates, backbones counted;
+- the idle testbed's CPU (its process, homed, nothing moving, the tracker on), beside the same
+  testbed on rclpy's SingleThreadedExecutor (``CROSSSTRIP_ROS_EXECUTOR=single``) as the
+  baseline in the same run.
 
 Run: make bench (or python bench/bench_system.py [--quick],
 after source install/setup.bash)
@@ -17,6 +22,7 @@ after source install/setup.bash)
 import argparse
 from contextlib import ExitStack
 import os
+import subprocess
 import time
 
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
@@ -29,6 +35,9 @@ from crossstrip_ros.kinematics import CrossStripModel  # noqa: E402
 from crossstrip_ros.nodes.kinematics_node import KinematicsNode  # noqa: E402
 from crossstrip_ros.slide_sim.motion import trapezoid_time  # noqa: E402
 from crossstrip_ros.trajectory.dither import plan_dither  # noqa: E402
+from crossstrip_ros.trajectory.tip_path import plan_straight  # noqa: E402
+from crossstrip_testing import spin_until  # noqa: E402
+from crossstrip_testing.processes import cpu_seconds, start_node, stop  # noqa: E402
 from crossstrip_testing.verdicts import (add_quick_option, detail, quiet_logs,  # noqa: E402
                                          report)
 from diagnostic_msgs.msg import DiagnosticStatus  # noqa: E402
@@ -42,6 +51,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 VELOCITY, ACCELERATION = 0.01, 0.1      # the driver's defaults, m/s and m/s^2
+LIMITS = ((-0.004, 0.004), (0.02, 0.05))    # the joints' default limits, m
 MODEL = CrossStripModel()
 
 
@@ -53,6 +63,14 @@ def ideal_time(start, set_points):
                      for a, b in zip(here, point))
         here = point
     return total
+
+
+def ideal_goal_time(start, solution, dither):
+    """Return a goal's ideal time: its straight path as planned (or the joint move), the dither."""
+    path = plan_straight(MODEL, start, MODEL.tip(*solution), LIMITS[0], LIMITS[1],
+                         (VELOCITY, VELOCITY), (ACCELERATION, ACCELERATION))
+    approach = path.duration if not path.reason else ideal_time(start, [solution])
+    return approach + ideal_time(solution, dither)
 
 
 def bench_goals(goals=8, seed=2015):
@@ -89,8 +107,7 @@ def bench_goals(goals=8, seed=2015):
             x, z = MODEL.tip(q1, q2)
             start = tuple(f.position for f in testbed.driver.master.feedback())
             result = MODEL.inverse(x, z, current=start)
-            dither = plan_dither(result.q1, result.q2)
-            moves = [(result.q1, result.q2)] + [tuple(p) for p in dither]
+            dither = [tuple(p) for p in plan_dither(result.q1, result.q2)]
             goal = PointStamped()
             goal.header.stamp.sec, goal.header.frame_id = number, 'crossstrip_base'
             goal.point.x, goal.point.z = float(x), float(z)
@@ -101,7 +118,7 @@ def bench_goals(goals=8, seed=2015):
                     s.hardware_id == goal_id and s.message == 'succeeded' for s in statuses):
                 time.sleep(0.001)           # pace: of the probe
             actual = time.monotonic() - sent
-            ideal = ideal_time(start, moves)
+            ideal = ideal_goal_time(start, (result.q1, result.q2), dither)
             ratios.append(actual / ideal)
             actual_total += actual
             ideal_total += ideal
@@ -203,6 +220,34 @@ def bench_backbone_rate(rates=(100, 500, 1000, 2000), seconds=2.0):
     return results
 
 
+def bench_idle_testbed(executor, seconds=5.0):
+    """Return the CPU (cores) of the idle testbed process on ``executor`` (events or single)."""
+    testbed = start_node('testbed', stderr=subprocess.DEVNULL,
+                         env={'CROSSSTRIP_ROS_EXECUTOR': executor})
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node('bench_idle', context=context)
+    states = []
+    node.create_subscription(JointState, 'joint_states', states.append, 10)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    try:
+        # Homed once q2 reads its homing position; then what homing and discovery left settles.
+        if not spin_until(executor, lambda: states and abs(
+                states[-1].position[1] - 0.035) < 1e-9, 30.0):
+            raise RuntimeError('the testbed did not start')
+        spin_until(executor, lambda: False, 2.0)    # window: homing's last traffic passes
+        before, start = cpu_seconds(testbed.pid), time.monotonic()
+        time.sleep(seconds)                 # duration: the measurement's (nothing spun here)
+        used, wall = cpu_seconds(testbed.pid) - before, time.monotonic() - start
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+        stop(testbed)
+    return used / wall
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -212,7 +257,8 @@ def main():
     ratios, actual, ideal, latencies = bench_goals(2 if quick else 8)
     report(f'goal completion / ideal motion time: {actual / ideal:.3f} overall '
            f'({actual:.1f} s for {ideal:.1f} s of moves; per goal '
-           f'{min(ratios):.3f} ... {max(ratios):.3f}), {len(ratios)} goals with the dither',
+           f'{min(ratios):.3f} ... {max(ratios):.3f}), {len(ratios)} goals: straight path as '
+           'planned, then the dither',
            '<= 1.10', actual / ideal <= 1.10)
     median, p99 = np.median(latencies), np.percentile(latencies, 99)
     report(f'joint_states -> backbone latency in the testbed (one executor for all three '
@@ -235,6 +281,11 @@ def main():
            f'{sustained:.0f} Hz', '>= 200 Hz', sustained >= 200)
     for row in rows:
         detail(row)
+    seconds = 3.0 if quick else 10.0
+    events, single = bench_idle_testbed('events', seconds), bench_idle_testbed('single', seconds)
+    report(f'idle testbed process (homed, tracker on): {events:.3f} of a core; on the '
+           f'SingleThreadedExecutor {single:.3f} (x{single / events:.2f})', '< 0.3 core',
+           events < 0.3)
 
 
 if __name__ == '__main__':

@@ -35,6 +35,13 @@ def environment(**extra):
     return env
 
 
+def cpu_seconds(pid):
+    """Return the user + system CPU seconds a process (all its threads) has used, from /proc."""
+    with open(f'/proc/{pid}/stat') as stat:
+        fields = stat.read().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
 def sourced(install):
     """Return the environment `source <install>/setup.bash` leaves (every package in it)."""
     done = subprocess.run(['bash', '-c', f'source {install}/setup.bash && env -0'],
