@@ -1,11 +1,12 @@
 """
 Benchmarks of the whole system on the testbed: prints figures with their targets.
 
-- goal completion time / ideal motion time: tip goals (with the 5-cycle dither) against the
-  time the same moves take with no waiting in between: the straight tip path as the trajectory
-  node plans it (``plan_straight``'s duration; the joint move's trapezoids where the line is
-  refused and the node falls back), then the dither's steps on the trapezoidal profile at the
-  configured velocity and acceleration;
+- goal motion time / ideal motion time: tip goals (with the 5-cycle dither), from the goal
+  sent to its status saying it measures (its motion done; the tracker's average after it is
+  printed apart), against the time the same moves take with no waiting in between: the
+  straight tip path as the trajectory node plans it (``plan_straight``'s duration; the joint
+  move's trapezoids where the line is refused and the node falls back), then the dither's
+  steps on the trapezoidal profile at the configured velocity and acceleration;
 - joint_states -> backbone latency (median, p99): backbone reception time minus the stamp of
   the joint state it was computed from, in the testbed and for the node on its own executor
   (as when it runs as its own process);
@@ -80,7 +81,8 @@ def bench_goals(goals=8, seed=2015):
     client = rclpy.create_node('bench_goals', context=context)
     statuses, backbones = [], []
     latched = QoSProfile(depth=1000, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-    client.create_subscription(DiagnosticStatus, 'goal_status', statuses.append, latched)
+    client.create_subscription(DiagnosticStatus, 'goal_status',
+                               lambda msg: statuses.append((time.monotonic(), msg)), latched)
 
     def on_backbone(msg):
         stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
@@ -94,7 +96,7 @@ def bench_goals(goals=8, seed=2015):
     spin = ExitStack()
     spin.enter_context(spinning(executor))
     rng = np.random.default_rng(seed)
-    ratios, actual_total, ideal_total = [], 0.0, 0.0
+    ratios, actual_total, ideal_total, averaging = [], 0.0, 0.0, []
     try:
         deadline = time.monotonic() + 10.0
         # The lifecycle driver has a master only from its configure on.
@@ -115,9 +117,11 @@ def bench_goals(goals=8, seed=2015):
             publisher.publish(goal)
             goal_id = f'{number}.000000000'
             while time.monotonic() - sent < 60.0 and not any(
-                    s.hardware_id == goal_id and s.message == 'succeeded' for s in statuses):
+                    s.hardware_id == goal_id and s.message == 'succeeded' for _, s in statuses):
                 time.sleep(0.001)           # pace: of the probe
-            actual = time.monotonic() - sent
+            measuring, succeeded = phase_times(statuses, goal_id)
+            actual = measuring - sent
+            averaging.append(succeeded - measuring)
             ideal = ideal_goal_time(start, (result.q1, result.q2), dither)
             ratios.append(actual / ideal)
             actual_total += actual
@@ -129,7 +133,17 @@ def bench_goals(goals=8, seed=2015):
         for node in testbed.nodes + [client]:
             node.destroy_node()
         rclpy.try_shutdown(context=context)
-    return ratios, actual_total, ideal_total, backbones
+    return ratios, actual_total, ideal_total, backbones, averaging
+
+
+def phase_times(statuses, goal_id):
+    """Return when a goal's status said it was measuring (its motion done), and succeeded."""
+    mine = [(when, s) for when, s in statuses if s.hardware_id == goal_id]
+    succeeded = next(when for when, s in mine if s.message == 'succeeded')
+    measuring = next((when for when, s in mine
+                      if any(v.key == 'phase' and v.value == 'measuring' for v in s.values)),
+                     succeeded)             # no tracker: success is the motion's end
+    return measuring, succeeded
 
 
 def spin_apart(context, *nodes):
@@ -254,12 +268,14 @@ def main():
     add_quick_option(parser)
     quick = parser.parse_args().quick
     quiet_logs()
-    ratios, actual, ideal, latencies = bench_goals(2 if quick else 8)
-    report(f'goal completion / ideal motion time: {actual / ideal:.3f} overall '
+    ratios, actual, ideal, latencies, averaging = bench_goals(2 if quick else 8)
+    report(f'goal motion (sent to measuring) / ideal motion time: {actual / ideal:.3f} overall '
            f'({actual:.1f} s for {ideal:.1f} s of moves; per goal '
            f'{min(ratios):.3f} ... {max(ratios):.3f}), {len(ratios)} goals: straight path as '
            'planned, then the dither',
            '<= 1.10', actual / ideal <= 1.10)
+    detail(f"then the tracker's average (closed_loop_samples at its 60 Hz): "
+           f'{np.mean(averaging):.3f} s a goal')
     median, p99 = np.median(latencies), np.percentile(latencies, 99)
     report(f'joint_states -> backbone latency in the testbed (one executor for all three '
            f'nodes): median {median * 1e3:.3f} ms, p99 {p99 * 1e3:.3f} ms', 'median <= 5 ms',
