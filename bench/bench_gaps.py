@@ -41,6 +41,7 @@ import can  # noqa: E402
 from crossstrip_ros.clients import spinning  # noqa: E402
 from crossstrip_ros.kinematics import CrossStripModel  # noqa: E402
 from crossstrip_ros.nodes import qos  # noqa: E402
+from crossstrip_ros.nodes.process import SWITCH_INTERVAL  # noqa: E402
 from crossstrip_testing import Client, Recorder  # noqa: E402
 from crossstrip_testing.isolation import claim_domain  # noqa: E402
 from crossstrip_testing.processes import driver_on_hub, Hub, start_node, start_slide_sim, \
@@ -247,6 +248,8 @@ def main():
     add_quick_option(parser)
     arguments = parser.parse_args()
     quiet_logs()
+    # The bench receives as our nodes do: with their interpreter hand-off, not Python's 5 ms.
+    sys.setswitchinterval(SWITCH_INTERVAL)
     seconds = 8.0 if arguments.quick else 60.0 * arguments.minutes
     runs = [('lab', 'none')] if arguments.quick else \
         [(setup, load) for setup in ('lab', 'testbed') for load in LOADS]
