@@ -24,14 +24,12 @@ import _source_tree  # noqa: E402, F401 - the package and test/ on sys.path
 import can  # noqa: E402
 from crossstrip_ros.driver.state import DriverState  # noqa: E402
 from crossstrip_ros.nodes import qos  # noqa: E402
-from crossstrip_testing import Rig, spin_until  # noqa: E402
-from crossstrip_testing.processes import cpu_seconds, driver_on_hub, Hub, start_slide_sim, \
+from crossstrip_testing import Rig  # noqa: E402
+from crossstrip_testing.processes import driver_on_hub, Hub, idle_cpu, start_slide_sim, \
     stop  # noqa: E402
 from crossstrip_testing.verdicts import (add_quick_option, detail, quiet_logs,  # noqa: E402
                                          report)
 import numpy as np  # noqa: E402
-import rclpy  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 
@@ -130,31 +128,11 @@ def bench_cpu(seconds=5.0):
     with Hub() as hub:
         sim = start_slide_sim(hub.url, stderr=None)
         driver = driver_on_hub(hub.url, stderr=None)
-        context = rclpy.Context()
-        rclpy.init(context=context)
-        node = rclpy.create_node('bench_cpu', context=context)
-        states = []
-        node.create_subscription(JointState, 'joint_states', states.append, qos.JOINT_STATES)
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
         try:
-            # Ready once joint states flow and q2 reads its homed value.
-            if not spin_until(executor, lambda: states and abs(
-                    states[-1].position[1] - 0.035) < 1e-9, 30.0):
-                raise RuntimeError('the driver did not start')
-            spin_until(executor, lambda: False, 1.0)      # let homing finish
-            before = cpu_seconds(driver.pid)
-            start = time.monotonic()
-            spin_until(executor, lambda: False, seconds)
-            used = cpu_seconds(driver.pid) - before
-            wall = time.monotonic() - start
+            return idle_cpu(driver, seconds, settle=1.0)
         finally:
-            executor.shutdown()
-            node.destroy_node()
-            rclpy.try_shutdown(context=context)
             stop(driver)
             stop(sim)
-    return used / wall
 
 
 def main():

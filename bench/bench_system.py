@@ -37,8 +37,7 @@ from crossstrip_ros.nodes.kinematics_node import KinematicsNode  # noqa: E402
 from crossstrip_ros.slide_sim.motion import trapezoid_time  # noqa: E402
 from crossstrip_ros.trajectory.dither import plan_dither  # noqa: E402
 from crossstrip_ros.trajectory.tip_path import plan_straight  # noqa: E402
-from crossstrip_testing import spin_until  # noqa: E402
-from crossstrip_testing.processes import cpu_seconds, start_node, stop  # noqa: E402
+from crossstrip_testing.processes import idle_cpu, start_node, stop  # noqa: E402
 from crossstrip_testing.verdicts import (add_quick_option, detail, quiet_logs,  # noqa: E402
                                          report)
 from diagnostic_msgs.msg import DiagnosticStatus  # noqa: E402
@@ -238,28 +237,10 @@ def bench_idle_testbed(executor, seconds=5.0):
     """Return the CPU (cores) of the idle testbed process on ``executor`` (events or single)."""
     testbed = start_node('testbed', stderr=subprocess.DEVNULL,
                          env={'CROSSSTRIP_ROS_EXECUTOR': executor})
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    node = rclpy.create_node('bench_idle', context=context)
-    states = []
-    node.create_subscription(JointState, 'joint_states', states.append, 10)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
     try:
-        # Homed once q2 reads its homing position; then what homing and discovery left settles.
-        if not spin_until(executor, lambda: states and abs(
-                states[-1].position[1] - 0.035) < 1e-9, 30.0):
-            raise RuntimeError('the testbed did not start')
-        spin_until(executor, lambda: False, 2.0)    # window: homing's last traffic passes
-        before, start = cpu_seconds(testbed.pid), time.monotonic()
-        time.sleep(seconds)                 # duration: the measurement's (nothing spun here)
-        used, wall = cpu_seconds(testbed.pid) - before, time.monotonic() - start
+        return idle_cpu(testbed, seconds)
     finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
         stop(testbed)
-    return used / wall
 
 
 def main():

@@ -42,6 +42,41 @@ def cpu_seconds(pid):
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
+def idle_cpu(process, seconds, settle=2.0, homed_q2=0.035):
+    """
+    Return the CPU (cores) a stack's process uses at rest, once homed, over ``seconds``.
+
+    Homed is the first ``joint_states`` whose q2 reads ``homed_q2`` (m); ``settle`` s after it
+    (homing's and discovery's last traffic) the process's CPU time is read, and again after
+    ``seconds`` while nothing here is spun.
+    """
+    from crossstrip_ros.nodes import qos
+    from crossstrip_testing.rig import spin_until
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import JointState
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node('idle_cpu', context=context)
+    states = []
+    node.create_subscription(JointState, 'joint_states', states.append, qos.JOINT_STATES)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    try:
+        if not spin_until(executor, lambda: states and abs(
+                states[-1].position[1] - homed_q2) < 1e-9, 30.0):
+            raise RuntimeError('the stack did not come up homed within 30 s')
+        spin_until(executor, lambda: False, settle)     # window: homing's last traffic passes
+        before, start = cpu_seconds(process.pid), time.monotonic()
+        time.sleep(seconds)                 # duration: the measurement's (nothing spun here)
+        return (cpu_seconds(process.pid) - before) / (time.monotonic() - start)
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
 def sourced(install):
     """Return the environment `source <install>/setup.bash` leaves (every package in it)."""
     done = subprocess.run(['bash', '-c', f'source {install}/setup.bash && env -0'],
