@@ -120,8 +120,8 @@ def single_threaded_executor(context=None):
 
     rclpy's SingleThreadedExecutor rebuilds its wait set from every timer, subscription,
     service and QoS event handler of its nodes at each wake (about 70 entities in the
-    testbed's group, 190 wakes a second at 100 Hz joint states): measured, 0.46 of a core
-    for an idle testbed's group, 0.13 with the EventsExecutor (C++, rclpy 7.1.4 and later).
+    testbed's group, 190 wakes a second at 100 Hz joint states): measured, the idle testbed
+    took 0.24 of a core on it, 0.14 on the EventsExecutor (C++, rclpy 7.1.4 and later).
     ``CROSSSTRIP_ROS_EXECUTOR=single`` in the environment takes the SingleThreadedExecutor.
     """
     import os
