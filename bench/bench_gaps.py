@@ -39,9 +39,9 @@ os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 import _source_tree  # noqa: E402, F401 - the package and test/ on sys.path
 import can  # noqa: E402
 from crossstrip_ros.clients import spinning  # noqa: E402
+from crossstrip_ros.interpreter import SWITCH_INTERVAL  # noqa: E402
 from crossstrip_ros.kinematics import CrossStripModel  # noqa: E402
 from crossstrip_ros.nodes import qos  # noqa: E402
-from crossstrip_ros.nodes.process import SWITCH_INTERVAL  # noqa: E402
 from crossstrip_testing import Client, Recorder  # noqa: E402
 from crossstrip_testing.isolation import claim_domain  # noqa: E402
 from crossstrip_testing.processes import driver_on_hub, Hub, start_node, start_slide_sim, \

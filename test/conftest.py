@@ -1,5 +1,6 @@
 """Test-session set-up: DDS on loopback and on a domain of its own; rigs that always close."""
 
+import gc
 import os
 from pathlib import Path
 import subprocess
@@ -76,7 +77,6 @@ def pytest_collection_finish(session):
     process: a full collection of every module the suite imported stops it, and beside busy
     processes such a stall once withheld the heartbeat long enough for the drives to fault.
     """
-    import gc
     gc.collect()
     gc.freeze()
 
@@ -89,12 +89,21 @@ def no_participant_left():
     yield
     # A participant left alive keeps one of the few participant ids that localhost-only
     # discovery probes: a few of them and later processes stopped finding each other.
+    # An rclpy object left in a reference cycle (an exception's traceback through a node's
+    # frame, a callback's closure) keeps its rcl node -- and the participant -- until the
+    # collector runs, when its allocations next count up to it: once seen in CI, 2 s after a
+    # test of the whole stack. Garbage is freed here; what stays reachable is a leak.
     deadline = time.monotonic() + 2.0
+    collected = False
     while udp_sockets() != before and time.monotonic() < deadline:
+        if not collected:
+            gc.collect()
+            collected = True
         time.sleep(0.05)                    # pace: of checking, to a deadline
     left = sorted(set(udp_sockets()) - set(before))
     assert not left, f'the test left {len(left)} UDP sockets open (a DDS participant: a ' \
-                     f'node, action or context not destroyed): ports {[p for _, p in left]}'
+                     f'node, action or context not destroyed and still referenced): ports ' \
+                     f'{[p for _, p in left]}'
 
 
 @pytest.fixture(autouse=True)

@@ -9,8 +9,11 @@ node of their own.
 """
 
 import signal
+import time
 
+import can
 from crossstrip_testing import Client, FAST_MOTION, spin_until, values
+from crossstrip_testing.can_tools import Recorder
 from crossstrip_testing.processes import driver_on_hub, ros_args, start_slide_sim, stop
 import pytest
 import rclpy
@@ -26,11 +29,16 @@ STAY_READY = 2.0       # s the surviving robot is watched after the other's driv
 
 
 @pytest.fixture
-def bus(hub):
+def bus(hub, tmp_path):
     sim = start_slide_sim(hub.url, '--node-ids', '1', '2', '3', '4', stderr=None)
+    logs = {name: open(tmp_path / f'{name}.log', 'w') for name in ROBOTS}
     drivers = {name: driver_on_hub(hub.url, '-r', f'__ns:=/{name}',
-                                   *ros_args(dict(FAST_MOTION, **ids)), stderr=None)
+                                   *ros_args(dict(FAST_MOTION, **ids)), stderr=logs[name])
                for name, ids in ROBOTS.items()}
+    # The frames on the hub, stamped by the hub's clock: what the drives were sent, and when.
+    frames = can.Bus(interface='remote', channel=hub.url)
+    recorder = Recorder()
+    notifier = can.Notifier(frames, [recorder], timeout=0.05)
     context = rclpy.Context()
     rclpy.init(context=context)
     clients = {name: Client(context, 'two_robot_client', namespace=f'/{name}')
@@ -38,7 +46,7 @@ def bus(hub):
     executor = SingleThreadedExecutor(context=context)
     for client in clients.values():
         executor.add_node(client.node)
-    yield drivers, clients, executor
+    yield drivers, clients, executor, Evidence(recorder, tmp_path)
     executor.shutdown()
     for client in clients.values():
         client.node.destroy_node()
@@ -46,6 +54,27 @@ def bus(hub):
     for driver in drivers.values():
         stop(driver)
     stop(sim)
+    notifier.stop()
+    frames.shutdown()
+    for log in logs.values():
+        log.close()
+
+
+class Evidence:
+    """What a failure says: the right master's heartbeat as the hub carried it, its log."""
+
+    def __init__(self, recorder, logs):
+        self.recorder, self.logs = recorder, logs
+
+    def __call__(self, since):
+        stamps = [stamp for stamp, _ in self.recorder.stamped(0x700 + ROBOTS['right'][
+            'master_node_id'])]
+        gaps = [(later - earlier, earlier - since) for earlier, later in zip(stamps, stamps[1:])]
+        worst = max(gaps, default=(0.0, 0.0))
+        lines = (self.logs / 'right.log').read_text().splitlines()
+        said = [line for line in lines if 'WARN' in line or 'ERROR' in line][-6:]
+        return (f'the right master heartbeat on the hub: longest gap {worst[0] * 1e3:.0f} ms, '
+                f'{worst[1]:+.2f} s from the kill; the right driver said: {said}')
 
 
 def state(client):
@@ -58,7 +87,7 @@ def joints(client):
 
 @pytest.mark.slow
 def test_two_drivers_share_one_bus_and_each_drives_and_watches_its_own(bus):
-    drivers, clients, executor = bus
+    drivers, clients, executor, evidence = bus
     left, right = clients['left'], clients['right']
     assert spin_until(executor, lambda: state(left) == 'ready' and state(right) == 'ready'
                       and joints(left) is not None and joints(right) is not None, 60.0), \
@@ -72,10 +101,11 @@ def test_two_drivers_share_one_bus_and_each_drives_and_watches_its_own(bus):
 
     # The left driver dies without a word: its drives fault on the missing heartbeat, the
     # right robot's drives watch the right driver only and stay ready; the right robot moves.
+    killed = time.time()                # the hub's clock
     drivers['left'].send_signal(signal.SIGKILL)
     drivers['left'].wait(10.0)
     assert not spin_until(executor, lambda: state(right) != 'ready', STAY_READY), \
-        (state(right), values(right.driver_states[-1]))
+        (state(right), values(right.driver_states[-1]), evidence(killed))
     right.joint_command.publish(JointState(name=['q1'], position=[-0.002]))
     assert spin_until(executor, lambda: abs(joints(right)[0] + 0.002) < 1e-6, 20.0), \
         joints(right)

@@ -10,6 +10,7 @@ import sys
 import threading
 import time
 
+from crossstrip_ros.interpreter import freeze_garbage
 from rclpy.exceptions import ParameterException
 
 SPIN_PERIOD = 0.05        # s: how soon an executor spun in a thread of its own sees a stop
@@ -81,34 +82,6 @@ def route_python_logging(name):
         logger.addHandler(bridge.handler)
         logger.setLevel(logging.DEBUG if library == 'canopen' else logging.INFO)
         logger.propagate = False
-
-
-# The interpreter is handed on after this long when another thread asks for it (Python's
-# default: 5 ms). Each hand-off along a chain of our threads (an executor's, a pool worker's,
-# the control cycle's, canopen's receive thread, the simulated drives') waits up to this long
-# for the thread that holds it, and a thread can lose several rounds in a row to those that
-# take the interpreter back at once: measured in one process with client, driver and drives,
-# joint_command to RPDO took p90 40 ms and p99 70-130 ms at 1 ms, with the control cycle late
-# past its stall limit 4-13 times in 30 s; at 0.1 ms p90 4 ms, p99 9-10 ms, never late. The
-# idle testbed costs the same (0.14 of a core at either).
-SWITCH_INTERVAL = 0.0001        # s
-
-
-def freeze_garbage():
-    """
-    Move everything built so far out of the garbage collector's reach (``gc.freeze``).
-
-    Also shorten the interpreter's thread switch interval to ``SWITCH_INTERVAL`` (see there).
-
-    A full collection walks every object the process holds -- rclpy's, canopen's, numpy's --
-    and stops every thread while it does: measured in the testbed, 100-170 ms of nothing, our
-    heartbeat thread included. What exists after start-up lives until the end anyway.
-    """
-    import gc
-
-    gc.collect()
-    gc.freeze()
-    sys.setswitchinterval(SWITCH_INTERVAL)
 
 
 EXECUTOR_VARIABLE = 'CROSSSTRIP_ROS_EXECUTOR'

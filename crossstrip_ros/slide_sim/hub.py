@@ -44,6 +44,10 @@ def main(argv=None):
         ended.set()
     signal.signal(signal.SIGINT, end)
     signal.signal(signal.SIGTERM, end)
+    # A frame crosses the hub between two of its threads (the sender's connection, the
+    # receiver's); at Python's 5 ms switch interval each hand-off could wait that long.
+    from crossstrip_ros.interpreter import freeze_garbage
+    freeze_garbage()
     serving = threading.Thread(target=server.serve_forever, name='hub', daemon=True)
     serving.start()
     print(f"[hub] virtual CAN channel '{args.channel}' on ws://{args.host}:{args.port}/",

@@ -15,6 +15,7 @@ import threading
 
 from crossstrip_ros.canbus import BusError, open_bus
 from crossstrip_ros.clients.ros import split_ros_args
+from crossstrip_ros.interpreter import freeze_garbage
 from crossstrip_ros.slide_sim.device import COAST_DECELERATION
 from crossstrip_ros.slide_sim.drive import DEFAULT_EDS, SimulatedDrive
 from crossstrip_ros.slide_sim.host import DriveHost
@@ -138,6 +139,7 @@ def main(argv=None):
                                  coast_deceleration=args.coast_deceleration)
                   for node_id, position in zip(args.node_ids, positions)]
         host.drives.extend(drives)
+        freeze_garbage()        # the drives' host and the bus's receive thread hand off briefly
         host.start()
         logging.info('drives %s on %s:%s', args.node_ids, args.interface, args.channel)
         if args.commands:

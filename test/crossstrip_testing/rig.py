@@ -141,7 +141,8 @@ class Rig:
 
     def _start_ros(self, stack, parameters, eds):
         import rclpy
-        from crossstrip_ros.nodes.process import freeze_garbage, Spinner
+        from crossstrip_ros.interpreter import freeze_garbage
+        from crossstrip_ros.nodes.process import Spinner
         from rclpy.parameter import Parameter
 
         self.context = rclpy.Context()
