@@ -15,6 +15,7 @@ the reason.
 from collections import deque
 from concurrent.futures import Future
 import logging
+import os
 import threading
 import traceback
 
@@ -51,6 +52,10 @@ class Requests:
             else:
                 self._queue.append((work, future))
         self.wake.set()
+        # Hand the interpreter (and the core) to the cycle just woken: else it waits for this
+        # thread's next stretch of Python -- an executor's, rebuilding its wait set. Measured
+        # (bench_driver's set-up): a joint command's post to its move, median 0.26 -> 0.06 ms.
+        os.sched_yield()
         return future
 
     def run(self):

@@ -35,6 +35,7 @@ from crossstrip_ros.nodes.driver_parameters import LiveParameters, master_config
 from crossstrip_ros.nodes.driver_reports import Reports
 from crossstrip_ros.nodes.driver_services import Services
 from crossstrip_ros.nodes.driver_shutdown import Shutdown
+from crossstrip_ros.nodes.inline_executor import InlineCallbackGroup
 from crossstrip_ros.nodes.lifetime import destroyed_if_it_fails
 from crossstrip_ros.nodes.parameters import declare_all
 from crossstrip_ros.nodes.process import run, StartupError
@@ -58,8 +59,8 @@ class DriverNode(Commands, Services, Reports, LiveParameters, Shutdown, Lifecycl
 
     NEEDS_THREADS = True      # its transitions wait for the drives (see process.Spinner)
     # Waiting calls hold an executor thread each, bounded: the waiting enable/home/recover and
-    # stop calls, a transition or a parameter call (the default group), autostart, and the
-    # commands' group.
+    # stop calls, a transition or a parameter call (the default group), autostart, and one
+    # spare (the commands' group runs in the executor's own thread: nodes/inline_executor.py).
     EXECUTOR_THREADS = MAX_WAITING_CALLS + MAX_WAITING_STOPS + 3
 
     def __init__(self, bus=None, **node_kwargs):
@@ -98,7 +99,7 @@ class DriverNode(Commands, Services, Reports, LiveParameters, Shutdown, Lifecycl
             self.transition_error = 'a transition failed'    # what the last one raised
             self.finished = False                   # lifecycle shutdown: the process may end
             self.failure = None                     # what ends the process (raised by the Spinner)
-            commands, stops = MutuallyExclusiveCallbackGroup(), ReentrantCallbackGroup()
+            commands, stops = InlineCallbackGroup(), ReentrantCallbackGroup()
             services = ReentrantCallbackGroup()
             self.joint_states = self.create_publisher(JointState, 'joint_states', qos.JOINT_STATES)
             self.driver_state = self.create_publisher(DiagnosticStatus, 'driver_state',

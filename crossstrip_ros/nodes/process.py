@@ -127,20 +127,21 @@ class Spinner:
 
     A node whose callbacks wait (``NEEDS_THREADS``, the driver: its lifecycle transitions wait
     for the drives) gets a multi-threaded executor of its own, in a thread, so that its
-    services are answered while a transition waits. The others share a single-threaded
+    services are answered while a transition waits (``InlineFirstExecutor``: its commands run
+    in the executor's own thread). The others share a single-threaded
     executor: rclpy's multi-threaded one costs about twice the CPU per callback (measured: a
     200 Hz joint-state stream fell to about 100 Hz beside a client node on it), and the
     kinematics node runs a callback for every joint state.
     """
 
     def __init__(self, nodes, context=None):
-        from rclpy.executors import MultiThreadedExecutor
+        from crossstrip_ros.nodes.inline_executor import InlineFirstExecutor
 
         self.context = context
         threaded = [n for n in nodes if getattr(n, 'NEEDS_THREADS', False)]
         single = [n for n in nodes if n not in threaded]
         threads = max([getattr(n, 'EXECUTOR_THREADS', 3) for n in threaded] or [3])
-        self.threaded = MultiThreadedExecutor(num_threads=threads, context=context) \
+        self.threaded = InlineFirstExecutor(num_threads=threads, context=context) \
             if threaded else None
         self.single = single_threaded_executor(context) if single else None
         for executor, group in ((self.threaded, threaded), (self.single, single)):
