@@ -85,6 +85,8 @@ def test_reachable_goal_runs_the_dither_and_succeeds():
     done = plant.statuses[-1]
     assert done.level == 0 and done.values['tip_error'] < 1e-12
     assert set(done.values) >= {'goal_x', 'goal_z', 'q1', 'q2', 'tip_error'}
+    # A joint state every 10 ms all along: the longest wait for one was 10 ms.
+    assert done.values['joint_states_gap'] == pytest.approx(0.01)
 
 
 def test_dither_clipped_at_the_limit_and_disabled():
@@ -452,6 +454,10 @@ def test_late_joint_states_pause_the_goal_and_it_resumes_from_where_the_slides_s
     plant.run(200)
     assert plant.states()[-1] == 'succeeded'
     assert plant.q == pytest.approx((0.002, 0.03), abs=1e-9)
+    # The longest wait for a joint state: the gap that paused it (0.51 s, then the 10 ms step
+    # of the first state back), or the one before the stop was sent again.
+    assert plant.statuses[-1].values['joint_states_gap'] == pytest.approx(
+        max(0.52, STOP_RESEND + 0.01))
 
 
 def test_a_pause_mid_dither_resumes_the_dither_where_it_was():

@@ -57,6 +57,7 @@ class _Active:
     path: str = 'joint'            # how the move went: 'straight' (a timed path) or 'joint'
     dither: tuple = (0.0, 0.0)     # the dither's q1 and q2 amplitudes used (m)
     paused: tuple = None           # (since, why, last stop sent): holding through a gap
+    longest_gap: float = 0.0       # s: the longest wait for a joint state while it ran
 
 
 class GoalExecutor(Correcting, DriverLink, Moves, Pausing, StatusReports):
@@ -329,6 +330,9 @@ class GoalExecutor(Correcting, DriverLink, Moves, Pausing, StatusReports):
         """Take a measured joint state; advance the active goal when its set-point is reached."""
         joints = (q1, q2, v1, v2, now)
         self._at_rest_count = self._at_rest_count + 1 if self._shows_rest(joints) else 0
+        if self._active is not None:
+            last = max(self._joints[4] if self._joints else 0.0, self._active.started)
+            self._active.longest_gap = max(self._active.longest_gap, now - last)
         self._joints = joints
         if self._waiting is not None:
             return self._retry_waiting(now)
@@ -444,6 +448,7 @@ class GoalExecutor(Correcting, DriverLink, Moves, Pausing, StatusReports):
         # The terminal status carries the measurement; q1 and q2 are the measured joints.
         active = self._active
         status = self._status(active.goal, state, reason)
+        status.values['joint_states_gap'] = active.longest_gap
         self._active = None
         if self._joints is not None:
             status.values['q1'], status.values['q2'] = self._joints[0], self._joints[1]
