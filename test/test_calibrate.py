@@ -96,7 +96,7 @@ def test_unusable_frames_stop_the_run_with_what_came(rig, tmp_path, capsys, trac
     FakeTracker(bench.client.node, **tracker)
     out = tmp_path / 'lab.csv'
     with spinning(bench.executor):
-        status = calibrate.main(['--grid', '1x2', '--samples', '5', '--timeout', '2', '--out',
+        status = calibrate.main(['--grid', '1x3', '--samples', '5', '--timeout', '2', '--out',
                                  str(out), '--yaml', str(tmp_path / 'lab.yaml'), '--via',
                                  'joints'])
     err = capsys.readouterr().err
@@ -143,7 +143,7 @@ def test_goals_need_the_trajectory_node(rig, tmp_path, capsys):
     bench = rig('driver').ready(30.0)
     FakeTracker(bench.client.node, point=(0.001, 0.0005, 0.077))
     with spinning(bench.executor):
-        status = calibrate.main(['--grid', '1x2', '--samples', '5', '--timeout', '2', '--out',
+        status = calibrate.main(['--grid', '1x3', '--samples', '5', '--timeout', '2', '--out',
                                  str(tmp_path / 'lab.csv'), '--yaml', str(tmp_path / 'lab.yaml')])
     err = capsys.readouterr().err
     # Said before a first goal is sent (one sent before the match would be lost to discovery).
@@ -154,7 +154,7 @@ def test_goals_need_the_trajectory_node(rig, tmp_path, capsys):
 def test_goals_in_closed_loop_are_refused(rig, tmp_path, capsys):
     closed = rig('system', parameters={'closed_loop': True, 'tracker_seed': 3}).ready(30.0)
     with spinning(closed.executor):
-        status = calibrate.main(['--grid', '1x2', '--samples', '5', '--out',
+        status = calibrate.main(['--grid', '1x3', '--samples', '5', '--out',
                                  str(tmp_path / 'closed.csv'), '--yaml',
                                  str(tmp_path / 'closed.yaml')])
     err = capsys.readouterr().err
@@ -170,6 +170,8 @@ def test_goals_in_closed_loop_are_refused(rig, tmp_path, capsys):
     (['--dither-amplitude', 'nan'], '--dither-amplitude must be >= 0, got nan'),
     (['--grid', '1x1', '--q1-limits', '-0.004', '-0.0035'],
      'no configuration lies a dither amplitude above the q1 limit'),
+    (['--grid', '2x2'], '2 configurations (after the 2 left out) are too few to fit the '
+                        "paper's 5 parameters: at least 3 tips"),
     (['--resume', 'MISSING'], '--resume: /nonexistent/lab.csv: cannot read'),
     (['--resume', 'a.csv', '--out', 'b.csv'],
      '--resume a.csv adds to that CSV: --out b.csv would be another (leave --out out)'),

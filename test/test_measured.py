@@ -6,7 +6,7 @@ from pathlib import Path
 from crossstrip_ros.kinematics import CrossStripModel
 from crossstrip_ros.measured.calibration import calibrate, PAPER_FIT, write_yaml
 from crossstrip_ros.measured.cli import report_main, workspace_main
-from crossstrip_ros.measured.data import load_csv, MeasurementError, save_csv
+from crossstrip_ros.measured.data import from_rows, load_csv, MeasurementError, save_csv
 from crossstrip_ros.measured.report import evaluate, summarize
 from crossstrip_ros.measured.synthetic import synthesize
 from crossstrip_ros.nodes.kinematics_node import KinematicsNode
@@ -100,6 +100,34 @@ def test_calibration_recovers_the_parameters():
                                     'length_change': 1e-2}[name]
     assert result.rms_after < 0.15e-3 < result.rms_before
     assert result.tip_mean_after < result.tip_mean_before
+
+
+def test_too_few_points_for_the_fit_are_refused_by_name():
+    # Two poses of tips only (what calibrate measures): four coordinates for five parameters.
+    rows = [(q1, q2, 0.078, MODEL.tip(q1, q2)[0], 0.0, MODEL.tip(q1, q2)[1])
+            for q1, q2 in ((0.002, 0.03), (0.002, 0.04))]
+    with pytest.raises(ValueError, match=r'2 poses \(2 measured points, 4 coordinates\) are '
+                                         r'too few to fit 5 parameters \(sheath_inner_diameter'):
+        calibrate(from_rows(rows))
+    rows.append((-0.002, 0.03, 0.078, *MODEL.tip(-0.002, 0.03)[:1], 0.0,
+                 MODEL.tip(-0.002, 0.03)[1]))
+    assert calibrate(from_rows(rows)).rms_after < 1e-6      # three are enough to run
+
+
+def test_a_run_too_short_for_the_fit_keeps_its_csv_writes_no_yaml_and_says_why(
+        tmp_path, capsys):
+    from crossstrip_ros.clients.grid import Pose
+    from crossstrip_ros.measured.recording import measure_and_report
+
+    poses = [Pose(q1, q2, (q1, q2), np.array([MODEL.tip(q1, q2)[0], 0.0, MODEL.tip(q1, q2)[1]]),
+                  np.zeros(3), 1.0) for q1, q2 in ((0.002, 0.03), (0.002, 0.04))]
+    out, yaml = tmp_path / 'cal.csv', tmp_path / 'cal.yaml'
+    status = measure_and_report((pose for pose in poses), str(out), MODEL, '', 'calibrate',
+                                None, 'test', yaml_path=str(yaml))
+    said = capsys.readouterr()
+    assert status == 1 and not yaml.exists() and len(load_csv(out).poses()) == 2
+    assert 'calibrate: no calibration written: 2 poses (2 measured points, 4 coordinates) ' \
+           'are too few to fit 5 parameters' in said.err, said.err
 
 
 def test_the_calibration_yaml_loads_into_the_nodes_unchanged(tmp_path):

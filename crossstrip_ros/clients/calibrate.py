@@ -19,11 +19,14 @@ import sys
 
 from crossstrip_ros.clients.grid import dithered_from_below, parse_grid, random_configurations
 from crossstrip_ros.clients.ros import check_ros_args, client_node, split_ros_args
+from crossstrip_ros.measured.calibration import PAPER_FIT
 from crossstrip_ros.measured.cli import add_folds_option
 
 NODE_NAME = 'crossstrip_calibrate'
 
 DRIVER_STATE_WAIT = 10.0    # s, at least, for the driver's latched state
+# Each pose is one tip, two coordinates: the paper's five parameters need three.
+MIN_POSES = (len(PAPER_FIT) + 1) // 2
 
 
 def default_csv():
@@ -144,6 +147,10 @@ def main(argv=None):
         resumed, planned = 0, len(poses)
         if args.resume:
             poses, resumed = resume(args, parser, poses)
+        if resumed + len(poses) < MIN_POSES:
+            raise ValueError(f'{resumed + len(poses)} configurations (after the '
+                             f"{left_out} left out) are too few to fit the paper's "
+                             f'{len(PAPER_FIT)} parameters: at least {MIN_POSES} tips')
         if args.yaml is None:
             args.yaml = os.path.splitext(args.out)[0] + '.yaml'
         for path in (args.out, args.yaml):

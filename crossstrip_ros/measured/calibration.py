@@ -99,6 +99,12 @@ def calibrate(data, length=0.078, sheath_inner_diameter=0.004, fit=PAPER_FIT,
     if unknown:
         raise ValueError(f'unknown calibration parameters {unknown} (known: {PARAMETERS})')
     poses = data.poses()
+    # Two residuals (x, z) per measured point: fewer than the parameters pin nothing down
+    # (scipy's 'lm' refuses them; 'trf' returns an answer that means nothing).
+    if 2 * len(data) < len(fit):
+        raise ValueError(f'{len(poses)} poses ({len(data)} measured points, {2 * len(data)} '
+                         f'coordinates) are too few to fit {len(fit)} parameters '
+                         f'({", ".join(fit)}): measure at least {(len(fit) + 1) // 2} points')
     before = dict(values)
 
     def residuals(vector):

@@ -61,7 +61,12 @@ def measure_and_report(run, out, model, figures, prog, on_pose, comment, yaml_pa
     summary = summarize(errors, model.length)
     print(format_report(errors, summary, model.length, "Model error (the paper's model)"))
     figure_sets = [(model, errors, summary, 'report')]
+    fitted = True
     if yaml_path and error is None:
-        figure_sets.append(calibrate_and_report(data, model, yaml_path, folds))
+        try:
+            figure_sets.append(calibrate_and_report(data, model, yaml_path, folds))
+        except ValueError as bad:           # too few poses for the fit: no YAML, and why
+            print(f'{prog}: no calibration written: {bad}', file=sys.stderr)
+            fitted = False
     write_figures(data, figure_sets, figures)
-    return 0 if error is None else 1
+    return 0 if error is None and fitted else 1
