@@ -32,6 +32,7 @@ setup(
             'model_report = crossstrip_ros.measured.cli:report_main',
             'paper_experiment = crossstrip_ros.demo.paper_experiment:main',
             'plot_workspace = crossstrip_ros.measured.cli:workspace_main',
+            'record = crossstrip_ros.clients.record:main',
             'send_goal = crossstrip_ros.clients.send_goal:main',
             'slide_sim = crossstrip_ros.slide_sim.main:main',
             'teleop = crossstrip_ros.clients.teleop:main',

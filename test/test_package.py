@@ -93,8 +93,9 @@ ROSDEP_KEYS = {'numpy': 'python3-numpy', 'can': 'python3-can', 'canopen': 'pytho
                'yaml': 'python3-yaml', 'scipy': 'python3-scipy',
                'matplotlib': 'python3-matplotlib'}
 # Python modules with no rosdep key, and the pip package in requirements.in that provides each:
-# python-can-remote serves the loopback hub (slide_sim.hub) and python-can's 'remote' interface.
-PIP_ONLY = {'can_remote': 'python-can-remote'}
+# python-can-remote serves the loopback hub (slide_sim.hub) and python-can's 'remote' interface;
+# mcap writes the recordings (record).
+PIP_ONLY = {'can_remote': 'python-can-remote', 'mcap': 'mcap'}
 
 
 def imported_modules(folder):

@@ -1,0 +1,149 @@
+"""
+``record``: the robot's topics into an MCAP file, as ``ros2 bag record -s mcap`` writes one.
+
+    record --out session.mcap [--topics joint_states goal_status ...] [--duration 60]
+           [--ros-args -r __ns:=/robot]
+
+Every topic is subscribed as serialized CDR (nothing is deserialized on the way) and written
+with its receive time and its publication time (the writer's source timestamp); Ctrl-C or
+SIGTERM ends the file cleanly (the last chunk, the summary and the index). Relative topic
+names resolve in the node's namespace, as our nodes' do. The file format:
+:mod:`crossstrip_ros.recording.mcap_file`.
+"""
+
+import argparse
+import signal
+import sys
+import time
+
+from crossstrip_ros.clients.ros import check_ros_args, split_ros_args
+
+NODE_NAME = 'crossstrip_record'
+
+# topic -> (type, QoS in crossstrip_ros.nodes.qos): what our nodes publish, subscribed as our
+# subscribers do, reliable where the publisher is (a recording keeps every message).
+TOPICS = {
+    'joint_states': ('sensor_msgs/msg/JointState', 'JOINT_STATES'),
+    'joint_command': ('sensor_msgs/msg/JointState', 'COMMANDS'),
+    'joint_trajectory': ('trajectory_msgs/msg/JointTrajectory', 'COMMANDS'),
+    'tip_goal': ('geometry_msgs/msg/PointStamped', 'COMMANDS'),
+    'goal_status': ('diagnostic_msgs/msg/DiagnosticStatus', 'GOAL_STATUS'),
+    'move_tip/_action/feedback': ('crossstrip_interfaces/action/MoveTip_FeedbackMessage',
+                                  'COMMANDS'),
+    'move_tip/_action/status': ('action_msgs/msg/GoalStatusArray', 'LATCHED'),
+    'tip_twist': ('geometry_msgs/msg/TwistStamped', 'SENSOR_STREAM'),
+    'tip_pose': ('geometry_msgs/msg/PoseStamped', 'LATCHED'),
+    'backbone': ('nav_msgs/msg/Path', 'LATCHED'),
+    'backbone_markers': ('visualization_msgs/msg/MarkerArray', 'LATCHED'),
+    'tip_measured': ('geometry_msgs/msg/PointStamped', 'SENSOR_STREAM'),
+    'driver_state': ('diagnostic_msgs/msg/DiagnosticStatus', 'LATCHED'),
+    'diagnostics': ('diagnostic_msgs/msg/DiagnosticArray', 'DIAGNOSTICS'),
+}
+
+
+def build_parser():
+    """Return record's argument parser."""
+    parser = argparse.ArgumentParser(
+        prog='record',
+        description="Record the robot's topics to an MCAP file with ROS 2 schemas (rosbag2's "
+                    'format: Foxglove and ros2 bag open it) until Ctrl-C, SIGTERM or '
+                    '--duration. ROS arguments follow --ros-args (e.g. -r __ns:=/robot).',
+        epilog='Topics (default all): ' + ', '.join(TOPICS))
+    parser.add_argument('--out', required=True, help='the MCAP file to write')
+    parser.add_argument('--topics', nargs='+', default=list(TOPICS), metavar='TOPIC',
+                        help='the topics to record (default: all of the list below)')
+    parser.add_argument('--duration', type=float, default=0.0,
+                        help='s to record, then end the file (default 0: until Ctrl-C)')
+    return parser
+
+
+def _qos_yaml(profile):
+    """Return the QoS as rosbag2 writes a channel's offered_qos_profiles (one profile)."""
+    return ('- history: keep_last\n'
+            f'  depth: {profile.depth}\n'
+            f'  reliability: {profile.reliability.name.lower()}\n'
+            f'  durability: {profile.durability.name.lower()}\n')
+
+
+def _message_class(type_name):
+    import importlib
+
+    package, kind, name = type_name.split('/')
+    module = importlib.import_module(f'{package}.{kind}')
+    if kind == 'action' and name.endswith('_FeedbackMessage'):
+        # What rosidl generates for the feedback topic: MoveTip.Impl.FeedbackMessage.
+        return getattr(module, name[:-len('_FeedbackMessage')]).Impl.FeedbackMessage
+    return getattr(module, name)
+
+
+class Recorder:
+    """The subscriptions of a node, each writing what it takes to the recording."""
+
+    def __init__(self, node, recording, topics):
+        from crossstrip_ros.nodes import qos
+
+        self.recording = recording
+        for topic in topics:
+            type_name, profile = TOPICS[topic]
+            name = node.resolve_topic_name(topic)
+            recording.add_topic(name, type_name, _qos_yaml(getattr(qos, profile)))
+            node.create_subscription(
+                _message_class(type_name), topic,
+                lambda data, info, name=name: self._take(name, data, info),
+                getattr(qos, profile), raw=True)
+
+    def _take(self, topic, data, info):
+        if not self.recording.closed:
+            self.recording.write(topic, data, info['received_timestamp'],
+                                 info['source_timestamp'])
+
+
+def main(argv=None):
+    """Record until Ctrl-C, SIGTERM or --duration; return the exit status."""
+    ours, ros_args = split_ros_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(ours)
+    unknown = [topic for topic in args.topics if topic not in TOPICS]
+    if unknown:
+        parser.exit(2, f'record: error: unknown topics {unknown} (known: {", ".join(TOPICS)})\n')
+    if not args.duration >= 0.0:
+        parser.exit(2, f'record: error: --duration must be >= 0, got {args.duration}\n')
+    check_ros_args('record', ros_args)
+    from crossstrip_ros.clients.ros import client_node
+    from crossstrip_ros.recording.definitions import DefinitionError
+    from crossstrip_ros.recording.mcap_file import McapRecording
+
+    try:
+        recording = McapRecording(args.out)
+    except OSError as error:
+        parser.exit(2, f'record: error: cannot write {args.out}: {error.strerror}\n')
+
+    def ended(signum, frame):
+        raise KeyboardInterrupt
+    previous = signal.signal(signal.SIGTERM, ended)
+    start = time.monotonic()
+    try:
+        with client_node(NODE_NAME, ros_args) as node:
+            try:
+                Recorder(node, recording, args.topics)
+            except DefinitionError as error:    # a type whose .msg is not installed
+                print(f'record: error: {error}', file=sys.stderr)
+                return 1
+            print(f'record: {len(args.topics)} topics to {args.out}'
+                  + (f' for {args.duration:g} s' if args.duration else ' until Ctrl-C'),
+                  flush=True)
+            while not args.duration or time.monotonic() - start < args.duration:
+                time.sleep(0.1)     # pace: the main thread only waits (Ctrl-C comes here)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        recording.close()
+        signal.signal(signal.SIGTERM, previous)
+    counts = ', '.join(f'{topic} {count}' for topic, count in recording.counts.items())
+    print(f'record: {args.out}: {sum(recording.counts.values())} messages in '
+          f'{time.monotonic() - start:.1f} s ({counts})')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
