@@ -6,6 +6,7 @@ Start crossstrip_ros: the hardware set-up, the simulated drives as processes, or
   ros2 launch crossstrip_ros crossstrip.launch.py sim:=true             # slide_sim + 3 nodes
   ros2 launch crossstrip_ros crossstrip.launch.py testbed:=true         # all in one process
   ros2 launch crossstrip_ros crossstrip.launch.py testbed:=true namespace:=left frame_prefix:=left/
+  ros2 launch crossstrip_ros crossstrip.launch.py testbed:=true record:=session.mcap
 
 ``sim:=true`` starts a python-can-remote hub on 127.0.0.1:``hub_port``, ``slide_sim`` on it
 and the driver, kinematics and trajectory nodes as separate processes, the driver on the hub
@@ -43,6 +44,8 @@ def generate_launch_description():
     hardware = when(["'", testbed, "' != 'true' and '", sim, "' != 'true'"])
     simulated = when(["'", sim, "' == 'true' and '", testbed, "' != 'true'"])
     not_testbed = when(["'", testbed, "' != 'true'"])
+    record = LaunchConfiguration('record')
+    recording = when(["'", record, "' != ''"])
     nodes = [
         Node(package=PACKAGE, executable='driver', name='crossstrip_driver',
              namespace=namespace, parameters=[params_file], output='screen',
@@ -56,6 +59,10 @@ def generate_launch_description():
         Node(package=PACKAGE, executable='testbed', namespace=namespace,
              parameters=[params_file, frames], output='screen',
              condition=IfCondition(testbed)),
+        # The session into an MCAP file beside whichever set-up (doc/recording.md).
+        Node(package=PACKAGE, executable='record', name='crossstrip_record',
+             namespace=namespace, parameters=[params_file], output='screen',
+             arguments=['--out', record], condition=recording),
     ]
     # Our quiet wrapper of python-can-remote's server (its own main logs at DEBUG).
     hub = ExecuteProcess(
@@ -90,6 +97,8 @@ def generate_launch_description():
                                           "'left/'"),
         DeclareLaunchArgument('colorized_output', default_value='0',
                               description="1: ANSI colours in the nodes' logs"),
+        DeclareLaunchArgument('record', default_value='',
+                              description='an MCAP file: record the session into it (record)'),
         SetEnvironmentVariable('RCUTILS_COLORIZED_OUTPUT',
                                LaunchConfiguration('colorized_output')),
         *nodes,
