@@ -41,6 +41,9 @@ EXPECTED = [
      '~/.ros/crossstrip_ros/calibration.yaml -p closed_loop:=true', 'terminal 1', None),
     ('send_goal 0.015 0.076', 0, r'\(correcting, correction 1, dither cycle 5\)(.*\n)*succeeded'),
     ('teleop --vx -0.002 --seconds 1', 0, r'servo active(.*\n)*servo stopped by timeout'),
+    # 3 s of joint states at 100 Hz, and the latched topics (the recent goals among them).
+    ('record --out session.mcap --duration 3', 0,
+     r'record: session.mcap: [1-9][0-9]{2,} messages in .*/joint_states [1-9][0-9]{2}'),
 ]
 # The README's claim for the closed-loop goal: measured_error <= 0.2 mm.
 CLOSED_LOOP_MEASURED_ERROR = 0.2e-3
