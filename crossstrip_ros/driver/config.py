@@ -97,6 +97,7 @@ class MasterConfig:
     sdo_timeout: float = 0.3              # s per SDO answer
     homing_timeout: float = 30.0          # s
     cycle_stall_timeout: float = 0.1      # s without a step() before our heartbeat is withheld
+    can_log: str = ''                     # every frame sent and received into this file
 
     def __post_init__(self):
         require(len(self.axes) >= 1, 'at least one axis is needed')

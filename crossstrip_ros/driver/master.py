@@ -14,6 +14,7 @@ from crossstrip_ros.canbus import BusError, open_bus
 from crossstrip_ros.cia402.statemachine import State
 from crossstrip_ros.driver.axis import Axis, AxisError, load_dictionary, SendError
 from crossstrip_ros.driver.boot import ConfigurationError, NO_HOMING, ZEROING_METHODS
+from crossstrip_ros.driver.can_log import CanLog
 from crossstrip_ros.driver.commands import limit_violation
 from crossstrip_ros.driver.master_bus import BusWatch, MasterBus
 from crossstrip_ros.driver.master_faults import MasterFaults
@@ -73,6 +74,9 @@ class SlideMaster(MasterFaults, MasterBus, MasterShutdown):
         self.network.NOTIFIER_CYCLE = NOTIFIER_CYCLE
         self.bus_watch = BusWatch()
         self.network.listeners.append(self.bus_watch)
+        self.can_log = CanLog(config.can_log) if config.can_log else None
+        if self.can_log is not None:
+            self.network.listeners.append(self.can_log)
         self._connect()
         self.heartbeat = self.sync = None
         self.axes = []

@@ -50,6 +50,8 @@ class MasterBus:
         self.bus_watch.error = None
         self.network.connect()
         self.bus_watch.notifier = self.network.notifier
+        if self.can_log is not None:
+            self.can_log.wrap(self.network.bus)      # what we send; received: a listener
 
     def _bus_dead(self):
         return self.network.bus is None or self.bus_watch.error is not None
@@ -115,7 +117,11 @@ class MasterBus:
         else:
             # The bus belongs to the caller: stop our notifier and leave the bus open.
             self.network.notifier.stop(self.network.NOTIFIER_SHUTDOWN_TIMEOUT)
+            if self.can_log is not None:
+                self.can_log.unwrap(self.network.bus)
             self.network.bus = None
+        if self.can_log is not None:
+            self.can_log.close()
 
     def _supervise_bus(self):
         """Trip when no drive was heard while the master itself ran for heartbeat_timeout."""

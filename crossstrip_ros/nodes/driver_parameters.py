@@ -38,6 +38,8 @@ PARAMETERS = (
                   'remote, ...)'),
     ParameterSpec('can_channel', 'crossstrip', 'python-can channel (e.g. can0, vcan0)'),
     ParameterSpec('can_bitrate', 1000000, 'CAN bit rate (bit/s)', 10000, 1000000),
+    ParameterSpec('can_log', '', 'every CAN frame the driver sends and receives into this file; '
+                  "the format by its extension (.log candump, .asc, .blf, .csv); '' none"),
     ParameterSpec('joint_names', ['q1', 'q2'], 'joint names, in axis order'),
     ParameterSpec('node_ids', [1, 2], 'CANopen node id of each axis'),
     ParameterSpec('eds_files', ['', ''], "object dictionary (EDS/DCF) of each axis's drive; "
@@ -127,7 +129,7 @@ def master_config(values):
                 homing_acceleration=values['homing_acceleration']))
         except ValueError as error:
             raise ValueError(f'parameters of joint {joint}: {error}') from None
-    names = ('can_interface', 'can_channel', 'can_bitrate', 'master_node_id',
+    names = ('can_interface', 'can_channel', 'can_bitrate', 'can_log', 'master_node_id',
              'heartbeat_period', 'heartbeat_timeout', 'consumer_timeout', 'feedback_period',
              'feedback_sync', 'stale_timeout', 'boot_timeout', 'boot_retries', 'sdo_timeout',
              'homing_timeout')
