@@ -27,6 +27,7 @@ setup(
     entry_points={
         'console_scripts': [
             'calibrate = crossstrip_ros.clients.calibrate:main',
+            'can_decode = crossstrip_ros.clients.can_decode:main',
             'driver = crossstrip_ros.nodes.driver_node:main',
             'kinematics = crossstrip_ros.nodes.kinematics_node:main',
             'model_report = crossstrip_ros.measured.cli:report_main',
