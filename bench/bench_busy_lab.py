@@ -25,16 +25,13 @@ import time
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 import _source_tree  # noqa: E402, F401 - the package and test/ on sys.path
-from crossstrip_ros.clients import spinning  # noqa: E402
 from crossstrip_ros.interpreter import SWITCH_INTERVAL  # noqa: E402
-from crossstrip_testing import Client, values  # noqa: E402
+from crossstrip_testing import values  # noqa: E402
 from crossstrip_testing.isolation import claim_domain  # noqa: E402
 from crossstrip_testing.plant_loop import reachable_goals  # noqa: E402
-from crossstrip_testing.processes import environment, SOURCE_ROOT, start_node, \
-    stop  # noqa: E402
+from crossstrip_testing.processes import busy, environment, SOURCE_ROOT, start_node, \
+    stop, testbed_process_client  # noqa: E402
 from crossstrip_testing.verdicts import add_quick_option, quiet_logs, report  # noqa: E402
-import rclpy  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 
 GAP_TARGET = 0.25                       # s: the longest wait for a joint state, any goal
 PARAMS = os.path.join(SOURCE_ROOT, 'config', 'crossstrip.yaml')
@@ -44,31 +41,15 @@ def load():
     """Start the load: a second testbed in a domain of its own and one busy process."""
     return [start_node('testbed', '--params-file', PARAMS, stderr=subprocess.DEVNULL,
                        env={'ROS_DOMAIN_ID': str(claim_domain())}),
-            subprocess.Popen([sys.executable, '-c', 'while True: pass'])]
+            *busy(1)]
 
 
 class Lab:
     """Our testbed process and a client node here, in this process's domain."""
 
     def __init__(self, stack, *ros_args):
-        self.testbed = start_node('testbed', '--params-file', PARAMS, *ros_args,
-                                  stderr=subprocess.DEVNULL)
-        stack.callback(lambda: stop(self.testbed))
-        context = rclpy.Context()
-        rclpy.init(context=context)
-        stack.callback(lambda: rclpy.try_shutdown(context=context))
-        self.client = Client(context, 'busy_lab_client')
-        stack.callback(self.client.node.destroy_node)
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(self.client.node)
-        stack.callback(executor.shutdown)
-        stack.enter_context(spinning(executor))
-        deadline = time.monotonic() + 60.0
-        while not (self.client.driver_ready and self.client.goals.get_subscription_count())\
-                and time.monotonic() < deadline:
-            time.sleep(0.05)                # pace: of the probe, to a deadline
-        if time.monotonic() >= deadline:
-            raise RuntimeError('the testbed did not come up within 60 s')
+        self.client = testbed_process_client(stack, 'busy_lab_client', '--params-file', PARAMS,
+                                             *ros_args)
 
     def gaps(self, since=0):
         """Return the joint_states_gap (s) of every terminal goal_status since index ``since``."""

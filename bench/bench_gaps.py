@@ -44,8 +44,8 @@ from crossstrip_ros.kinematics import CrossStripModel  # noqa: E402
 from crossstrip_ros.nodes import qos  # noqa: E402
 from crossstrip_testing import Client, Recorder  # noqa: E402
 from crossstrip_testing.isolation import claim_domain  # noqa: E402
-from crossstrip_testing.processes import driver_on_hub, Hub, start_node, start_slide_sim, \
-    stop  # noqa: E402
+from crossstrip_testing.processes import busy, driver_on_hub, Hub, start_node, \
+    start_slide_sim, stop  # noqa: E402
 from crossstrip_testing.verdicts import add_quick_option, quiet_logs, Table  # noqa: E402
 from geometry_msgs.msg import PoseStamped  # noqa: E402
 import numpy as np  # noqa: E402
@@ -210,11 +210,6 @@ def measure(seconds, setup):
         heartbeats = [stamp for stamp, _ in recorder.stamped(HEARTBEAT_ID)][mark:] \
             if recorder else []
         return lateness_of(timings, heartbeats, own), outcomes, minutes
-
-
-def busy(count):
-    """Start ``count`` CPU-bound processes; return them."""
-    return [subprocess.Popen([sys.executable, '-c', 'while True: pass']) for _ in range(count)]
 
 
 def second_testbed():

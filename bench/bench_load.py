@@ -34,7 +34,7 @@ from crossstrip_ros.driver.state import DriverState  # noqa: E402
 from crossstrip_ros.kinematics import CrossStripModel  # noqa: E402
 from crossstrip_testing import call, campaign, Client, FAST_MOTION, Recorder, Rig, \
     spin_until, values, wait_terminal  # noqa: E402
-from crossstrip_testing.processes import driver_on_hub, Hub, ros_args, start_node, \
+from crossstrip_testing.processes import busy, driver_on_hub, Hub, ros_args, start_node, \
     start_slide_sim, stop  # noqa: E402
 from crossstrip_testing.rig import TIGHT_SUPERVISION  # noqa: E402
 from crossstrip_testing.verdicts import (add_quick_option, detail, quiet_logs, Table,  # noqa: E402
@@ -45,11 +45,6 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
 MODEL = CrossStripModel()
-
-
-def busy(count):
-    """Start ``count`` CPU-bound processes; return them."""
-    return [subprocess.Popen([sys.executable, '-c', 'while True: pass']) for _ in range(count)]
 
 
 def random_goals(seed, count):

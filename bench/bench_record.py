@@ -23,17 +23,13 @@ import time
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 import _source_tree  # noqa: E402, F401 - the package and test/ on sys.path
-from crossstrip_ros.clients import spinning  # noqa: E402
 from crossstrip_ros.interpreter import SWITCH_INTERVAL  # noqa: E402
 from crossstrip_ros.nodes import qos  # noqa: E402
-from crossstrip_testing import Client  # noqa: E402
 from crossstrip_testing.plant_loop import reachable_goals  # noqa: E402
-from crossstrip_testing.processes import environment, SOURCE_ROOT, start_node, \
-    stop  # noqa: E402
+from crossstrip_testing.processes import busy, environment, SOURCE_ROOT, stop, \
+    testbed_process_client  # noqa: E402
 from crossstrip_testing.verdicts import add_quick_option, quiet_logs, Table  # noqa: E402
 import numpy as np  # noqa: E402
-import rclpy  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 PARAMS = os.path.join(SOURCE_ROOT, 'config', 'crossstrip.yaml')
@@ -42,26 +38,12 @@ PARAMS = os.path.join(SOURCE_ROOT, 'config', 'crossstrip.yaml')
 def run(goals, recording):
     """Run the goals on a fresh testbed; return the figures (and the file's, if recorded)."""
     with ExitStack() as stack:
-        testbed = start_node('testbed', '--params-file', PARAMS, stderr=subprocess.DEVNULL)
-        stack.callback(lambda: stop(testbed))
-        context = rclpy.Context()
-        rclpy.init(context=context)
-        stack.callback(lambda: rclpy.try_shutdown(context=context))
-        client = Client(context, 'bench_record')
-        stack.callback(client.node.destroy_node)
+        client = testbed_process_client(stack, 'bench_record', '--params-file', PARAMS)
         stamps = []
         client.node.create_subscription(
             JointState, 'joint_states', lambda msg: stamps.append(
                 (time.monotonic(), msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)),
             qos.JOINT_STATES)
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(client.node)
-        stack.callback(executor.shutdown)
-        stack.enter_context(spinning(executor))
-        deadline = time.monotonic() + 60.0
-        while not (client.driver_ready and client.goals.get_subscription_count()) \
-                and time.monotonic() < deadline:
-            time.sleep(0.05)                # pace: of the probe, to a deadline
         recorder = None
         if recording:
             recorder = subprocess.Popen(
@@ -88,11 +70,6 @@ def run(goals, recording):
         return {'rate': len(window) / seconds, 'gap': float(np.max(intervals - np.median(
             intervals))), 'goal': float(np.mean(times)), 'succeeded': outcomes.count(
             'succeeded'), 'goals': len(outcomes), 'per_minute': size / seconds * 60.0}
-
-
-def busy(count):
-    """Start ``count`` CPU-bound processes; return them."""
-    return [subprocess.Popen([sys.executable, '-c', 'while True: pass']) for _ in range(count)]
 
 
 def main():

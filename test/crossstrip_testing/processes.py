@@ -184,3 +184,40 @@ def stop(process, signum=signal.SIGTERM, timeout=20.0):
             process.kill()
             process.wait(timeout)
     return process.returncode
+
+
+def busy(count):
+    """Start ``count`` CPU-bound processes (``python3 -c 'while True: pass'``); return them."""
+    return [subprocess.Popen([sys.executable, '-c', 'while True: pass']) for _ in range(count)]
+
+
+def testbed_process_client(stack, name, *ros_args, timeout=60.0):
+    """
+    Start the testbed process and a client node spinning in a thread; return the client.
+
+    Everything is closed by ``stack`` (an ExitStack). Returns once the driver says ready and
+    the trajectory node takes ``tip_goal``; raises RuntimeError past ``timeout``.
+    """
+    import rclpy
+    from crossstrip_ros.clients import spinning
+    from crossstrip_testing.rig import Client
+    from rclpy.executors import SingleThreadedExecutor
+
+    testbed = start_node('testbed', *ros_args, stderr=subprocess.DEVNULL)
+    stack.callback(lambda: stop(testbed))
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    stack.callback(lambda: rclpy.try_shutdown(context=context))
+    client = Client(context, name)
+    stack.callback(client.node.destroy_node)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(client.node)
+    stack.callback(executor.shutdown)
+    stack.enter_context(spinning(executor))
+    deadline = time.monotonic() + timeout
+    while not (client.driver_ready and client.goals.get_subscription_count()) \
+            and time.monotonic() < deadline:
+        time.sleep(0.05)                    # pace: of the probe, to a deadline
+    if time.monotonic() >= deadline:
+        raise RuntimeError(f'the testbed did not come up within {timeout} s')
+    return client
