@@ -35,6 +35,7 @@ setup(
             'plot_workspace = crossstrip_ros.measured.cli:workspace_main',
             'record = crossstrip_ros.clients.record:main',
             'send_goal = crossstrip_ros.clients.send_goal:main',
+            'session_report = crossstrip_ros.clients.session_report:main',
             'slide_sim = crossstrip_ros.slide_sim.main:main',
             'teleop = crossstrip_ros.clients.teleop:main',
             'testbed = crossstrip_ros.demo.testbed:main',

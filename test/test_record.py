@@ -2,8 +2,9 @@
 
 import threading
 
-from crossstrip_ros.clients import record, spinning
+from crossstrip_ros.clients import record, session_report, spinning
 from crossstrip_ros.kinematics import CrossStripModel
+from crossstrip_testing import values
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 import pytest
@@ -69,6 +70,17 @@ def test_a_goal_on_the_testbed_is_recorded_on_every_topic_it_moves(rig, tmp_path
     assert recorded.poses[-1].pose.position.z == pytest.approx(tip[1], abs=1e-9)
     said = capsys.readouterr().out
     assert f'record: {path}: ' in said and 'joint_states ' in said
+    # The session's report: the goal as the client saw it end, and a figure.
+    report = tmp_path / 'report.png'
+    assert session_report.main([str(path), '--out', str(report)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[1] == 'goals: 1 (1 succeeded)', lines
+    terminal = values(bench.client.terminal(sent[0]))
+    assert lines[2].startswith(f'  goal {sent[0]} at ') and f'to ({x * 1e3:.2f}, ' \
+        f'{z * 1e3:.2f}) mm: succeeded after ' in lines[2], lines[2]
+    assert f"tip_error {float(terminal['tip_error']) * 1e3:.3f} mm" in lines[2], lines[2]
+    assert lines[3] == 'driver: 0 faults or halts' and lines[4] == f'figure: {report}'
+    assert report.stat().st_size > 20000
 
 
 @pytest.mark.parametrize('arguments, message', [
@@ -122,7 +134,8 @@ def _publish_until(context, count, size):
 
 
 @pytest.mark.lab
-def test_sigint_ends_the_file_cleanly_and_sigkill_leaves_its_chunks(context, tmp_path):
+def test_sigint_ends_the_file_cleanly_and_sigkill_leaves_its_chunks(
+        context, tmp_path, capsys):
     import signal
 
     from mcap.reader import NonSeekingReader
@@ -130,17 +143,18 @@ def test_sigint_ends_the_file_cleanly_and_sigkill_leaves_its_chunks(context, tmp
     clean, killed = tmp_path / 'clean.mcap', tmp_path / 'killed.mcap'
     recorder = _start_recorder(clean)
     try:
-        _publish_until(context, 300, 2)
+        _publish_until(context, 500, 2)
         recorder.send_signal(signal.SIGINT)
         out, _ = recorder.communicate(timeout=20.0)
     finally:
         recorder.kill()
     assert recorder.returncode == 0, out
     topics, summary = read_back(clean)
-    # From the first it took (discovery may cost the first few), every one, in order, and the
-    # summary counts them.
+    # From the first it took (the recorder's side of discovery may still be matching while
+    # ours already sees it: seen, the first 0.3 s lost on a busy machine), every one, in
+    # order, and the summary counts them.
     got = [decoded.header.stamp.sec for _, decoded in topics['/joint_states']]
-    assert got == list(range(got[0], 300)) and got[0] < 50, got[:5]
+    assert got == list(range(got[0], 500)) and len(got) >= 200, got[:5]
     assert summary.statistics.message_count == len(got)
     # Killed: no summary, no index; every finished chunk (256 kB) reads in order. 8 kB
     # messages: 600 of them are 4.8 MB, about 18 chunks; the open one is lost.
@@ -151,11 +165,23 @@ def test_sigint_ends_the_file_cleanly_and_sigkill_leaves_its_chunks(context, tmp
         recorder.wait(20.0)
     finally:
         recorder.kill()
-    stamps = []
+    sequences, numbers = [], []
     with open(killed, 'rb') as stream:
+        reader = NonSeekingReader(stream, decoder_factories=[DecoderFactory()])
         try:
-            for _, _, message in NonSeekingReader(stream).iter_messages(log_time_order=False):
-                stamps.append(message.sequence)
+            for _, _, message, decoded in reader.iter_decoded_messages(log_time_order=False):
+                sequences.append(message.sequence)
+                numbers.append(decoded.header.stamp.sec)    # the publisher's count
         except Exception:                   # noqa: B902 - the torn end: whatever mcap raises
             pass
-    assert stamps == list(range(len(stamps))) and len(stamps) >= 600 - 256 * 1024 // 8000 - 1
+    # Nothing missing between the first it took (discovery, as above) and the last whole
+    # chunk; what is lost at the end is the chunk it was filling (256 kB: 32 of these).
+    assert sequences == list(range(len(sequences))) and numbers, numbers[:3]
+    assert numbers == list(range(numbers[0], numbers[0] + len(numbers))) and \
+        len(numbers) >= 200, (numbers[0], numbers[-1])
+    assert 599 - numbers[-1] <= 256 * 1024 // 8000 + 1, (numbers[0], numbers[-1])
+    # The report reads the cut file up to its last whole chunk, and says so.
+    capsys.readouterr()
+    assert session_report.main([str(killed), '--out', '']) == 0
+    said = capsys.readouterr().out
+    assert '(cut short: read up to its last whole chunk)' in said, said

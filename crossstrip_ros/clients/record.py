@@ -65,22 +65,12 @@ def _qos_yaml(profile):
             f'  durability: {profile.durability.name.lower()}\n')
 
 
-def _message_class(type_name):
-    import importlib
-
-    package, kind, name = type_name.split('/')
-    module = importlib.import_module(f'{package}.{kind}')
-    if kind == 'action' and name.endswith('_FeedbackMessage'):
-        # What rosidl generates for the feedback topic: MoveTip.Impl.FeedbackMessage.
-        return getattr(module, name[:-len('_FeedbackMessage')]).Impl.FeedbackMessage
-    return getattr(module, name)
-
-
 class Recorder:
     """The subscriptions of a node, each writing what it takes to the recording."""
 
     def __init__(self, node, recording, topics):
         from crossstrip_ros.nodes import qos
+        from crossstrip_ros.recording.message_types import message_class
 
         self.recording = recording
         for topic in topics:
@@ -88,7 +78,7 @@ class Recorder:
             name = node.resolve_topic_name(topic)
             recording.add_topic(name, type_name, _qos_yaml(getattr(qos, profile)))
             node.create_subscription(
-                _message_class(type_name), topic,
+                message_class(type_name), topic,
                 lambda data, info, name=name: self._take(name, data, info),
                 getattr(qos, profile), raw=True)
 
