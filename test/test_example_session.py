@@ -42,8 +42,9 @@ EXPECTED = [
     ('send_goal 0.015 0.076', 0, r'\(correcting, correction 1, dither cycle 5\)(.*\n)*succeeded'),
     ('teleop --vx -0.002 --seconds 1', 0, r'servo active(.*\n)*servo stopped by timeout'),
     # 3 s of joint states at 100 Hz, and the latched topics (the recent goals among them).
-    ('record --out session.mcap --duration 3', 0,
-     r'record: session.mcap: [1-9][0-9]{2,} messages in .*/joint_states [1-9][0-9]{2}'),
+    ('record --out ~/.ros/crossstrip_ros/session.mcap --duration 3', 0,
+     r'record: \S*/\.ros/crossstrip_ros/session\.mcap: [1-9][0-9]{2,} messages in '
+     r'.*/joint_states [1-9][0-9]{2}'),
 ]
 # The README's claim for the closed-loop goal: measured_error <= 0.2 mm.
 CLOSED_LOOP_MEASURED_ERROR = 0.2e-3
@@ -149,9 +150,11 @@ def test_example_session_runs_as_written(colcon_install, tmp_path):
             session.terminal_1.wait()
     written = workdir / 'home' / '.ros' / 'crossstrip_ros'
     assert (written / 'calibration.csv').is_file() and (written / 'calibration.yaml').is_file()
+    assert (written / 'session.mcap').stat().st_size > 10000
     # Nothing lands in the working directory (the repository root, for a README reader).
     assert sorted(p.name for p in workdir.iterdir() if not p.name.startswith('terminal-1')) \
         == ['config', 'home', 'install']
-    last = outputs[-2][1].splitlines()[-1]                  # the closed-loop goal's result
+    closed_loop = [output for command, output in outputs if command == 'send_goal 0.015 0.076']
+    last = closed_loop[-1].splitlines()[-1]                 # the closed-loop goal's result
     measured = float(re.search(r'measured_error ([-+0-9.e]+)', last).group(1))
     assert measured <= CLOSED_LOOP_MEASURED_ERROR, last

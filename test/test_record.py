@@ -86,9 +86,12 @@ def test_a_goal_on_the_testbed_is_recorded_on_every_topic_it_moves(rig, tmp_path
 @pytest.mark.parametrize('arguments, message', [
     (['--topics', 'joint_states', 'cmd_vel'], "unknown topics ['cmd_vel']"),
     (['--duration', '-1'], '--duration must be >= 0, got -1.0'),
-    (['--out', '/nonexistent/dir/f.mcap'], 'cannot write /nonexistent/dir/f.mcap'),
+    (['--out', 'FILE/f.mcap'], 'cannot write '),
 ])
-def test_bad_arguments_exit_2_with_one_line(capsys, arguments, message):
+def test_bad_arguments_exit_2_with_one_line(capsys, tmp_path, arguments, message):
+    if arguments[-1] == 'FILE/f.mcap':     # a folder that is a file: no one can write there
+        (tmp_path / 'FILE').write_text('')
+        arguments = ['--out', str(tmp_path / 'FILE' / 'f.mcap')]
     if '--out' not in arguments:
         arguments = ['--out', 'unused.mcap'] + arguments
     with pytest.raises(SystemExit) as stop:

@@ -12,6 +12,7 @@ names resolve in the node's namespace, as our nodes' do. The file format:
 """
 
 import argparse
+import os
 import signal
 import sys
 import time
@@ -104,6 +105,7 @@ def main(argv=None):
     from crossstrip_ros.recording.mcap_file import McapRecording
 
     try:
+        os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
         recording = McapRecording(args.out)
     except OSError as error:
         parser.exit(2, f'record: error: cannot write {args.out}: {error.strerror}\n')

@@ -43,19 +43,24 @@ def testbed_client(parameters=None):
     context = rclpy.Context()
     rclpy.init(context=context)
     values = dict(DEMO_PARAMETERS, **(parameters or {}))
-    testbed = node = None
+    testbed = node = spinner = None
     try:
         testbed = Testbed(context=context, parameter_overrides=[
             Parameter(k, value=v) for k, v in values.items()])
         node = rclpy.create_node('paper_experiment', context=context)
         client = JointClient(node)
         client.goals = GoalClient(node)
-        with spinning(Spinner(testbed.nodes + [node], context)):
+        spinner = Spinner(testbed.nodes + [node], context)
+        with spinning(spinner):
             client.wait_ready(30.0)
             yield client, testbed
     finally:
         if testbed is not None:
             testbed.close()
+        if spinner is not None:
+            # Its executors and their threads end before the nodes go: an executor left to
+            # the interpreter's exit (its C++ side still running) crashed it there.
+            spinner.shutdown()
         for each in (testbed.nodes if testbed else []) + ([node] if node else []):
             each.destroy_node()
         rclpy.try_shutdown(context=context)
