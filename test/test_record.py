@@ -1,6 +1,7 @@
 """``record``: a session of the running stack into MCAP, read back by the mcap libraries."""
 
 import threading
+import time
 
 from crossstrip_ros.clients import record, session_report, spinning
 from crossstrip_ros.kinematics import CrossStripModel
@@ -33,14 +34,17 @@ def test_a_goal_on_the_testbed_is_recorded_on_every_topic_it_moves(rig, tmp_path
     x, z = (float(v) for v in MODEL.tip(0.002, 0.030))
     path = tmp_path / 'session.mcap'
     sent = []
+    # The recorder is the one more subscriber of tip_goal (beside the trajectory node).
+    listeners = bench.client.node.count_subscribers('/tip_goal')
 
-    def goal_after_the_recorder_started():
-        # pace: the recorder's subscriptions match before the goal; the goal then runs
-        # within the recording's 12 s.
-        threading.Event().wait(1.5)
+    def goal_once_the_recorder_subscribes():
+        deadline = time.monotonic() + 5.0
+        while bench.client.node.count_subscribers('/tip_goal') <= listeners and \
+                time.monotonic() < deadline:
+            time.sleep(0.02)                # pace: of the probe, to a deadline
         sent.append(bench.client.send_goal(x, z))
     with spinning(bench.executor):
-        threading.Thread(target=goal_after_the_recorder_started, daemon=True).start()
+        threading.Thread(target=goal_once_the_recorder_subscribes, daemon=True).start()
         assert record.main(['--out', str(path), '--duration', '12']) == 0
     assert sent and bench.client.terminal(sent[0]) is not None, 'the goal did not end in time'
     topics, summary = read_back(path)

@@ -32,7 +32,6 @@ class CanLog(can.Listener):
         except (OSError, ValueError) as error:
             raise CanLogError(f'can_log {path!r}: {error}') from None
         self.path = path
-        self.written = 0               # frames written so far (the writer thread's count)
         self.failed = ''               # why writing stopped ('' while it goes on)
         self._queue = queue.SimpleQueue()
         self._thread = threading.Thread(target=self._write, name='can-log', daemon=True)
@@ -72,7 +71,6 @@ class CanLog(can.Listener):
                 continue                # drained, not kept: the queue must not grow
             try:
                 self._writer.on_message_received(frame)
-                self.written += 1
             except Exception as error:      # noqa: B902 - a full disk must not stop the robot
                 self.failed = str(error)
                 _LOG.error('can_log %s: writing failed, logging stops: %s', self.path, error)
