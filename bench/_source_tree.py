@@ -6,9 +6,12 @@ PYTHONPATH needed. The test support (``test/crossstrip_testing``) is not install
 package; the benchmarks share it with the tests from here.
 """
 
+import atexit
 import os
 from pathlib import Path
+import shutil
 import sys
+import tempfile
 
 ROOT = Path(__file__).resolve().parents[1]
 for path in (ROOT / 'test', ROOT):
@@ -22,3 +25,9 @@ from crossstrip_testing.isolation import claim_domain  # noqa: E402
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 if 'ROS_DOMAIN_ID' not in os.environ:
     os.environ['ROS_DOMAIN_ID'] = str(claim_domain())
+
+# A ROS_HOME of the run's own (removed at its end): the drivers' session records of one run
+# never meet another's on a reused hub port, nor fill the user's ~/.ros; one set is kept.
+if 'ROS_HOME' not in os.environ:
+    os.environ['ROS_HOME'] = tempfile.mkdtemp(prefix='crossstrip-ros-home-')
+    atexit.register(shutil.rmtree, os.environ['ROS_HOME'], ignore_errors=True)

@@ -106,6 +106,21 @@ def no_participant_left():
                      f'{[p for _, p in left]}'
 
 
+@pytest.fixture(scope='module', autouse=True)
+def module_ros_home(tmp_path_factory):
+    """
+    Give each module a ROS_HOME of its own, for the labs its tests share.
+
+    A module's lab starts before any test's own ROS_HOME is set: without this its driver
+    read and wrote ~/.ros, where a driver of an earlier run on the same hub port had left
+    a record of an unclean stop, and the lab started not homed (CI, stop 45).
+    """
+    with pytest.MonkeyPatch.context() as patch:
+        home = tmp_path_factory.mktemp('module_ros_home')
+        patch.setenv('ROS_HOME', str(home))
+        yield home
+
+
 @pytest.fixture(autouse=True)
 def ros_home(tmp_path, monkeypatch):
     """Give each test a ROS_HOME of its own: the drivers' session records never meet."""

@@ -82,8 +82,9 @@ class TwistLab(ClientLab):
 
         self.streaming = None
         if self.driver_state()[0] != 'ready':
-            assert call(self, Trigger, 'crossstrip_driver/recover', Trigger.Request(),
-                        30.0).success
+            recovered = call(self, Trigger, 'crossstrip_driver/recover', Trigger.Request(),
+                             30.0)
+            assert recovered.success, f'the lab did not recover: {recovered.message}'
         self.wait_state('ready')
         self.set_parameters('crossstrip_driver', motion)
         self.go(start)
