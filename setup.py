@@ -30,6 +30,7 @@ setup(
             'can_decode = crossstrip_ros.clients.can_decode:main',
             'driver = crossstrip_ros.nodes.driver_node:main',
             'kinematics = crossstrip_ros.nodes.kinematics_node:main',
+            'live_view = crossstrip_ros.clients.live_view:main',
             'model_report = crossstrip_ros.measured.cli:report_main',
             'paper_experiment = crossstrip_ros.demo.paper_experiment:main',
             'plot_workspace = crossstrip_ros.measured.cli:workspace_main',

@@ -7,6 +7,7 @@ Start crossstrip_ros: the hardware set-up, the simulated drives as processes, or
   ros2 launch crossstrip_ros crossstrip.launch.py testbed:=true         # all in one process
   ros2 launch crossstrip_ros crossstrip.launch.py testbed:=true namespace:=left frame_prefix:=left/
   ros2 launch crossstrip_ros crossstrip.launch.py testbed:=true record:=session.mcap
+  ros2 launch crossstrip_ros crossstrip.launch.py testbed:=true live_view:=true  # Foxglove
 
 ``sim:=true`` starts a python-can-remote hub on 127.0.0.1:``hub_port``, ``slide_sim`` on it
 and the driver, kinematics and trajectory nodes as separate processes, the driver on the hub
@@ -63,6 +64,11 @@ def generate_launch_description():
         Node(package=PACKAGE, executable='record', name='crossstrip_record',
              namespace=namespace, parameters=[params_file], output='screen',
              arguments=['--out', record], condition=recording),
+        # The topics to Foxglove on 127.0.0.1:live_view_port (doc/recording.md).
+        Node(package=PACKAGE, executable='live_view', name='crossstrip_live_view',
+             namespace=namespace, parameters=[params_file], output='screen',
+             arguments=['--port', LaunchConfiguration('live_view_port')],
+             condition=IfCondition(LaunchConfiguration('live_view'))),
     ]
     # Our quiet wrapper of python-can-remote's server (its own main logs at DEBUG).
     hub = ExecuteProcess(
@@ -99,6 +105,10 @@ def generate_launch_description():
                               description="1: ANSI colours in the nodes' logs"),
         DeclareLaunchArgument('record', default_value='',
                               description='an MCAP file: record the session into it (record)'),
+        DeclareLaunchArgument('live_view', default_value='false',
+                              description='true: serve the topics to Foxglove (live_view)'),
+        DeclareLaunchArgument('live_view_port', default_value='8765',
+                              description="live_view's port on 127.0.0.1"),
         SetEnvironmentVariable('RCUTILS_COLORIZED_OUTPUT',
                                LaunchConfiguration('colorized_output')),
         *nodes,

@@ -44,11 +44,12 @@ def test_every_node_is_an_installed_executable_with_the_params_file():
     tree = ast.parse(LAUNCH.read_text())
     arguments = [call.args[0].value for call in calls(tree, 'DeclareLaunchArgument')]
     assert arguments == ['params_file', 'testbed', 'sim', 'hub_port', 'namespace',
-                         'frame_prefix', 'colorized_output', 'record']
+                         'frame_prefix', 'colorized_output', 'record', 'live_view',
+                         'live_view_port']
     nodes = calls(tree, 'Node')
     executables = [keyword(node, 'executable').value for node in nodes]
-    assert sorted(executables) == ['driver', 'driver', 'kinematics', 'record', 'slide_sim',
-                                   'testbed', 'trajectory']
+    assert sorted(executables) == ['driver', 'driver', 'kinematics', 'live_view', 'record',
+                                   'slide_sim', 'testbed', 'trajectory']
     assert set(executables) <= installed_executables()
     for node in nodes:
         assert keyword(node, 'condition') is not None

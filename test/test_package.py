@@ -19,7 +19,8 @@ ROOT = Path(__file__).resolve().parents[1]
 # The executables the contract names (shared/CONTRACT.md), and our own additions.
 CONTRACT_EXECUTABLES = {'driver', 'kinematics', 'trajectory', 'slide_sim', 'testbed',
                         'model_report', 'plot_workspace', 'calibrate', 'send_goal'}
-EXTRA_EXECUTABLES = {'paper_experiment', 'teleop', 'record', 'session_report', 'can_decode'}
+EXTRA_EXECUTABLES = {'paper_experiment', 'teleop', 'record', 'session_report', 'can_decode',
+                     'live_view'}
 
 
 def test_package_xml_is_format_3_and_parses():

@@ -18,28 +18,9 @@ import sys
 import time
 
 from crossstrip_ros.clients.ros import check_ros_args, split_ros_args
+from crossstrip_ros.recording.topics import offered_qos_yaml, TOPICS
 
 NODE_NAME = 'crossstrip_record'
-
-# topic -> (type, QoS in crossstrip_ros.nodes.qos): what our nodes publish, subscribed as our
-# subscribers do, reliable where the publisher is (a recording keeps every message).
-TOPICS = {
-    'joint_states': ('sensor_msgs/msg/JointState', 'JOINT_STATES'),
-    'joint_command': ('sensor_msgs/msg/JointState', 'COMMANDS'),
-    'joint_trajectory': ('trajectory_msgs/msg/JointTrajectory', 'COMMANDS'),
-    'tip_goal': ('geometry_msgs/msg/PointStamped', 'COMMANDS'),
-    'goal_status': ('diagnostic_msgs/msg/DiagnosticStatus', 'GOAL_STATUS'),
-    'move_tip/_action/feedback': ('crossstrip_interfaces/action/MoveTip_FeedbackMessage',
-                                  'COMMANDS'),
-    'move_tip/_action/status': ('action_msgs/msg/GoalStatusArray', 'LATCHED'),
-    'tip_twist': ('geometry_msgs/msg/TwistStamped', 'SENSOR_STREAM'),
-    'tip_pose': ('geometry_msgs/msg/PoseStamped', 'LATCHED'),
-    'backbone': ('nav_msgs/msg/Path', 'LATCHED'),
-    'backbone_markers': ('visualization_msgs/msg/MarkerArray', 'LATCHED'),
-    'tip_measured': ('geometry_msgs/msg/PointStamped', 'SENSOR_STREAM'),
-    'driver_state': ('diagnostic_msgs/msg/DiagnosticStatus', 'LATCHED'),
-    'diagnostics': ('diagnostic_msgs/msg/DiagnosticArray', 'DIAGNOSTICS'),
-}
 
 
 def build_parser():
@@ -58,14 +39,6 @@ def build_parser():
     return parser
 
 
-def _qos_yaml(profile):
-    """Return the QoS as rosbag2 writes a channel's offered_qos_profiles (one profile)."""
-    return ('- history: keep_last\n'
-            f'  depth: {profile.depth}\n'
-            f'  reliability: {profile.reliability.name.lower()}\n'
-            f'  durability: {profile.durability.name.lower()}\n')
-
-
 class Recorder:
     """The subscriptions of a node, each writing what it takes to the recording."""
 
@@ -77,7 +50,7 @@ class Recorder:
         for topic in topics:
             type_name, profile = TOPICS[topic]
             name = node.resolve_topic_name(topic)
-            recording.add_topic(name, type_name, _qos_yaml(getattr(qos, profile)))
+            recording.add_topic(name, type_name, offered_qos_yaml(getattr(qos, profile)))
             node.create_subscription(
                 message_class(type_name), topic,
                 lambda data, info, name=name: self._take(name, data, info),

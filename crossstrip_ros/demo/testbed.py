@@ -8,13 +8,14 @@ for tip goals from other processes (``ros2 topic pub tip_goal ...``).
 
 import sys
 
+from crossstrip_ros.demo import companions
 from crossstrip_ros.driver.session import default_path, SessionRecord
 from crossstrip_ros.nodes import driver_node, kinematics_node, tracker_node, trajectory_node
 from crossstrip_ros.nodes.discovery import announce_often
 from crossstrip_ros.nodes.driver_node import DriverNode
 from crossstrip_ros.nodes.kinematics_node import KinematicsNode
 from crossstrip_ros.nodes.parameter_names import stack_specs
-from crossstrip_ros.nodes.process import run
+from crossstrip_ros.nodes.process import run, wants_help
 from crossstrip_ros.nodes.tracker_node import TrackerNode
 from crossstrip_ros.nodes.trajectory_node import TrajectoryNode
 from crossstrip_ros.slide_sim import VirtualDrives
@@ -25,7 +26,7 @@ SUMMARY = ('Runs the whole system in one process: two simulated CiA 402 slide dr
            'in-process virtual CAN bus with the physical robot behind them (plant: physical, '
            'or ideal), the simulated tracker crossstrip_tracker publishing tip_measured, and '
            'the nodes crossstrip_driver, crossstrip_kinematics and crossstrip_trajectory '
-           '(parameters as for each node).')
+           '(parameters as for each node). ' + companions.USAGE + '.')
 
 
 class Testbed:
@@ -98,8 +99,19 @@ def main(argv=None):
     unique = list({spec.name: spec for spec in stack_specs()}.values())
     topics = driver_node.TOPICS + kinematics_node.TOPICS + trajectory_node.TOPICS \
         + tracker_node.TOPICS
+    argv = sys.argv if argv is None else argv
+    try:
+        options, argv = companions.split_options(argv)
+    except SystemExit as refused:       # argparse said why (a bad --live-view-port)
+        return refused.code
     announce_often()                # the driver's participant: late joiners find it at once
-    return run(Testbed, argv, NAME, SUMMARY, unique, topics)
+    if wants_help(argv):
+        return run(Testbed, argv, NAME, SUMMARY, unique, topics)
+    started = companions.start(options, argv)
+    try:
+        return run(Testbed, argv, NAME, SUMMARY, unique, topics)
+    finally:
+        companions.stop(started)     # after the drives' stop: the record keeps it
 
 
 if __name__ == '__main__':
