@@ -34,3 +34,19 @@ def freeze_garbage():
     gc.collect()
     gc.freeze()
     sys.setswitchinterval(SWITCH_INTERVAL)
+
+
+# How much an observer (record, live_view) lowers its own CPU priority by default: not at all.
+# Measured beside two busy processes on two cores (bench/bench_record.py, doc/recording.md):
+# at 10 the driver's cycle was no better within the runs' spread (one run's longest gap was
+# the worst of all, 220 ms), and it cost the observer (the recorder kept 99.5 % of the joint
+# states in one run, the viewer got up to 10 % fewer messages). A recording's first duty is
+# to be whole; --nice is there for a lab that wants otherwise.
+OBSERVER_NICENESS = 0
+
+
+def yield_to_the_robot(niceness=OBSERVER_NICENESS):
+    """Lower this process's CPU priority by ``niceness`` (0 leaves it); return the new one."""
+    import os
+
+    return os.nice(niceness)

@@ -125,12 +125,13 @@ def test_a_port_in_use_is_refused_naming_it():
     (['--topics', 'joint_states', 'cmd_vel'], "unknown topics ['cmd_vel']"),
     (['--port', '70000'], '--port must be 0 ... 65535, got 70000'),
     (['--port', 'busy'], 'cannot listen on 127.0.0.1:'),
+    (['--nice', '-1'], '--nice must be 0 ... 19, got -1'),
 ])
 def test_bad_arguments_exit_2_with_one_line(capsys, arguments, message):
     with LiveView(port=0) as taken:
         arguments = [str(taken.port) if a == 'busy' else a for a in arguments]
         with pytest.raises(SystemExit) as stop:
-            live_view.main(arguments)
+            live_view.main(arguments if '--nice' in arguments else arguments + ['--nice', '0'])
     assert stop.value.code == 2
     err = capsys.readouterr().err
     assert message in err and err.count('\n') == 1, err

@@ -95,8 +95,10 @@ ROSDEP_KEYS = {'numpy': 'python3-numpy', 'can': 'python3-can', 'canopen': 'pytho
                'matplotlib': 'python3-matplotlib'}
 # Python modules with no rosdep key, and the pip package in requirements.in that provides each:
 # python-can-remote serves the loopback hub (slide_sim.hub) and python-can's 'remote' interface;
-# mcap writes the recordings (record).
-PIP_ONLY = {'can_remote': 'python-can-remote', 'mcap': 'mcap'}
+# mcap writes the recordings (record), mcap-ros2-support encodes the CAN frames in them,
+# foxglove-sdk serves live_view.
+PIP_ONLY = {'can_remote': 'python-can-remote', 'mcap': 'mcap', 'mcap_ros2': 'mcap-ros2-support',
+            'foxglove': 'foxglove-sdk'}
 
 
 def imported_modules(folder):

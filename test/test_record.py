@@ -45,7 +45,8 @@ def test_a_goal_on_the_testbed_is_recorded_on_every_topic_it_moves(rig, tmp_path
         sent.append(bench.client.send_goal(x, z))
     with spinning(bench.executor):
         threading.Thread(target=goal_once_the_recorder_subscribes, daemon=True).start()
-        assert record.main(['--out', str(path), '--duration', '12']) == 0
+        # --nice 0: in this process, which must not lose its priority for the tests after.
+        assert record.main(['--out', str(path), '--duration', '12', '--nice', '0']) == 0
     assert sent and bench.client.terminal(sent[0]) is not None, 'the goal did not end in time'
     topics, summary = read_back(path)
     channels = {channel.topic for channel in summary.channels.values()}
@@ -91,6 +92,7 @@ def test_a_goal_on_the_testbed_is_recorded_on_every_topic_it_moves(rig, tmp_path
     (['--topics', 'joint_states', 'cmd_vel'], "unknown topics ['cmd_vel']"),
     (['--duration', '-1'], '--duration must be >= 0, got -1.0'),
     (['--out', 'FILE/f.mcap'], 'cannot write '),
+    (['--nice', '20'], '--nice must be 0 ... 19, got 20'),
 ])
 def test_bad_arguments_exit_2_with_one_line(capsys, tmp_path, arguments, message):
     if arguments[-1] == 'FILE/f.mcap':     # a folder that is a file: no one can write there
@@ -99,7 +101,7 @@ def test_bad_arguments_exit_2_with_one_line(capsys, tmp_path, arguments, message
     if '--out' not in arguments:
         arguments = ['--out', 'unused.mcap'] + arguments
     with pytest.raises(SystemExit) as stop:
-        record.main(arguments)
+        record.main(arguments if '--nice' in arguments else arguments + ['--nice', '0'])
     assert stop.value.code == 2
     err = capsys.readouterr().err
     assert message in err and err.count('\n') == 1, err

@@ -19,6 +19,9 @@ def test_the_testbeds_options_are_taken_before_ros_args_and_the_rest_left_for_ro
         ('s.mcap', True, 8765)
     assert rest == ['testbed', '--ros-args', '-r', '__ns:=/robot', '-p', 'plant:=ideal']
     assert companions._namespace_remaps(rest) == ['-r', '__ns:=/robot']
+    assert companions._can_log(rest) == ''
+    assert companions._can_log(['testbed', '--ros-args', '-p', 'can_log:=/tmp/b.log']) == \
+        '/tmp/b.log'
     # After --ros-args nothing is the testbed's own (a ROS argument of the same spelling).
     options, rest = companions.split_options(['testbed', '--ros-args', '--record', 'x'])
     assert options.record == '' and rest == ['testbed', '--ros-args', '--record', 'x']
@@ -46,9 +49,10 @@ def _decoded(path, topic):
 def test_the_companions_record_and_serve_the_testbed_and_end_their_files(tmp_path, signum):
     path = tmp_path / 'session.mcap'
     port = claim_port()
+    log = tmp_path / 'bus.log'
     testbed = subprocess.Popen(
         [sys.executable, '-m', 'crossstrip_ros.demo.testbed', '--record', str(path),
-         '--live-view', '--live-view-port', str(port)],
+         '--live-view', '--live-view-port', str(port), '--ros-args', '-p', f'can_log:={log}'],
         env=environment(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         # The viewer connects once live_view listens; it sees the driver ready.
@@ -73,8 +77,14 @@ def test_the_companions_record_and_serve_the_testbed_and_end_their_files(tmp_pat
     states = [status.message for status in _decoded(path, '/driver_state')]
     assert 'ready' in states
     if signum == signal.SIGINT:
-        # Ended after the testbed's own stop: the drives' shutdown is in the recording.
+        # Ended after the testbed's own stop: the drives' shutdown is in the recording, and
+        # the driver's CAN log to its end (the last frames: its NMT stop).
         assert states[-1] in ('stopping', 'stopped'), states[-5:]
+        import can
+
+        frames = _decoded(path, '/can/frames')
+        assert len(frames) == len(list(can.LogReader(str(log)))) > 100
+        assert {frame.id for frame in frames} >= {0x000, 0x77F, 0x701, 0x702, 0x181}
 
 
 def _ready(seen):

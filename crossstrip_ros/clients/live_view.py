@@ -17,6 +17,7 @@ import sys
 import time
 
 from crossstrip_ros.clients.ros import check_ros_args, split_ros_args
+from crossstrip_ros.interpreter import OBSERVER_NICENESS, yield_to_the_robot
 from crossstrip_ros.recording.topics import LATCHED, TOPICS
 
 NODE_NAME = 'crossstrip_live_view'
@@ -37,6 +38,9 @@ def build_parser():
                         help="the TCP port (default 8765, Foxglove's; 0: any free one)")
     parser.add_argument('--topics', nargs='+', default=list(TOPICS), metavar='TOPIC',
                         help='the topics to serve (default: all of the list below)')
+    parser.add_argument('--nice', type=int, default=OBSERVER_NICENESS, metavar='N',
+                        help="lower this process's CPU priority by N, 0 ... 19 (default "
+                             f'{OBSERVER_NICENESS})')
     return parser
 
 
@@ -68,7 +72,10 @@ def main(argv=None):
                        f'{", ".join(TOPICS)})\n')
     if not 0 <= args.port <= 65535:
         parser.exit(2, f'live_view: error: --port must be 0 ... 65535, got {args.port}\n')
+    if not 0 <= args.nice <= 19:
+        parser.exit(2, f'live_view: error: --nice must be 0 ... 19, got {args.nice}\n')
     check_ros_args('live_view', ros_args)
+    yield_to_the_robot(args.nice)
     from crossstrip_ros.clients.ros import client_node
     from crossstrip_ros.recording.definitions import DefinitionError
     from crossstrip_ros.visualization.foxglove_server import LiveView, LiveViewError

@@ -2,13 +2,15 @@
 ``record``: the robot's topics into an MCAP file, as ``ros2 bag record -s mcap`` writes one.
 
     record --out session.mcap [--topics joint_states goal_status ...] [--duration 60]
-           [--ros-args -r __ns:=/robot]
+           [--can-log bus.log] [--ros-args -r __ns:=/robot]
 
 Every topic is subscribed as serialized CDR (nothing is deserialized on the way) and written
 with its receive time and its publication time (the writer's source timestamp); Ctrl-C or
 SIGTERM ends the file cleanly (the last chunk, the summary and the index). Relative topic
 names resolve in the node's namespace, as our nodes' do. The file format:
-:mod:`crossstrip_ros.recording.mcap_file`.
+:mod:`crossstrip_ros.recording.mcap_file`. ``--can-log``: at the end, the driver's CAN log
+into the same file (:mod:`crossstrip_ros.recording.can_frames`); the frames are those in the
+log then, all of them once the driver has stopped (the testbed ends ``record`` after that).
 """
 
 import argparse
@@ -18,6 +20,7 @@ import sys
 import time
 
 from crossstrip_ros.clients.ros import check_ros_args, split_ros_args
+from crossstrip_ros.interpreter import OBSERVER_NICENESS, yield_to_the_robot
 from crossstrip_ros.recording.topics import offered_qos_yaml, TOPICS
 
 NODE_NAME = 'crossstrip_record'
@@ -36,11 +39,23 @@ def build_parser():
                         help='the topics to record (default: all of the list below)')
     parser.add_argument('--duration', type=float, default=0.0,
                         help='s to record, then end the file (default 0: until Ctrl-C)')
+    parser.add_argument('--can-log', default='', metavar='FILE',
+                        help="at the end, the frames of the driver's can_log FILE into the "
+                             'recording too (/can/frames, can_msgs/msg/Frame)')
+    parser.add_argument('--nice', type=int, default=OBSERVER_NICENESS, metavar='N',
+                        help="lower this process's CPU priority by N, 0 ... 19 (default "
+                             f'{OBSERVER_NICENESS})')
     return parser
 
 
 class Recorder:
-    """The subscriptions of a node, each writing what it takes to the recording."""
+    """
+    The subscriptions of a node, each writing what it takes to the recording.
+
+    On rclpy's SingleThreadedExecutor (client_node's): the EventsExecutor would cost less, but
+    rclpy 7.1.6's fails on raw subscriptions (SystemError: null argument to internal routine,
+    measured), and a recording takes its messages serialized.
+    """
 
     def __init__(self, node, recording, topics):
         from crossstrip_ros.nodes import qos
@@ -62,6 +77,17 @@ class Recorder:
                                  info['source_timestamp'])
 
 
+def _add_can_log(recording, path):
+    """Add the CAN log's frames to the recording; a log that cannot be read is said, not fatal."""
+    from crossstrip_ros.recording.can_frames import add_can_log, CanLogError
+
+    try:
+        add_can_log(recording, path)
+    except CanLogError as error:
+        print(f'record: warning: {error}: the rest is not in the recording',
+              file=sys.stderr, flush=True)
+
+
 def main(argv=None):
     """Record until Ctrl-C, SIGTERM or --duration; return the exit status."""
     ours, ros_args = split_ros_args(argv)
@@ -72,7 +98,10 @@ def main(argv=None):
         parser.exit(2, f'record: error: unknown topics {unknown} (known: {", ".join(TOPICS)})\n')
     if not args.duration >= 0.0:
         parser.exit(2, f'record: error: --duration must be >= 0, got {args.duration}\n')
+    if not 0 <= args.nice <= 19:
+        parser.exit(2, f'record: error: --nice must be 0 ... 19, got {args.nice}\n')
     check_ros_args('record', ros_args)
+    yield_to_the_robot(args.nice)
     from crossstrip_ros.clients.ros import client_node
     from crossstrip_ros.recording.definitions import DefinitionError
     from crossstrip_ros.recording.mcap_file import McapRecording
@@ -102,6 +131,8 @@ def main(argv=None):
     except KeyboardInterrupt:
         pass
     finally:
+        if args.can_log:
+            _add_can_log(recording, args.can_log)
         recording.close()
         signal.signal(signal.SIGTERM, previous)
     counts = ', '.join(f'{topic} {count}' for topic, count in recording.counts.items())

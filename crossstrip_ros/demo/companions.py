@@ -8,7 +8,8 @@ Processes of their own, not nodes in the testbed's: they take nothing from its c
 the testbed alone; the testbed ends them after its own stop (the record keeps the drives'
 shutdown), with SIGINT, and the kernel sends them SIGTERM if the testbed dies (SIGKILL
 included): either way the recording's file is ended cleanly. A namespace the testbed is given
-(``-r __ns:=/robot``) is theirs too.
+(``-r __ns:=/robot``) is theirs too, and a CAN log it is given (``-p can_log:=bus.log``)
+goes into the recording (``record --can-log``).
 """
 
 import argparse
@@ -56,6 +57,16 @@ def _namespace_remaps(argv):
     return remaps
 
 
+def _can_log(argv):
+    """Return the driver's can_log given with ``-p can_log:=FILE`` in argv ('' if none)."""
+    args = argv[argv.index('--ros-args') + 1:] if '--ros-args' in argv else []
+    found = ''
+    for flag, value in zip(args, args[1:]):
+        if flag in ('-p', '--param') and value.startswith('can_log:='):
+            found = value.split(':=', 1)[1]
+    return found
+
+
 def _die_with_parent():
     # In the child before exec: SIGTERM when the parent (the testbed) dies, however it dies.
     ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
@@ -66,7 +77,10 @@ def start(options, argv):
     remaps = _namespace_remaps(argv)
     commands = []
     if options.record:
-        commands.append(['crossstrip_ros.clients.record', '--out', options.record])
+        # The driver's CAN log, given on the command line, into the same recording.
+        can_log = _can_log(argv)
+        commands.append(['crossstrip_ros.clients.record', '--out', options.record,
+                         *(['--can-log', can_log] if can_log else [])])
     if options.live_view:
         commands.append(['crossstrip_ros.clients.live_view',
                          '--port', str(options.live_view_port)])

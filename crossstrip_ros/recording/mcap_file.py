@@ -32,14 +32,19 @@ class McapRecording:
         self.counts = {}             # topic -> messages written
         self.closed = False
 
-    def add_topic(self, topic, type_name, offered_qos=''):
-        """Register ``topic`` of ``type_name`` ('pkg/msg/Type'); return its channel id."""
+    def add_topic(self, topic, type_name, offered_qos='', definition=None):
+        """
+        Register ``topic`` of ``type_name`` ('pkg/msg/Type'); return its channel id.
+
+        ``definition``: the type's complete ros2msg text, for a type not installed here
+        (else it is read from the installed .msg files).
+        """
         if topic in self._channels:
             return self._channels[topic][0]
         if type_name not in self._schemas:
             self._schemas[type_name] = self._writer.register_schema(
                 name=type_name, encoding='ros2msg',
-                data=message_definition(type_name).encode())
+                data=(definition or message_definition(type_name)).encode())
         channel = self._writer.register_channel(
             topic=topic, message_encoding='cdr', schema_id=self._schemas[type_name],
             metadata={'offered_qos_profiles': offered_qos})

@@ -17,10 +17,13 @@ SUBPROTOCOLS = ['foxglove.websocket.v1', 'foxglove.sdk.v1']
 MESSAGE_DATA = 0x01
 
 
-async def _view(url, topics, seconds, until):
+def _nothing_seen():
+    return {'server_info': None, 'channels': {}, 'messages': {}, 'subprotocol': None}
+
+
+async def _view(url, topics, seconds, until, seen):
     import websockets
 
-    seen = {'server_info': None, 'channels': {}, 'messages': {}, 'subprotocol': None}
     async with websockets.connect(url, subprotocols=SUBPROTOCOLS, max_size=None) as socket:
         seen['subprotocol'] = socket.subprotocol
         subscribed = {}                 # subscription id -> topic
@@ -66,4 +69,36 @@ def view(url, topics, seconds, until=None):
     ``messages`` (topic -> [(receive time ns, CDR bytes)]) and the ``subprotocol`` agreed.
     ``until(seen)``, asked after every frame, ends the collection once it returns True.
     """
-    return asyncio.run(_view(url, set(topics), seconds, until))
+    return asyncio.run(_view(url, set(topics), seconds, until, _nothing_seen()))
+
+
+def main(argv=None):
+    """
+    ``python -m crossstrip_testing.foxglove_client URL SECONDS``: view all, print counts.
+
+    Until SECONDS or SIGINT; the counts per topic as one JSON line.
+    """
+    import sys
+
+    url, seconds = (argv or sys.argv[1:])[:2]
+    seen = _nothing_seen()
+    try:
+        asyncio.run(_view(url, _ALL, float(seconds), None, seen))
+    except KeyboardInterrupt:           # the end the caller chose (SIGINT): say what came
+        pass
+    print(json.dumps({topic: len(got) for topic, got in seen['messages'].items()}), flush=True)
+    return 0
+
+
+class _Everything:
+    """A set that holds every topic: the viewer subscribes to all it is offered."""
+
+    def __contains__(self, topic):
+        return True
+
+
+_ALL = _Everything()
+
+
+if __name__ == '__main__':
+    main()
