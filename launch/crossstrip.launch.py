@@ -8,6 +8,7 @@ Start crossstrip_ros: the hardware set-up, the simulated drives as processes, or
   ros2 launch crossstrip_ros crossstrip.launch.py testbed:=true namespace:=left frame_prefix:=left/
   ros2 launch crossstrip_ros crossstrip.launch.py testbed:=true record:=session.mcap
   ros2 launch crossstrip_ros crossstrip.launch.py testbed:=true live_view:=true  # Foxglove
+  ros2 launch crossstrip_ros crossstrip.launch.py testbed:=true robot_description:=true  # URDF, tf
 
 ``sim:=true`` starts a python-can-remote hub on 127.0.0.1:``hub_port``, ``slide_sim`` on it
 and the driver, kinematics and trajectory nodes as separate processes, the driver on the hub
@@ -23,8 +24,10 @@ from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, ExecuteProcess, SetEnvironmentVariable, \
     TimerAction
 from launch.conditions import IfCondition
-from launch.substitutions import LaunchConfiguration, PathJoinSubstitution, PythonExpression
+from launch.substitutions import Command, LaunchConfiguration, PathJoinSubstitution, \
+    PythonExpression
 from launch_ros.actions import Node
+from launch_ros.parameter_descriptions import ParameterValue
 from launch_ros.substitutions import FindPackageShare
 
 PACKAGE = 'crossstrip_ros'
@@ -47,6 +50,12 @@ def generate_launch_description():
     not_testbed = when(["'", testbed, "' != 'true'"])
     record = LaunchConfiguration('record')
     recording = when(["'", record, "' != ''"])
+    # The URDF (doc/robot_description.md), its links under frame_prefix as our frames are.
+    description = ParameterValue(Command([
+        'xacro ', PathJoinSubstitution([FindPackageShare(PACKAGE), 'urdf',
+                                        'crossstrip.urdf.xacro']),
+        ' prefix:=', LaunchConfiguration('frame_prefix'), ' namespace:=', namespace]),
+        value_type=str)
     nodes = [
         Node(package=PACKAGE, executable='driver', name='crossstrip_driver',
              namespace=namespace, parameters=[params_file], output='screen',
@@ -69,6 +78,11 @@ def generate_launch_description():
              namespace=namespace, parameters=[params_file], output='screen',
              arguments=['--port', LaunchConfiguration('live_view_port')],
              condition=IfCondition(LaunchConfiguration('live_view'))),
+        # The robot description on robot_description, the slides' tf from joint_states.
+        Node(package='robot_state_publisher', executable='robot_state_publisher',
+             namespace=namespace, output='screen',
+             parameters=[{'robot_description': description}],
+             condition=IfCondition(LaunchConfiguration('robot_description'))),
     ]
     # Our quiet wrapper of python-can-remote's server (its own main logs at DEBUG).
     hub = ExecuteProcess(
@@ -109,6 +123,9 @@ def generate_launch_description():
                               description='true: serve the topics to Foxglove (live_view)'),
         DeclareLaunchArgument('live_view_port', default_value='8765',
                               description="live_view's port on 127.0.0.1"),
+        DeclareLaunchArgument('robot_description', default_value='false',
+                              description='true: robot_state_publisher with the URDF '
+                                          '(urdf/crossstrip.urdf.xacro)'),
         SetEnvironmentVariable('RCUTILS_COLORIZED_OUTPUT',
                                LaunchConfiguration('colorized_output')),
         *nodes,

@@ -45,8 +45,10 @@ def test_every_node_is_an_installed_executable_with_the_params_file():
     arguments = [call.args[0].value for call in calls(tree, 'DeclareLaunchArgument')]
     assert arguments == ['params_file', 'testbed', 'sim', 'hub_port', 'namespace',
                          'frame_prefix', 'colorized_output', 'record', 'live_view',
-                         'live_view_port']
-    nodes = calls(tree, 'Node')
+                         'live_view_port', 'robot_description']
+    # Ours; robot_state_publisher (the URDF's) is checked in the test after.
+    nodes = [node for node in calls(tree, 'Node')
+             if getattr(keyword(node, 'package'), 'id', None) == 'PACKAGE']
     executables = [keyword(node, 'executable').value for node in nodes]
     assert sorted(executables) == ['driver', 'driver', 'kinematics', 'live_view', 'record',
                                    'slide_sim', 'testbed', 'trajectory']
@@ -66,6 +68,24 @@ def test_every_node_is_an_installed_executable_with_the_params_file():
                 for t in n.targets if isinstance(t, ast.Name)}
     config = assigned['params_file']
     assert config.func.id == 'LaunchConfiguration' and config.args[0].value == 'params_file'
+
+
+def test_robot_description_publishes_the_urdf_rendered_by_xacro_under_frame_prefix():
+    tree = ast.parse(LAUNCH.read_text())
+    foreign = [node for node in calls(tree, 'Node')
+               if getattr(keyword(node, 'package'), 'id', None) != 'PACKAGE']
+    assert [(keyword(n, 'package').value, keyword(n, 'executable').value) for n in foreign] \
+        == [('robot_state_publisher', 'robot_state_publisher')]
+    publisher = foreign[0]
+    assert getattr(keyword(publisher, 'namespace'), 'id', None) == 'namespace'
+    assert ast.unparse(keyword(publisher, 'condition')) == \
+        "IfCondition(LaunchConfiguration('robot_description'))"
+    text = LAUNCH.read_text()
+    # xacro of the installed file, the links under frame_prefix, the topics in the namespace.
+    assert "'urdf',\n                                        'crossstrip.urdf.xacro'" in text
+    assert "' prefix:=', LaunchConfiguration('frame_prefix'), ' namespace:=', namespace" \
+        in text
+    assert (ROOT / 'urdf' / 'crossstrip.urdf.xacro').is_file()
 
 
 def test_no_ansi_colours_by_default_and_sim_runs_on_a_loopback_hub():
