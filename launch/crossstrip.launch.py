@@ -9,28 +9,57 @@ Start crossstrip_ros: the hardware set-up, the simulated drives as processes, or
   ros2 launch crossstrip_ros crossstrip.launch.py testbed:=true record:=session.mcap
   ros2 launch crossstrip_ros crossstrip.launch.py testbed:=true live_view:=true  # Foxglove
   ros2 launch crossstrip_ros crossstrip.launch.py testbed:=true robot_description:=true  # URDF, tf
+  ros2 launch crossstrip_ros crossstrip.launch.py sim:=true autostart:=false  # lifecycle events
 
 ``sim:=true`` starts a python-can-remote hub on 127.0.0.1:``hub_port``, ``slide_sim`` on it
 and the driver, kinematics and trajectory nodes as separate processes, the driver on the hub
 (``can_interface: remote``). Logs carry no ANSI colour codes unless ``colorized_output:=1``
 (they are often redirected to files). ``namespace`` puts every node and topic of one robot
 under it, ``frame_prefix`` is put before ``crossstrip_base`` in every frame: two robots on one
-graph (doc/driver.md, *Two robots*).
+graph (doc/driver.md, *Two robots*). The driver is a lifecycle node: with ``autostart:=true``
+(the default) it configures and activates itself; with ``autostart:=false`` this launch drives
+it through configure and activate by lifecycle events, as the ros2/demos lifecycle launch
+does (doc/driver.md, *Lifecycle*).
 """
 
 import sys
 
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, ExecuteProcess, SetEnvironmentVariable, \
-    TimerAction
+from launch.actions import DeclareLaunchArgument, EmitEvent, ExecuteProcess, LogInfo, \
+    RegisterEventHandler, SetEnvironmentVariable, TimerAction
 from launch.conditions import IfCondition
+from launch.events import matches_action
 from launch.substitutions import Command, LaunchConfiguration, PathJoinSubstitution, \
     PythonExpression
-from launch_ros.actions import Node
+from launch_ros.actions import LifecycleNode, Node
+from launch_ros.event_handlers import OnStateTransition
+from launch_ros.events.lifecycle import ChangeState
 from launch_ros.parameter_descriptions import ParameterValue
 from launch_ros.substitutions import FindPackageShare
+from lifecycle_msgs.msg import Transition
 
 PACKAGE = 'crossstrip_ros'
+
+
+def lifecycle_events(driver, condition):
+    """
+    Return the actions that take ``driver`` through configure and activate, under condition.
+
+    As the ros2/demos lifecycle launch does: configure is asked at once (launch_ros waits for
+    the node's change_state service); once the node is inactive, activate.
+    """
+    return [
+        RegisterEventHandler(OnStateTransition(
+            target_lifecycle_node=driver, goal_state='inactive',
+            entities=[
+                LogInfo(msg='crossstrip_driver configured (inactive): activating'),
+                EmitEvent(event=ChangeState(lifecycle_node_matcher=matches_action(driver),
+                                            transition_id=Transition.TRANSITION_ACTIVATE)),
+            ]), condition=condition),
+        EmitEvent(event=ChangeState(lifecycle_node_matcher=matches_action(driver),
+                                    transition_id=Transition.TRANSITION_CONFIGURE),
+                  condition=condition),
+    ]
 
 
 def generate_launch_description():
@@ -56,10 +85,25 @@ def generate_launch_description():
                                         'crossstrip.urdf.xacro']),
         ' prefix:=', LaunchConfiguration('frame_prefix'), ' namespace:=', namespace]),
         value_type=str)
+    autostart = LaunchConfiguration('autostart')
+    # The driver taken through its transitions by this launch (autostart:=false).
+    hardware_by_events = when(["'", testbed, "' != 'true' and '", sim, "' != 'true' and '",
+                               autostart, "' != 'true'"])
+    simulated_by_events = when(["'", sim, "' == 'true' and '", testbed, "' != 'true' and '",
+                                autostart, "' != 'true'"])
+    # A lifecycle node either way: with autostart it takes its transitions itself.
+    driver = LifecycleNode(package=PACKAGE, executable='driver', name='crossstrip_driver',
+                           namespace=namespace, output='screen',
+                           parameters=[params_file, {'autostart': autostart}],
+                           condition=hardware)
+    sim_driver = LifecycleNode(package=PACKAGE, executable='driver', name='crossstrip_driver',
+                               namespace=namespace, output='screen',
+                               parameters=[params_file, {'can_interface': 'remote',
+                                                         'can_channel': hub_url,
+                                                         'autostart': autostart}],
+                               condition=simulated)
     nodes = [
-        Node(package=PACKAGE, executable='driver', name='crossstrip_driver',
-             namespace=namespace, parameters=[params_file], output='screen',
-             condition=hardware),
+        driver,
         Node(package=PACKAGE, executable='kinematics', name='crossstrip_kinematics',
              namespace=namespace, parameters=[params_file, frames], output='screen',
              condition=not_testbed),
@@ -92,10 +136,8 @@ def generate_launch_description():
     on_hub = TimerAction(period=1.5, actions=[
         Node(package=PACKAGE, executable='slide_sim', output='screen', condition=simulated,
              arguments=['--interface', 'remote', '--channel', hub_url]),
-        Node(package=PACKAGE, executable='driver', name='crossstrip_driver', output='screen',
-             namespace=namespace,
-             parameters=[params_file, {'can_interface': 'remote', 'can_channel': hub_url}],
-             condition=simulated),
+        sim_driver,
+        *lifecycle_events(sim_driver, simulated_by_events),
     ])
     return LaunchDescription([
         DeclareLaunchArgument(
@@ -123,12 +165,16 @@ def generate_launch_description():
                               description='true: serve the topics to Foxglove (live_view)'),
         DeclareLaunchArgument('live_view_port', default_value='8765',
                               description="live_view's port on 127.0.0.1"),
+        DeclareLaunchArgument('autostart', default_value='true',
+                              description='true: the driver configures and activates itself; '
+                                          'false: by lifecycle events from this launch'),
         DeclareLaunchArgument('robot_description', default_value='false',
                               description='true: robot_state_publisher with the URDF '
                                           '(urdf/crossstrip.urdf.xacro)'),
         SetEnvironmentVariable('RCUTILS_COLORIZED_OUTPUT',
                                LaunchConfiguration('colorized_output')),
         *nodes,
+        *lifecycle_events(driver, hardware_by_events),
         hub,
         on_hub,
     ])

@@ -386,3 +386,63 @@ def test_a_failed_deactivate_leaves_the_node_active_and_halt_working(rig, monkey
     assert answer.success and answer.message == 'halt: both drives quick stop active', \
         answer.message
     assert all(drive.state is State.QUICK_STOP_ACTIVE for drive in setup.drives)
+
+
+@pytest.mark.lab
+def test_the_launch_files_lifecycle_events_take_a_driver_process_to_ready(hub):
+    """
+    What the launch file does with autostart:=false, as launch_ros's LifecycleNode does it.
+
+    launch_ros subscribes to the node's transition_event, waits for its change_state service
+    and calls it with configure; the launch file's OnStateTransition(goal_state='inactive')
+    then emits activate (test_launch.py holds the launch file to this sequence).
+    """
+    import rclpy
+    from crossstrip_ros.clients import spinning
+    from crossstrip_ros.nodes import qos
+    from crossstrip_testing.processes import driver_on_hub, start_slide_sim, stop
+    from diagnostic_msgs.msg import DiagnosticStatus
+    from lifecycle_msgs.msg import TransitionEvent
+    from rclpy.executors import SingleThreadedExecutor
+
+    sim = start_slide_sim(hub.url, stderr=None)
+    driver = driver_on_hub(hub.url, '-p', 'autostart:=false', stderr=None)
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node('launch_ros_stand_in', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    events, states, asked = [], [], []
+    client = node.create_client(ChangeState, '/crossstrip_driver/change_state')
+
+    def ask(transition_id):
+        asked.append(transition_id)
+        client.call_async(ChangeState.Request(transition=Transition(id=transition_id)))
+
+    def on_event(msg):
+        events.append((msg.start_state.label, msg.goal_state.label))
+        if msg.goal_state.label == 'inactive' and Transition.TRANSITION_ACTIVATE not in asked:
+            ask(Transition.TRANSITION_ACTIVATE)
+    node.create_subscription(TransitionEvent, '/crossstrip_driver/transition_event', on_event,
+                             10)
+    node.create_subscription(DiagnosticStatus, '/driver_state',
+                             lambda msg: states.append(msg.message), qos.LATCHED)
+    try:
+        with spinning(executor):
+            assert client.wait_for_service(timeout_sec=60.0), 'no change_state service'
+            time.sleep(1.0)             # window: the driver stays unconfigured by itself
+            assert not events and 'ready' not in states, (events, states)
+            ask(Transition.TRANSITION_CONFIGURE)
+            deadline = time.monotonic() + 60.0
+            while not (states and states[-1] == 'ready') and time.monotonic() < deadline:
+                time.sleep(0.05)        # pace: of checking, to a deadline
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+        stop(driver)
+        stop(sim)
+    assert asked == [Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE]
+    assert events == [('unconfigured', 'configuring'), ('configuring', 'inactive'),
+                      ('inactive', 'activating'), ('activating', 'active')], events
+    assert states and states[-1] == 'ready', states[-5:]

@@ -36,7 +36,7 @@ def keyword(call, name):
 def test_launch_file_parses_and_defines_the_entry_point():
     tree = ast.parse(LAUNCH.read_text(), str(LAUNCH))
     functions = [n.name for n in tree.body if isinstance(n, ast.FunctionDef)]
-    assert functions == ['generate_launch_description']
+    assert functions == ['lifecycle_events', 'generate_launch_description']
     compile(tree, str(LAUNCH), 'exec')
 
 
@@ -45,9 +45,9 @@ def test_every_node_is_an_installed_executable_with_the_params_file():
     arguments = [call.args[0].value for call in calls(tree, 'DeclareLaunchArgument')]
     assert arguments == ['params_file', 'testbed', 'sim', 'hub_port', 'namespace',
                          'frame_prefix', 'colorized_output', 'record', 'live_view',
-                         'live_view_port', 'robot_description']
+                         'live_view_port', 'autostart', 'robot_description']
     # Ours; robot_state_publisher (the URDF's) is checked in the test after.
-    nodes = [node for node in calls(tree, 'Node')
+    nodes = [node for node in calls(tree, 'Node') + calls(tree, 'LifecycleNode')
              if getattr(keyword(node, 'package'), 'id', None) == 'PACKAGE']
     executables = [keyword(node, 'executable').value for node in nodes]
     assert sorted(executables) == ['driver', 'driver', 'kinematics', 'live_view', 'record',
@@ -88,6 +88,38 @@ def test_robot_description_publishes_the_urdf_rendered_by_xacro_under_frame_pref
     assert (ROOT / 'urdf' / 'crossstrip.urdf.xacro').is_file()
 
 
+def test_autostart_false_takes_the_driver_through_configure_then_activate_by_events():
+    tree = ast.parse(LAUNCH.read_text())
+    drivers = calls(tree, 'LifecycleNode')
+    assert [keyword(n, 'executable').value for n in drivers] == ['driver', 'driver']
+    for driver in drivers:
+        assert keyword(driver, 'name').value == 'crossstrip_driver'
+        given = [element for element in keyword(driver, 'parameters').elts
+                 if isinstance(element, ast.Dict)]
+        assert {k.value: getattr(v, 'id', None) for k, v in zip(given[0].keys,
+                                                                given[0].values)}[
+            'autostart'] == 'autostart'
+    events = next(n for n in tree.body if isinstance(n, ast.FunctionDef)
+                  and n.name == 'lifecycle_events')
+    text = ast.unparse(events)
+    # As the ros2/demos lifecycle launch: configure at once; at inactive, activate.
+    handler = calls(events, 'OnStateTransition')
+    assert len(handler) == 1 and keyword(handler[0], 'goal_state').value == 'inactive'
+    assert ast.unparse(calls(handler[0], 'ChangeState')[0]) == (
+        'ChangeState(lifecycle_node_matcher=matches_action(driver), '
+        'transition_id=Transition.TRANSITION_ACTIVATE)')
+    configure = [c for c in calls(events, 'ChangeState') if 'CONFIGURE' in ast.unparse(c)]
+    assert len(configure) == 1
+    assert text.count('condition=condition') == 2
+    # Only with autostart:=false, for the set-up that runs.
+    used = sorted(ast.unparse(c) for c in calls(tree, 'lifecycle_events'))
+    assert used == ['lifecycle_events(driver, hardware_by_events)',
+                    'lifecycle_events(sim_driver, simulated_by_events)']
+    launch = LAUNCH.read_text()
+    assert "DeclareLaunchArgument('autostart', default_value='true'" in launch
+    assert launch.count('autostart, "\' != \'true\'"])') == 2
+
+
 def test_no_ansi_colours_by_default_and_sim_runs_on_a_loopback_hub():
     text = LAUNCH.read_text()
     assert 'emulate_tty' not in text
@@ -97,7 +129,11 @@ def test_no_ansi_colours_by_default_and_sim_runs_on_a_loopback_hub():
     assert "'-m', 'crossstrip_ros.slide_sim.hub', '--channel', 'crossstrip'" in text
     from crossstrip_ros.slide_sim.hub import build_parser
     assert build_parser().parse_args([]).host == '127.0.0.1'
-    assert "{'can_interface': 'remote', 'can_channel': hub_url}" in text
+    sim_driver = next(node for node in calls(ast.parse(text), 'LifecycleNode')
+                      if getattr(keyword(node, 'condition'), 'id', None) == 'simulated')
+    given = next(e for e in keyword(sim_driver, 'parameters').elts if isinstance(e, ast.Dict))
+    assert {k.value: ast.unparse(v) for k, v in zip(given.keys, given.values)} == {
+        'can_interface': "'remote'", 'can_channel': 'hub_url', 'autostart': 'autostart'}
     assert "hub_url = ['ws://127.0.0.1:', hub_port, '/']" in text
 
 
@@ -134,7 +170,7 @@ def launch_commands(prefix, values, conditions):
     """
     tree = ast.parse(LAUNCH.read_text())
     commands = []
-    for node in calls(tree, 'Node'):
+    for node in calls(tree, 'Node') + calls(tree, 'LifecycleNode'):
         condition = keyword(node, 'condition')
         if getattr(condition, 'id', None) not in conditions:
             continue
@@ -175,7 +211,7 @@ def test_sim_set_up_runs_as_launch_starts_it_and_reaches_a_goal(colcon_install, 
     prefix = colcon_install / 'crossstrip_ros'
     processes, logs = [], []
     with Hub() as hub:
-        values = {'hub_url': hub.url, 'namespace': 'sim_robot',
+        values = {'hub_url': hub.url, 'namespace': 'sim_robot', 'autostart': 'true',
                   'frames': {'base_frame': 'sim_robot/crossstrip_base'},
                   'params_file': str(prefix / 'share' / 'crossstrip_ros' / 'config' /
                                      'crossstrip.yaml')}

@@ -67,6 +67,12 @@ def test_the_companions_record_and_serve_the_testbed_and_end_their_files(tmp_pat
                 import time
                 time.sleep(0.5)             # backoff: until live_view listens
         assert seen and _ready(seen), 'live_view never served a ready driver_state'
+        # The recorder has opened its file (from then on a signal ends it cleanly; one that
+        # comes while it still starts leaves no file, and that is not what this is about).
+        import time
+        deadline = time.monotonic() + 20.0
+        while not (path.exists() and path.stat().st_size) and time.monotonic() < deadline:
+            time.sleep(0.05)                # pace: of checking, to a deadline
     finally:
         testbed.send_signal(signum)
         testbed.wait(30)

@@ -106,15 +106,17 @@ def main(argv=None):
     from crossstrip_ros.recording.definitions import DefinitionError
     from crossstrip_ros.recording.mcap_file import McapRecording
 
+    def ended(signum, frame):
+        raise KeyboardInterrupt
+    # Before the file is opened: a SIGTERM from then on ends it cleanly (the testbed's
+    # companion gets one when the testbed dies, however early).
+    previous = signal.signal(signal.SIGTERM, ended)
     try:
         os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
         recording = McapRecording(args.out)
     except OSError as error:
+        signal.signal(signal.SIGTERM, previous)
         parser.exit(2, f'record: error: cannot write {args.out}: {error.strerror}\n')
-
-    def ended(signum, frame):
-        raise KeyboardInterrupt
-    previous = signal.signal(signal.SIGTERM, ended)
     start = time.monotonic()
     try:
         with client_node(NODE_NAME, ros_args) as node:
@@ -131,10 +133,12 @@ def main(argv=None):
     except KeyboardInterrupt:
         pass
     finally:
-        if args.can_log:
-            _add_can_log(recording, args.can_log)
-        recording.close()
-        signal.signal(signal.SIGTERM, previous)
+        try:
+            if args.can_log:
+                _add_can_log(recording, args.can_log)
+        finally:
+            recording.close()           # whatever the log held: the file is ended
+            signal.signal(signal.SIGTERM, previous)
     counts = ', '.join(f'{topic} {count}' for topic, count in recording.counts.items())
     print(f'record: {args.out}: {sum(recording.counts.values())} messages in '
           f'{time.monotonic() - start:.1f} s ({counts})')

@@ -73,6 +73,9 @@ def add_can_log(recording, path, topic=TOPIC):
             stamp = int(round(frame.timestamp * 1e9))
             recording.write(topic, encode(frame_message(frame)), stamp, stamp)
             count += 1
-    except (OSError, ValueError) as error:
-        raise CanLogError(f'can log {path}: {error} (after {count} frames)') from error
+    except Exception as error:          # noqa: B902 - a log cut short fails in its parser
+        # python-can's readers raise what their parsing meets (ValueError, IndexError, ...) at
+        # a line cut short: a log is outside input, and what came before it is kept.
+        raise CanLogError(f'can log {path}: {type(error).__name__}: {error} '
+                          f'(after {count} frames)') from error
     return count
