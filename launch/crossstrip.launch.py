@@ -39,6 +39,11 @@ from launch_ros.substitutions import FindPackageShare
 from lifecycle_msgs.msg import Transition
 
 PACKAGE = 'crossstrip_ros'
+# s the hub and slide_sim run on after a Ctrl-C, which ros2 launch sends every process at
+# once: the driver's shutdown stop (a quick stop, the disable, NMT) needs the bus and the
+# drives for up to about 0.7 s; without it the driver recorded an unclean stop and the next
+# start was not homed.
+LINGER = '2.0'
 
 
 def lifecycle_events(driver, condition):
@@ -131,11 +136,11 @@ def generate_launch_description():
     # Our quiet wrapper of python-can-remote's server (its own main logs at DEBUG).
     hub = ExecuteProcess(
         cmd=[sys.executable, '-m', 'crossstrip_ros.slide_sim.hub', '--channel', 'crossstrip',
-             '--port', hub_port], output='screen', condition=simulated)
+             '--port', hub_port, '--linger', LINGER], output='screen', condition=simulated)
     # The hub listens within a second; the drives and the driver connect to it after.
     on_hub = TimerAction(period=1.5, actions=[
         Node(package=PACKAGE, executable='slide_sim', output='screen', condition=simulated,
-             arguments=['--interface', 'remote', '--channel', hub_url]),
+             arguments=['--interface', 'remote', '--channel', hub_url, '--linger', LINGER]),
         sim_driver,
         *lifecycle_events(sim_driver, simulated_by_events),
     ])

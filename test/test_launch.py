@@ -169,6 +169,10 @@ def launch_commands(prefix, values, conditions):
     evaluates to.
     """
     tree = ast.parse(LAUNCH.read_text())
+    # The launch file's own constants (LINGER), as Python evaluates them.
+    values = dict({target.id: node.value.value for node in tree.body
+                   if isinstance(node, ast.Assign) and isinstance(node.value, ast.Constant)
+                   for target in node.targets}, **values)
     commands = []
     for node in calls(tree, 'Node') + calls(tree, 'LifecycleNode'):
         condition = keyword(node, 'condition')

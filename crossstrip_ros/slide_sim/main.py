@@ -90,6 +90,10 @@ def build_parser():
                         help='deceleration of a slide whose power stage is switched off while '
                              f'it moves (its friction), counts/s^2 (default '
                              f'{COAST_DECELERATION:g}; inf: it stops at once)')
+    parser.add_argument('--linger', type=float, default=0.0, metavar='S',
+                        help='run S seconds more after SIGINT or SIGTERM (a second one ends '
+                             'at once): a driver stopped by the same Ctrl-C still brakes and '
+                             'disables its drives (default 0)')
     parser.add_argument('--commands', action='store_true',
                         help='read fault commands on stdin, one per line: '
                              + '; '.join(f'{usage} ({meaning})'
@@ -129,9 +133,12 @@ def main(argv=None):
     except BusError as error:
         print(f'slide_sim: error: {error}', file=sys.stderr)
         return 1
-    stop = threading.Event()
+    stop, again = threading.Event(), threading.Event()
+
+    def end(signum, frame):
+        (again if stop.is_set() else stop).set()
     for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda *_: stop.set())
+        signal.signal(signum, end)
     try:
         host = DriveHost(bus, [], args.period)
         drives = [SimulatedDrive(node_id, args.eds, position, now=host.now(),
@@ -149,6 +156,9 @@ def main(argv=None):
             if host.error is not None:
                 print(f'slide_sim: error: {host.error}', file=sys.stderr)
                 return 1
+        if args.linger > 0.0:
+            # ros2 launch signals every process at once: the driver's stop needs its drives.
+            again.wait(args.linger)
         host.stop()
     except ValueError as error:
         print(f'slide_sim: error: {error}', file=sys.stderr)

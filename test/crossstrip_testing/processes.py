@@ -92,7 +92,7 @@ class Hub:
     someone else took is seen when the hub ends at once, and the next is claimed.
     """
 
-    def __init__(self, timeout=15.0, attempts=5):
+    def __init__(self, timeout=15.0, attempts=5, linger=0.0):
         for _ in range(attempts):
             self.port = claim_port()
             self.url = f'ws://127.0.0.1:{self.port}/'
@@ -100,7 +100,8 @@ class Hub:
                 continue                      # taken by a process that is not ours
             self.process = subprocess.Popen(
                 [sys.executable, '-m', 'crossstrip_ros.slide_sim.hub', '--channel',
-                 f'hub-{self.port}', '--port', str(self.port)], env=environment(),
+                 f'hub-{self.port}', '--port', str(self.port), '--linger', str(linger)],
+                env=environment(),
                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
             deadline = time.monotonic() + timeout
             while not _listening(self.port) and self.process.poll() is None and \
