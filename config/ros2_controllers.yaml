@@ -17,10 +17,9 @@ joint_trajectory_controller:
     command_interfaces: [position]
     state_interfaces: [position, velocity]
     # The slides are profile-position drives: each set-point is chased on the drive's own
-    # ramp, so the measured position trails a moving one by about u|u|/(2 deceleration) plus
-    # a cycle. Starting values, not yet measured through JointStateTopicSystem (issue 39,
-    # item 2): a trajectory tolerance of 0.5 mm, a goal tolerance of 20 um (the driver's own
-    # arrival tolerance is 2 um).
+    # ramp. Measured through a stand-in for JointStateTopicSystem (doc/ros2_control.md): the
+    # slides trail the stream by 36-46 ms and keep to it within 15-32 um once that delay is
+    # taken out; they rest within 2 um of the last command.
     allow_partial_joints_goal: false
     open_loop_control: false
     constraints:

@@ -88,7 +88,8 @@ def generate_launch_description():
     description = ParameterValue(Command([
         'xacro ', PathJoinSubstitution([FindPackageShare(PACKAGE), 'urdf',
                                         'crossstrip.urdf.xacro']),
-        ' prefix:=', LaunchConfiguration('frame_prefix'), ' namespace:=', namespace]),
+        ' prefix:=', LaunchConfiguration('frame_prefix'), ' namespace:=', namespace,
+        ' use_ros2_control:=', LaunchConfiguration('use_ros2_control')]),
         value_type=str)
     autostart = LaunchConfiguration('autostart')
     # The driver taken through its transitions by this launch (autostart:=false).
@@ -176,6 +177,9 @@ def generate_launch_description():
         DeclareLaunchArgument('robot_description', default_value='false',
                               description='true: robot_state_publisher with the URDF '
                                           '(urdf/crossstrip.urdf.xacro)'),
+        DeclareLaunchArgument('use_ros2_control', default_value='false',
+                              description="true: the URDF's <ros2_control> block for "
+                                          'JointStateTopicSystem (doc/ros2_control.md)'),
         SetEnvironmentVariable('RCUTILS_COLORIZED_OUTPUT',
                                LaunchConfiguration('colorized_output')),
         *nodes,

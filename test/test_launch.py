@@ -45,7 +45,8 @@ def test_every_node_is_an_installed_executable_with_the_params_file():
     arguments = [call.args[0].value for call in calls(tree, 'DeclareLaunchArgument')]
     assert arguments == ['params_file', 'testbed', 'sim', 'hub_port', 'namespace',
                          'frame_prefix', 'colorized_output', 'record', 'live_view',
-                         'live_view_port', 'autostart', 'robot_description']
+                         'live_view_port', 'autostart', 'robot_description',
+                         'use_ros2_control']
     # Ours; robot_state_publisher (the URDF's) is checked in the test after.
     nodes = [node for node in calls(tree, 'Node') + calls(tree, 'LifecycleNode')
              if getattr(keyword(node, 'package'), 'id', None) == 'PACKAGE']
@@ -83,8 +84,8 @@ def test_robot_description_publishes_the_urdf_rendered_by_xacro_under_frame_pref
     text = LAUNCH.read_text()
     # xacro of the installed file, the links under frame_prefix, the topics in the namespace.
     assert "'urdf',\n                                        'crossstrip.urdf.xacro'" in text
-    assert "' prefix:=', LaunchConfiguration('frame_prefix'), ' namespace:=', namespace" \
-        in text
+    assert "' prefix:=', LaunchConfiguration('frame_prefix'), ' namespace:=', namespace,\n" \
+        "        ' use_ros2_control:=', LaunchConfiguration('use_ros2_control')]" in text
     assert (ROOT / 'urdf' / 'crossstrip.urdf.xacro').is_file()
 
 
