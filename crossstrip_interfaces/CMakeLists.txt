@@ -8,6 +8,8 @@ find_package(action_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "action/MoveTip.action"
+  "srv/SdoRead.srv"
+  "srv/SdoWrite.srv"
   DEPENDENCIES geometry_msgs action_msgs
 )
 

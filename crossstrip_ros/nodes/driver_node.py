@@ -30,6 +30,7 @@ from crossstrip_ros.driver.state import DriverState
 from crossstrip_ros.nodes import qos
 from crossstrip_ros.nodes.discovery import announce_often
 from crossstrip_ros.nodes.driver_commands import Commands
+from crossstrip_ros.nodes.driver_commissioning import Commissioning
 from crossstrip_ros.nodes.driver_parameters import LiveParameters, master_config, \
     MAX_WAITING_CALLS, MAX_WAITING_STOPS, NAME, PARAMETERS, STATE_REPUBLISH, SUMMARY, TOPICS
 from crossstrip_ros.nodes.driver_reports import Reports
@@ -48,7 +49,8 @@ from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 
-class DriverNode(Commands, Services, Reports, LiveParameters, Shutdown, LifecycleNode):
+class DriverNode(Commands, Services, Commissioning, Reports, LiveParameters, Shutdown,
+                 LifecycleNode):
     """
     Node crossstrip_driver: the lifecycle and the control cycle.
 
@@ -116,6 +118,12 @@ class DriverNode(Commands, Services, Reports, LiveParameters, Shutdown, Lifecycl
                                 callback_group=services)
             self.create_service(Trigger, '~/recover',
                                 self._service(lambda: self.master.recover(), 'recover'),
+                                callback_group=services)
+            # Commissioning (doc/driver.md): a drive's dictionary by SDO, by joint name.
+            from crossstrip_interfaces.srv import SdoRead, SdoWrite
+            self.create_service(SdoRead, '~/sdo_read', self._on_sdo_read,
+                                callback_group=services)
+            self.create_service(SdoWrite, '~/sdo_write', self._on_sdo_write,
                                 callback_group=services)
             self.add_on_set_parameters_callback(self._on_set_parameters)
             # The transitions wait on the control cycle: run them once the node is spun.

@@ -31,6 +31,9 @@ TOPICS = (
     'subscribes joint_trajectory (trajectory_msgs/JointTrajectory): timed set-points',
     'service    ~/enable (std_srvs/SetBool), ~/home, ~/halt, ~/recover (std_srvs/Trigger):',
     '           each answers when done (ready for motion), or with the reason it failed',
+    "service    ~/sdo_read (crossstrip_interfaces/SdoRead), ~/sdo_write (SdoWrite): a drive's",
+    '           dictionary by joint name, typed by its EDS; a write to what the driver',
+    '           configures, or while the axis is powered, is refused with the reason',
     'service    ~/change_state, ~/get_state, ... (lifecycle_msgs): a managed (lifecycle) node',
 )
 PARAMETERS = (

@@ -1,0 +1,116 @@
+"""
+The driver node's commissioning services: ``~/sdo_read`` and ``~/sdo_write`` by joint name.
+
+As the other services do (:mod:`crossstrip_ros.nodes.driver_services`): the call hands its
+work to the control cycle, which judges it (the axis's state is the cycle's) and puts the
+transfer on the axis's SDO worker (canopen's SDO client is not thread-safe; the cycle never
+waits for a drive); the call waits for the answer with a deadline. The rules and the values'
+encoding: :mod:`crossstrip_ros.driver.commissioning`. :class:`Commissioning` is a part of
+:class:`DriverNode`.
+"""
+
+from concurrent.futures import Future
+
+from crossstrip_ros.cia402.codes import sdo_abort_text
+from crossstrip_ros.cia402.statemachine import State
+from crossstrip_ros.driver import commissioning
+from crossstrip_ros.driver.commissioning import CommissioningError
+
+# The states whose power stage is on: no write while a slide is driven or held.
+POWERED = (State.OPERATION_ENABLED, State.QUICK_STOP_ACTIVE, State.FAULT_REACTION_ACTIVE)
+
+
+def _transfer_error(error):
+    from canopen import SdoAbortedError
+
+    if isinstance(error, SdoAbortedError):
+        return sdo_abort_text(error.code)
+    return f'{type(error).__name__}: {error}'
+
+
+class Commissioning:
+    """SDO reads and writes of one drive's dictionary (a part of DriverNode)."""
+
+    def _axis_named(self, joint):
+        """Return the axis of ``joint``; CommissioningError if none (or not configured)."""
+        axes = self.master.axes
+        for axis in axes:
+            if axis.config.joint == joint:
+                return axis
+        raise CommissioningError(f'unknown joint {joint!r} (joints: '
+                                 f'{", ".join(a.config.joint for a in axes)})')
+
+    def _sdo(self, verb, judge, transfer, done):
+        """
+        Judge on the cycle, transfer on the axis's worker, answer; return (success, message).
+
+        ``judge()`` (on the cycle) returns the axis or raises CommissioningError;
+        ``transfer(axis)`` runs on its SDO worker; ``done(result)`` makes the answer.
+        """
+        if self.master is None or not self.master.axes:
+            return False, f'{verb}: the driver is not configured: no drives yet'
+
+        def work():
+            try:
+                axis = judge()
+            except CommissioningError as refused:
+                return False, f'{verb}: {refused}'
+            answer = Future()
+            job = axis.jobs.run(transfer, axis)
+
+            def finished(job):
+                error = job.exception()
+                answer.set_result((False, f'{verb}: {_transfer_error(error)}') if error
+                                  else done(job.result()))
+            job.add_done_callback(finished)
+            return answer
+        return self._ask(work, self.master.config.sdo_timeout * 2.0, verb=verb)
+
+    def _on_sdo_read(self, request, response):
+        joint, index, subindex = request.joint, request.index, request.subindex
+        verb = f'sdo_read {joint} 0x{index:04X}:{subindex:02X}'
+        found = {}
+
+        def judge():
+            commissioning.check_index(index, subindex)
+            axis = self._axis_named(joint)
+            found['entry'] = commissioning.variable(axis.node.object_dictionary, index,
+                                                    subindex)
+            return axis
+
+        def done(raw):
+            entry = found.get('entry')
+            found['raw'] = bytes(raw)
+            found['value'] = commissioning.decode(entry, found['raw'])
+            name, _ = commissioning.describe(entry)
+            return True, f'{verb} ({name or "not in the EDS"}) = {found["value"]}'
+        response.success, response.message = self._answer(verb, lambda: self._sdo(
+            verb, judge, lambda axis: axis.node.sdo.upload(index, subindex), done))
+        response.name, response.data_type = commissioning.describe(found.get('entry'))
+        response.value = found.get('value', '') if response.success else ''
+        response.raw = list(found.get('raw', b'')) if response.success else []
+        return response
+
+    def _on_sdo_write(self, request, response):
+        joint, index, subindex = request.joint, request.index, request.subindex
+        verb = f'sdo_write {joint} 0x{index:04X}:{subindex:02X} = {request.value!r}'
+        data = {}
+
+        def judge():
+            commissioning.check_index(index, subindex)
+            axis = self._axis_named(joint)
+            state = axis.state
+            refusal = commissioning.write_refusal(
+                index, state.value if state in POWERED else '')
+            if refusal:
+                raise CommissioningError(refusal)
+            entry = commissioning.variable(axis.node.object_dictionary, index, subindex)
+            data['bytes'] = commissioning.encode(entry, request.value)
+            return axis
+
+        def done(_):
+            return True, f'{verb}: written ({data["bytes"].hex(" ")})'
+        response.success, response.message = self._answer(verb, lambda: self._sdo(
+            verb, judge, lambda axis: axis.node.sdo.download(index, subindex, data['bytes']),
+            done))
+        return response
