@@ -12,7 +12,6 @@ unless ``--host`` says otherwise: anyone who can reach the port sees the robot's
 """
 
 import argparse
-import signal
 import sys
 import time
 
@@ -76,38 +75,27 @@ def main(argv=None):
         parser.exit(2, f'live_view: error: --nice must be 0 ... 19, got {args.nice}\n')
     check_ros_args('live_view', ros_args)
     yield_to_the_robot(args.nice)
-    from crossstrip_ros.clients.ros import client_node
-    from crossstrip_ros.recording.definitions import DefinitionError
+    from crossstrip_ros.clients.observer import ending_on_sigterm, observe
     from crossstrip_ros.visualization.foxglove_server import LiveView, LiveViewError
 
-    try:
-        view = LiveView(args.host, args.port)
-    except LiveViewError as error:
-        parser.exit(2, f'live_view: error: {error}\n')
-    if args.host not in LOOPBACK:
-        print(f'live_view: warning: listening on {args.host}: whoever reaches port '
-              f"{view.port} sees the robot's topics", file=sys.stderr, flush=True)
-
-    def ended(signum, frame):
-        raise KeyboardInterrupt
-    previous = signal.signal(signal.SIGTERM, ended)
     start = time.monotonic()
-    try:
-        with client_node(NODE_NAME, ros_args) as node:
-            try:
-                Relay(node, view, args.topics)
-            except DefinitionError as error:    # a type whose .msg is not installed
-                print(f'live_view: error: {error}', file=sys.stderr)
-                return 1
-            print(f'live_view: {len(args.topics)} topics on {view.url} (Foxglove: Open '
-                  f'connection, Foxglove WebSocket)', flush=True)
-            while True:
-                time.sleep(0.1)     # pace: the main thread only waits (Ctrl-C comes here)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        view.close()
-        signal.signal(signal.SIGTERM, previous)
+    with ending_on_sigterm():
+        try:
+            view = LiveView(args.host, args.port)
+        except LiveViewError as error:
+            parser.exit(2, f'live_view: error: {error}\n')
+        if args.host not in LOOPBACK:
+            print(f'live_view: warning: listening on {args.host}: whoever reaches port '
+                  f"{view.port} sees the robot's topics", file=sys.stderr, flush=True)
+        try:
+            status = observe('live_view', NODE_NAME, ros_args,
+                             lambda node: Relay(node, view, args.topics),
+                             f'live_view: {len(args.topics)} topics on {view.url} (Foxglove: '
+                             f'Open connection, Foxglove WebSocket)')
+        finally:
+            view.close()
+    if status:
+        return status
     served = sum(view.counts.values())
     print(f'live_view: {served} messages served in {time.monotonic() - start:.1f} s')
     return 0

@@ -15,7 +15,6 @@ log then, all of them once the driver has stopped (the testbed ends ``record`` a
 
 import argparse
 import os
-import signal
 import sys
 import time
 
@@ -102,43 +101,33 @@ def main(argv=None):
         parser.exit(2, f'record: error: --nice must be 0 ... 19, got {args.nice}\n')
     check_ros_args('record', ros_args)
     yield_to_the_robot(args.nice)
-    from crossstrip_ros.clients.ros import client_node
-    from crossstrip_ros.recording.definitions import DefinitionError
+    from crossstrip_ros.clients.observer import ending_on_sigterm, observe
     from crossstrip_ros.recording.mcap_file import McapRecording
 
-    def ended(signum, frame):
-        raise KeyboardInterrupt
-    # Before the file is opened: a SIGTERM from then on ends it cleanly (the testbed's
-    # companion gets one when the testbed dies, however early).
-    previous = signal.signal(signal.SIGTERM, ended)
-    try:
-        os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
-        recording = McapRecording(args.out)
-    except OSError as error:
-        signal.signal(signal.SIGTERM, previous)
-        parser.exit(2, f'record: error: cannot write {args.out}: {error.strerror}\n')
     start = time.monotonic()
-    try:
-        with client_node(NODE_NAME, ros_args) as node:
-            try:
-                Recorder(node, recording, args.topics)
-            except DefinitionError as error:    # a type whose .msg is not installed
-                print(f'record: error: {error}', file=sys.stderr)
-                return 1
-            print(f'record: {len(args.topics)} topics to {args.out}'
-                  + (f' for {args.duration:g} s' if args.duration else ' until Ctrl-C'),
-                  flush=True)
-            while not args.duration or time.monotonic() - start < args.duration:
-                time.sleep(0.1)     # pace: the main thread only waits (Ctrl-C comes here)
-    except KeyboardInterrupt:
-        pass
-    finally:
+    # From before the file is opened: a SIGTERM from then on ends it cleanly (the testbed's
+    # companion gets one when the testbed dies, however early).
+    with ending_on_sigterm():
         try:
-            if args.can_log:
-                _add_can_log(recording, args.can_log)
+            os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
+            recording = McapRecording(args.out)
+        except OSError as error:
+            parser.exit(2, f'record: error: cannot write {args.out}: {error.strerror}\n')
+        try:
+            status = observe(
+                'record', NODE_NAME, ros_args,
+                lambda node: Recorder(node, recording, args.topics),
+                f'record: {len(args.topics)} topics to {args.out}'
+                + (f' for {args.duration:g} s' if args.duration else ' until Ctrl-C'),
+                args.duration)
         finally:
-            recording.close()           # whatever the log held: the file is ended
-            signal.signal(signal.SIGTERM, previous)
+            try:
+                if args.can_log:
+                    _add_can_log(recording, args.can_log)
+            finally:
+                recording.close()       # whatever the log held: the file is ended
+    if status:
+        return status
     counts = ', '.join(f'{topic} {count}' for topic, count in recording.counts.items())
     print(f'record: {args.out}: {sum(recording.counts.values())} messages in '
           f'{time.monotonic() - start:.1f} s ({counts})')
