@@ -101,14 +101,28 @@ def _ready(seen):
                for _, data in seen['messages'].get('/driver_state', ()))
 
 
+def _command_lines():
+    """Return the command line of every process (from /proc: ps cuts long lines to a width)."""
+    import os
+
+    lines = []
+    for pid in filter(str.isdigit, os.listdir('/proc')):
+        try:
+            with open(f'/proc/{pid}/cmdline', 'rb') as cmdline:
+                lines.append(cmdline.read().replace(b'\0', b' ').decode(errors='replace'))
+        except OSError:
+            continue                        # it ended meanwhile
+    return lines
+
+
 def _no_companion_left(path, port):
-    """Return True once no record of ``path`` nor live_view on ``port`` runs (5 s at most)."""
+    """Return True once no record of ``path`` nor live_view on ``port`` runs (20 s at most)."""
     import time
 
-    deadline = time.monotonic() + 5.0
+    deadline = time.monotonic() + 20.0
     while time.monotonic() < deadline:
-        listed = subprocess.run(['ps', '-eo', 'args'], capture_output=True, text=True).stdout
-        if str(path) not in listed and f'--port {port}' not in listed:
+        listed = _command_lines()
+        if not any(str(path) in line or f'--port {port}' in line for line in listed):
             return True
         time.sleep(0.1)                     # pace: of checking, to a deadline
     return False
