@@ -81,10 +81,12 @@ def test_the_companions_record_and_serve_the_testbed_and_end_their_files(tmp_pat
     assert _no_companion_left(path, port), 'record or live_view outlived the testbed'
     assert _summary(path) is not None, 'the recording was not ended cleanly'
     states = [status.message for status in _decoded(path, '/driver_state')]
-    assert 'ready' in states
     if signum == signal.SIGINT:
+        assert 'ready' in states, states
         # Ended after the testbed's own stop: the drives' shutdown is in the recording, and
-        # the driver's CAN log to its end (the last frames: its NMT stop).
+        # the driver's CAN log to its end (the last frames: its NMT stop). (Killed, the
+        # testbed may take its recorder with it before that has heard anything: only its
+        # file's clean end is judged then.)
         assert states[-1] in ('stopping', 'stopped'), states[-5:]
         import can
 
