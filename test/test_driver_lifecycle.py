@@ -376,6 +376,9 @@ def test_a_signal_while_autostart_waits_for_the_drives_ends_the_process_at_once(
 
 def test_a_failed_deactivate_leaves_the_node_active_and_halt_working(rig, monkeypatch):
     setup = rig('driver', parameters={'service_timeout': 0.5}).ready()
+    # driver_state says ready before autostart's activate transition has returned: until it
+    # has, a transition is refused (try again), which is not the failure judged here.
+    assert setup.until(lambda: lifecycle_state(setup).id == LifecycleState.PRIMARY_STATE_ACTIVE)
     # A disable the drives never show (answered 'disabling', nothing happens): deactivate
     # waits for 'disabled' until its timeout and fails; rclpy takes the node back to active.
     monkeypatch.setattr(setup.master, 'enable', lambda on: (True, 'disabling at standstill'))
