@@ -52,6 +52,11 @@ def test_a_parameter_files_limits_render_as_given():
                                         q2_min=str(q2_min), q2_max=str(q2_max)))
     limits = joint_limits(robot)
     assert limits['q1'][2:4] == (q1_min, q1_max) and limits['q2'][2:4] == (q2_min, q2_max)
+    # The contract's arguments: the limits as the parameter file writes them.
+    robot = URDF.from_xml_string(render(q1_limits=str(section['q1_limits']),
+                                        q2_limits='[0.021, 0.049]'))
+    limits = joint_limits(robot)
+    assert limits['q1'][2:4] == (q1_min, q1_max) and limits['q2'][2:4] == (0.021, 0.049)
     # And one that is not the shipped one.
     robot = URDF.from_xml_string(render(q1_min='-0.003', q2_max='0.045', velocity='0.004'))
     limits = joint_limits(robot)

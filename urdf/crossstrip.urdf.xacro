@@ -16,7 +16,9 @@
                      same for tf; our nodes' frame_prefix), e.g. left/
     namespace        the robot's namespace, for the ros2_control topics, e.g. left
     q1_name, q2_name the joint names (the driver's joint_names)
-    q1_min, q1_max, q2_min, q2_max   the joint limits (m; the nodes' q1_limits, q2_limits)
+    q1_limits, q2_limits             the joint limits as the nodes' parameters give them, e.g.
+                                     "[-0.004, 0.004]" (m); or each end alone:
+    q1_min, q1_max, q2_min, q2_max   (used where q1_limits / q2_limits is not given)
     velocity         the slides' velocity limit (m/s; the driver's profile_velocity)
     use_ros2_control true: a <ros2_control> block for JointStateTopicSystem on our topics
 -->
@@ -29,10 +31,15 @@
   <xacro:arg name="q1_max" default="0.004"/>
   <xacro:arg name="q2_min" default="0.02"/>
   <xacro:arg name="q2_max" default="0.05"/>
+  <xacro:arg name="q1_limits" default=""/>
+  <xacro:arg name="q2_limits" default=""/>
   <xacro:arg name="velocity" default="0.01"/>
   <xacro:arg name="use_ros2_control" default="false"/>
 
   <xacro:property name="prefix" value="$(arg prefix)"/>
+  <!-- "[low, high]" as a parameter file writes it, else the two ends. -->
+  <xacro:property name="q1_range" value="${[float(v) for v in '$(arg q1_limits)'.strip('[] ').split(',')] if '$(arg q1_limits)'.strip() else [float('$(arg q1_min)'), float('$(arg q1_max)')]}"/>
+  <xacro:property name="q2_range" value="${[float(v) for v in '$(arg q2_limits)'.strip('[] ').split(',')] if '$(arg q2_limits)'.strip() else [float('$(arg q2_min)'), float('$(arg q2_max)')]}"/>
   <xacro:property name="namespace" value="$(arg namespace)"/>
   <!-- '' -> /joint_command; left -> /left/joint_command -->
   <xacro:property name="topics" value="${'/' + namespace.strip('/') if namespace.strip('/') else ''}"/>
@@ -73,8 +80,8 @@
     </joint>
   </xacro:macro>
 
-  <xacro:slide name="$(arg q1_name)" lower="$(arg q1_min)" upper="$(arg q1_max)" x="-0.01"/>
-  <xacro:slide name="$(arg q2_name)" lower="$(arg q2_min)" upper="$(arg q2_max)" x="0.01"/>
+  <xacro:slide name="$(arg q1_name)" lower="${q1_range[0]}" upper="${q1_range[1]}" x="-0.01"/>
+  <xacro:slide name="$(arg q2_name)" lower="${q2_range[0]}" upper="${q2_range[1]}" x="0.01"/>
 
   <xacro:if value="$(arg use_ros2_control)">
     <!-- ros2_control through our topics (doc/ros2_control.md): a Python driver cannot be a
@@ -89,16 +96,16 @@
       </hardware>
       <joint name="$(arg q1_name)">
         <command_interface name="position">
-          <param name="min">$(arg q1_min)</param>
-          <param name="max">$(arg q1_max)</param>
+          <param name="min">${q1_range[0]}</param>
+          <param name="max">${q1_range[1]}</param>
         </command_interface>
         <state_interface name="position"/>
         <state_interface name="velocity"/>
       </joint>
       <joint name="$(arg q2_name)">
         <command_interface name="position">
-          <param name="min">$(arg q2_min)</param>
-          <param name="max">$(arg q2_max)</param>
+          <param name="min">${q2_range[0]}</param>
+          <param name="max">${q2_range[1]}</param>
         </command_interface>
         <state_interface name="position"/>
         <state_interface name="velocity"/>
