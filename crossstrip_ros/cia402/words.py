@@ -8,6 +8,7 @@ and target position; TPDO1: statusword and position actual value; ``objects.RPDO
 ``TPDO1_ENTRIES``), the controlword's command and the statusword's state spelled out.
 """
 
+import functools
 import struct
 
 from crossstrip_ros.cia402 import objects as od
@@ -24,16 +25,26 @@ _SIGNED = {'INTEGER8': 1, 'INTEGER16': 2, 'INTEGER32': 4, 'INTEGER64': 8}
 _UNSIGNED = {'BOOLEAN': 1, 'UNSIGNED8': 1, 'UNSIGNED16': 2, 'UNSIGNED32': 4, 'UNSIGNED64': 8}
 
 
+@functools.lru_cache(maxsize=None)
+def _data_type_names():
+    from canopen.objectdictionary import datatypes
+
+    return {getattr(datatypes, name): name for name in dir(datatypes)
+            if name.isupper() and isinstance(getattr(datatypes, name), int)}
+
+
+def data_type_name(data_type):
+    """Return canopen's name of a CANopen data type code (e.g. 'UNSIGNED32'), or None."""
+    return _data_type_names().get(data_type)
+
+
 class Dictionary:
     """Object names and data types from an EDS (canopen's import_od), for SDO words."""
 
     def __init__(self, eds):
         import canopen
-        from canopen.objectdictionary import datatypes
 
         self._od = canopen.import_od(eds)
-        self._type_names = {getattr(datatypes, name): name for name in dir(datatypes)
-                            if name.isupper() and isinstance(getattr(datatypes, name), int)}
 
     def entry(self, index, subindex):
         """Return (name, data type name) of an object, or (None, None) if the EDS lacks it."""
@@ -49,7 +60,7 @@ class Dictionary:
             except KeyError:
                 return obj.name, None
             name = f'{obj.name}: {variable.name}'
-        return name, self._type_names.get(variable.data_type)
+        return name, data_type_name(variable.data_type)
 
 
 def _value(data, type_name):

@@ -13,6 +13,7 @@ dictionary (its EDS) types them, through canopen's own encoding.
 import struct
 
 from crossstrip_ros.cia402 import objects as od
+from crossstrip_ros.cia402.words import data_type_name
 
 # (first index, last index, who owns it): what boot.py writes, and what the cycle sends.
 OWNED = (
@@ -77,14 +78,10 @@ def describe(entry):
     """Return (name, data type name) of a dictionary entry ('', '' for None)."""
     if entry is None:
         return '', ''
-    from canopen.objectdictionary import datatypes
-
-    names = {getattr(datatypes, n): n for n in dir(datatypes)
-             if n.isupper() and isinstance(getattr(datatypes, n), int)}
     parent = getattr(entry, 'parent', None)
     name = f'{parent.name}: {entry.name}' if parent is not None and \
         getattr(parent, 'name', entry.name) != entry.name else entry.name
-    return name, names.get(entry.data_type, str(entry.data_type))
+    return name, data_type_name(entry.data_type) or str(entry.data_type)
 
 
 def decode(entry, raw):
