@@ -18,6 +18,8 @@ import signal
 import subprocess
 import sys
 
+from crossstrip_ros.nodes.parameter_names import ros_arguments
+
 PR_SET_PDEATHSIG = 1                # linux/prctl.h
 STOP_WAIT = 10.0                    # s a companion may take to end its file before SIGKILL
 
@@ -47,24 +49,23 @@ def split_options(argv):
     return options, [program, *rest, *args[ros:]]
 
 
+def _flagged(argv, flags, prefix):
+    """Return the values after ``flags`` in argv's ROS arguments that start with ``prefix``."""
+    tokens = ros_arguments(argv)
+    return [value for flag, value in zip(tokens, tokens[1:])
+            if flag in flags and value.startswith(prefix)]
+
+
 def _namespace_remaps(argv):
     """Return the ``-r __ns:=...`` of argv's ROS arguments, for the companions."""
-    args = argv[argv.index('--ros-args') + 1:] if '--ros-args' in argv else []
-    remaps = []
-    for flag, value in zip(args, args[1:]):
-        if flag in ('-r', '--remap') and value.startswith('__ns:='):
-            remaps += ['-r', value]
-    return remaps
+    return [part for value in _flagged(argv, ('-r', '--remap'), '__ns:=')
+            for part in ('-r', value)]
 
 
 def _can_log(argv):
     """Return the driver's can_log given with ``-p can_log:=FILE`` in argv ('' if none)."""
-    args = argv[argv.index('--ros-args') + 1:] if '--ros-args' in argv else []
-    found = ''
-    for flag, value in zip(args, args[1:]):
-        if flag in ('-p', '--param') and value.startswith('can_log:='):
-            found = value.split(':=', 1)[1]
-    return found
+    given = _flagged(argv, ('-p', '--param'), 'can_log:=')
+    return given[-1].split(':=', 1)[1] if given else ''
 
 
 def _die_with_parent():
