@@ -10,6 +10,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "action/MoveTip.action"
   "srv/SdoRead.srv"
   "srv/SdoWrite.srv"
+  "srv/Nmt.srv"
   DEPENDENCIES geometry_msgs action_msgs
 )
 

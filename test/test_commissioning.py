@@ -5,10 +5,11 @@ import struct
 import canopen
 from crossstrip_ros.driver import commissioning
 from crossstrip_ros.driver.commissioning import CommissioningError
+from crossstrip_ros.driver.state import DriverState
 from crossstrip_ros.resources import shared_file
 from crossstrip_testing import call, sdo_writes
 import pytest
-from std_srvs.srv import SetBool
+from std_srvs.srv import SetBool, Trigger
 
 SHIPPED_EDS = shared_file('config/slide_drive.eds')
 VENDOR_EDS = shared_file('config/joint_drive_absolute.eds')
@@ -70,7 +71,10 @@ def test_a_read_answers_as_the_drive_did_with_the_objects_name_and_type(rig):
     answer = read(bench, 'q2', 0x1000)
     assert answer.success, answer.message
     assert (answer.name, answer.data_type) == ('Device type', 'UNSIGNED32')
-    # The bytes of the drive's own answer on the bus (an expedited upload: data at 4...8).
+    # The bytes of the drive's own answer on the bus (an expedited upload: data at 4...8),
+    # once the recorder's thread has it too.
+    assert bench.until(lambda: any(d[0] & 0xE0 == 0x40 and struct.unpack_from('<H', d, 1)[0]
+                                   == 0x1000 for d in sdo_answers(bench.recorder, 2)))
     last = sdo_answers(bench.recorder, 2)[-1]
     assert last[0] & 0xE0 == 0x40 and struct.unpack_from('<HB', last, 1) == (0x1000, 0)
     assert bytes(answer.raw) == last[4:8]
@@ -113,3 +117,108 @@ def test_a_vendor_dictionary_names_and_types_its_own_objects(rig):
     # Its RPDO is the driver's: refused by index, whatever the vendor calls it.
     owned = write(bench, 'q1', 0x1400, 1, '0x201')
     assert not owned.success and 'RPDO communication' in owned.message
+
+
+def nmt(rig, joint, command, timeout=15.0):
+    from crossstrip_interfaces.srv import Nmt
+    return call(rig, Nmt, 'crossstrip_driver/nmt', Nmt.Request(joint=joint, command=command),
+                timeout)
+
+
+def nmt_frames(recorder):
+    """Return every NMT command on the bus as (command byte, node id): the bus's word."""
+    return [(data[0], data[1]) for data in recorder.data(0x000)]
+
+
+def boot_up_count(recorder, node_id):
+    """Return how many boot-up messages a node sent."""
+    return sum(1 for data in recorder.data(0x700 + node_id) if bytes(data[:1]) == b'\x00')
+
+
+def disable(rig):
+    assert call(rig, SetBool, 'crossstrip_driver/enable', SetBool.Request(data=False)).success
+    return rig
+
+
+def test_nmt_is_refused_while_powered_and_a_stopped_drive_waits_for_recover(rig):
+    bench = rig('driver').ready()
+    sent = len(nmt_frames(bench.recorder))
+    powered = nmt(bench, 'q1', 'stop')
+    assert not powered.success and 'the axis is powered (operation enabled)' in powered.message
+    unknown = nmt(disable(bench), 'q1', 'sleep')
+    assert not unknown.success and "unknown NMT command 'sleep' (known: start, stop" in \
+        unknown.message
+    assert len(nmt_frames(bench.recorder)) == sent          # nothing went out for either
+    answer = nmt(bench, 'q1', 'pre-operational')
+    assert answer.success, answer.message
+    assert bench.until(lambda: nmt_frames(bench.recorder)[sent:] == [(0x80, 1)])
+    assert bench.until(lambda: bench.drives[0].nmt_state == 0x7F)   # as the drive says
+    # The drive is out of the driver's hands: a fault that only recover ends, and motion refused.
+    assert bench.until(lambda: bench.master.state is DriverState.FAULT)
+    assert 'q1: NMT pre-operational by ~/nmt' in bench.master.reason
+    # Pre-operational is where a drive is commissioned: SDO still answers.
+    written = write(bench, 'q1', 0x6065, 0, '7000')
+    assert written.success, written.message
+    resets = len(nmt_frames(bench.recorder))
+    assert call(bench, Trigger, 'crossstrip_driver/recover', Trigger.Request(), 15.0).success
+    # Recover booted the drive again (reset communication, then start) and kept its homing.
+    assert bench.until(lambda: nmt_frames(bench.recorder)[resets:] == [(0x82, 1), (0x01, 1)])
+    assert bench.master.state is DriverState.READY and bench.drives[0].nmt_state == 0x05
+
+
+def test_a_reset_node_boots_the_drive_again_and_loses_its_reference(rig):
+    bench = disable(rig('driver').ready())
+    assert write(bench, 'q2', 0x6065, 0, '7000').success
+    sent, boot_ups = len(nmt_frames(bench.recorder)), boot_up_count(bench.recorder, 2)
+    answer = nmt(bench, 'q2', 'reset-node')
+    assert answer.success, answer.message
+    assert 'drive configured again; the driver is disabled' in answer.message
+    # On the bus: our reset node, the drive's boot-up, and the driver's own start.
+    assert bench.until(lambda: nmt_frames(bench.recorder)[sent:] == [(0x81, 2), (0x01, 2)])
+    assert boot_up_count(bench.recorder, 2) == boot_ups + 1
+    # Reset node restored the drive's dictionary: the hand-written value is gone.
+    assert read(bench, 'q2', 0x6065).value != '7000 (0x1B58)'
+    assert bench.master.state is DriverState.HALTED
+    # Its incremental encoder restarted where the slide stands: enabling leaves it not homed.
+    assert call(bench, SetBool, 'crossstrip_driver/enable', SetBool.Request(data=True),
+                15.0).success is False
+    assert bench.until(lambda: 'q2: NMT reset-node by ~/nmt: its position reference is lost'
+                       in bench.master.reason)
+    assert 'q1:' not in bench.master.reason           # the other drive kept its reference
+
+
+def test_a_reset_communication_keeps_the_reference_and_needs_a_disabled_driver(rig):
+    bench = rig('driver').ready()
+    halted = call(bench, Trigger, 'crossstrip_driver/halt', Trigger.Request())
+    assert halted.success, halted.message
+    refused = nmt(bench, 'q1', 'reset-communication')
+    assert not refused.success and 'the axis is powered (quick stop active)' in refused.message
+    answer = nmt(disable(bench), 'q1', 'reset-communication')
+    assert answer.success and 'drive configured again' in answer.message, answer.message
+    assert call(bench, SetBool, 'crossstrip_driver/enable', SetBool.Request(data=True),
+                15.0).success
+    assert bench.master.state is DriverState.READY
+
+
+def test_a_reset_whose_boot_fails_is_answered_so_and_leaves_the_driver_in_fault(rig):
+    bench = disable(rig('driver').ready())
+    bench.set_fault(0, 'refuse_boot')
+    answer = nmt(bench, 'q1', 'reset-communication', 30.0)
+    assert not answer.success
+    assert 'the drive was not configured again: fault: q1: drive node 1 did not answer' in \
+        answer.message, answer.message
+    assert bench.master.state is DriverState.FAULT
+
+
+def test_a_vendor_drive_with_an_absolute_encoder_keeps_its_position_through_a_reset_node(rig):
+    bench = rig('driver', eds=VENDOR_EDS, absolute_encoder=True, positions=(1500, -4000),
+                parameters={'eds_files': [VENDOR_EDS, VENDOR_EDS], 'homing_method': 0}).ready()
+    before = [axis.position_counts for axis in bench.master.axes]
+    assert before == [1500, -4000]
+    answer = nmt(disable(bench), 'q2', 'reset-node')
+    assert answer.success, answer.message
+    assert call(bench, SetBool, 'crossstrip_driver/enable', SetBool.Request(data=True),
+                15.0).success
+    # Nothing to home (homing_method 0): the drive's absolute reading is the joint, as before.
+    assert bench.master.state is DriverState.READY
+    assert [axis.position_counts for axis in bench.master.axes] == before

@@ -291,9 +291,9 @@ class Axis:
         return DriveSetup(self.node, config, self.master, self.inbox.bootup,
                           self.inbox.started, self._warn, **boot)
 
-    def start_boot(self, keep_homing=False):
+    def start_boot(self, keep_homing=False, reset=od.NMT_RESET_COMMUNICATION):
         """
-        Start boot-up and configuration (NMT reset, wait for boot-up, SDO set-up, start).
+        Start boot-up and configuration (NMT ``reset``, wait for boot-up, SDO set-up, start).
 
         With ``keep_homing`` (a recover) the axis stays homed: resetting communication keeps
         the drive's position; only a drive that restarted by itself must be homed again.
@@ -307,7 +307,7 @@ class Axis:
         self.set_point.clear()
         self.stops.stop = None
         setup = self._setup = self.drive_setup(self.config, on_reset=self.inbox.reset_going_out,
-                                               closing=self.jobs.closing)
+                                               closing=self.jobs.closing, reset=reset)
         self.jobs.submit('boot', setup.run)
 
     def set_profile(self, config):

@@ -17,6 +17,7 @@ from canopen.objectdictionary import ODVariable
 from canopen.sdo.exceptions import SdoAbortedError, SdoCommunicationError
 from crossstrip_ros.cia402 import objects as od
 from crossstrip_ros.cia402.codes import sdo_abort_text
+from crossstrip_ros.cia402.words import NMT_COMMANDS
 from crossstrip_ros.driver.config import profile_excess
 
 _LOG = logging.getLogger(__name__)
@@ -74,12 +75,16 @@ class DriveSetup:
         Called just before each NMT reset goes out (a boot-up before it was not ours).
     closing : threading.Event, optional
         Set when the axis closes: a boot that waits for the drive gives up at once.
+    reset : int
+        The NMT reset that begins the boot: reset communication (the drive keeps its position
+        and power state), or reset node where a commissioning call asks for it.
 
     """
 
     def __init__(self, node, config, master, bootup, started, warn, on_reset=None,
-                 closing=None):
+                 closing=None, reset=od.NMT_RESET_COMMUNICATION):
         self.node = node
+        self._reset = reset
         self._on_reset = on_reset
         self._closing = closing
         self.config = config
@@ -99,13 +104,14 @@ class DriveSetup:
             self._bootup.clear()
             if self._on_reset is not None:
                 self._on_reset()
-            self.node.nmt.send_command(od.NMT_RESET_COMMUNICATION)
+            self.node.nmt.send_command(self._reset)
             if self._wait(self._bootup, master.boot_timeout):
                 break
         else:
             raise AxisError(f'{joint}: drive node {node_id} did not answer: no boot-up message '
                             f'within {master.boot_timeout} s after each of '
-                            f'{master.boot_retries + 1} NMT reset communication commands')
+                            f'{master.boot_retries + 1} NMT {NMT_COMMANDS[self._reset]} '
+                            f'commands')
         # A boot-up the drive sent on its own (it power-cycled) can arrive just after we cleared
         # the event, and our reset's own boot-up later, in the middle of the configuration,
         # which the reset would then have wiped. So configure until no boot-up arrived during it.

@@ -13,7 +13,11 @@ dictionary (its EDS) types them, through canopen's own encoding.
 import struct
 
 from crossstrip_ros.cia402 import objects as od
+from crossstrip_ros.cia402.statemachine import State
 from crossstrip_ros.cia402.words import data_type_name
+
+# The states whose power stage is on: no write or NMT command while a slide is driven or held.
+POWERED = (State.OPERATION_ENABLED, State.QUICK_STOP_ACTIVE, State.FAULT_REACTION_ACTIVE)
 
 # (first index, last index, who owns it): what boot.py writes, and what the cycle sends.
 OWNED = (

@@ -18,6 +18,7 @@ from crossstrip_ros.driver.can_log import CanLog
 from crossstrip_ros.driver.commands import limit_violation
 from crossstrip_ros.driver.master_bus import BusWatch, MasterBus
 from crossstrip_ros.driver.master_faults import MasterFaults
+from crossstrip_ros.driver.master_nmt import MasterNmt
 from crossstrip_ros.driver.master_shutdown import MasterShutdown, ShutdownReport
 from crossstrip_ros.driver.state import DriverState, MasterPhase
 from crossstrip_ros.driver.supervision import AwakeClock, bus_clock_late, BusClock
@@ -38,7 +39,7 @@ _PUBLIC = {MasterPhase.BOOTING: DriverState.STARTING, MasterPhase.CONFIGURED: Dr
            MasterPhase.STOPPED: DriverState.STOPPED}
 
 
-class SlideMaster(MasterFaults, MasterBus, MasterShutdown):
+class SlideMaster(MasterFaults, MasterNmt, MasterBus, MasterShutdown):
     """
     Boot, configure, enable, home, move and supervise the slide drives.
 
@@ -111,6 +112,7 @@ class SlideMaster(MasterFaults, MasterBus, MasterShutdown):
         self._frames_seen = None       # the drives' latest frame times at the last step
         self._quiet_since = 0.0        # awake time of the last step that saw a new frame
         self._watch_after = None       # after a recover: the bus time silence is judged after
+        self._boot_returns_to = None   # after an NMT reset by ~/nmt: the phase to return to
         self._start_senders()
 
     # -- state --------------------------------------------------------------------------------
@@ -155,6 +157,7 @@ class SlideMaster(MasterFaults, MasterBus, MasterShutdown):
     def start(self):
         """Boot and configure every drive (the rest follows in step())."""
         self._phase = MasterPhase.BOOTING
+        self._boot_returns_to = None
         self.fault = ''
         self.tripped_at = None
         self.fatal = ''                # a configuration that does not fit the drives
@@ -399,7 +402,15 @@ class SlideMaster(MasterFaults, MasterBus, MasterShutdown):
             except AxisError as error:
                 events += self._trip(str(error)) or self._report_in_fault(str(error))
         if self._phase is MasterPhase.BOOTING and all(axis.operational and not axis.busy
-                                                      for axis in self.axes):
+                                                      for axis in self.axes) \
+                and self._boot_returns_to is not None:
+            # An NMT reset by ~/nmt is done: disabled (or configured) again, as before it.
+            for axis in self.axes:
+                axis.power_target = State.SWITCH_ON_DISABLED
+            self._phase, self._boot_returns_to = self._boot_returns_to, None
+            events.append(('info', f'drives configured again; {self.reason}'))
+        elif self._phase is MasterPhase.BOOTING and all(axis.operational and not axis.busy
+                                                        for axis in self.axes):
             target = State.OPERATION_ENABLED if self.enable_after_boot else \
                 State.SWITCH_ON_DISABLED
             for axis in self.axes:

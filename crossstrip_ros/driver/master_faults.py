@@ -59,6 +59,7 @@ class MasterFaults:
             if axis.config.homing_method in ZEROING_METHODS and not axis.unreferenced:
                 axis.unreferenced = ('the drive restarted by itself (its position reference '
                                      'is lost)')
+        self._boot_returns_to = None       # a recover ends enabled, whatever booted before
         self._home_pending = self._homes and (self._home_pending or any(
             a.config.homing_method not in ZEROING_METHODS for a in lost))
         self._phase = MasterPhase.BOOTING if any(axis.busy for axis in self.axes) \

@@ -1,23 +1,20 @@
 """
-The driver node's commissioning services: ``~/sdo_read`` and ``~/sdo_write`` by joint name.
+The driver node's commissioning services: ``~/sdo_read``, ``~/sdo_write``, ``~/nmt`` by joint.
 
 As the other services do (:mod:`crossstrip_ros.nodes.driver_services`): the call hands its
 work to the control cycle, which judges it (the axis's state is the cycle's) and puts the
 transfer on the axis's SDO worker (canopen's SDO client is not thread-safe; the cycle never
 waits for a drive); the call waits for the answer with a deadline. The rules and the values'
-encoding: :mod:`crossstrip_ros.driver.commissioning`. :class:`Commissioning` is a part of
+encoding: :mod:`crossstrip_ros.driver.commissioning`; what an NMT command does to the driver:
+:mod:`crossstrip_ros.driver.master_nmt`. :class:`Commissioning` is a part of
 :class:`DriverNode`.
 """
 
 from concurrent.futures import Future
 
 from crossstrip_ros.cia402.codes import sdo_abort_text
-from crossstrip_ros.cia402.statemachine import State
 from crossstrip_ros.driver import commissioning
-from crossstrip_ros.driver.commissioning import CommissioningError
-
-# The states whose power stage is on: no write while a slide is driven or held.
-POWERED = (State.OPERATION_ENABLED, State.QUICK_STOP_ACTIVE, State.FAULT_REACTION_ACTIVE)
+from crossstrip_ros.driver.commissioning import CommissioningError, POWERED
 
 
 def _transfer_error(error):
@@ -29,7 +26,7 @@ def _transfer_error(error):
 
 
 class Commissioning:
-    """SDO reads and writes of one drive's dictionary (a part of DriverNode)."""
+    """SDO reads and writes of one drive's dictionary, NMT commands (a part of DriverNode)."""
 
     def _axis_named(self, joint):
         """Return the axis of ``joint``; CommissioningError if none (or not configured)."""
@@ -114,3 +111,38 @@ class Commissioning:
             verb, judge, lambda axis: axis.node.sdo.download(index, subindex, data['bytes']),
             done))
         return response
+
+    def _on_nmt(self, request, response):
+        joint, command = request.joint, request.command
+        verb = f'nmt {joint} {command}'
+        response.success, response.message = self._answer(verb, lambda: self._nmt(
+            verb, joint, command))
+        return response
+
+    def _nmt(self, verb, joint, command):
+        """Judge and send on the cycle; a reset is answered once its boot is over."""
+        if self.master is None or not self.master.axes:
+            return False, f'{verb}: the driver is not configured: no drives yet'
+        master, timeout = self.master, self.values['service_timeout']
+
+        def work():
+            try:
+                axis = self._axis_named(joint)
+            except CommissioningError as refused:
+                return False, f'{verb}: {refused}'
+            refusal = master.nmt_refusal(axis, command)
+            if refusal:
+                return False, f'{verb}: {refusal}'
+            events = master.nmt(axis, command)
+            self._log_events(events)
+            if command not in commissioning.RESETS:
+                return True, f'{verb}: {events[-1][1]}'
+
+            def booted():
+                if axis.busy:
+                    return None
+                if axis.operational:
+                    return True, f'{verb}: drive configured again; the driver is {master.reason}'
+                return False, f'{verb}: the drive was not configured again: {master.reason}'
+            return self._until(verb, booted, timeout)
+        return self._ask(work, timeout, verb=verb)

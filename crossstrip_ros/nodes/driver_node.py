@@ -120,11 +120,12 @@ class DriverNode(Commands, Services, Commissioning, Reports, LiveParameters, Shu
                                 self._service(lambda: self.master.recover(), 'recover'),
                                 callback_group=services)
             # Commissioning (doc/driver.md): a drive's dictionary by SDO, by joint name.
-            from crossstrip_interfaces.srv import SdoRead, SdoWrite
+            from crossstrip_interfaces.srv import Nmt, SdoRead, SdoWrite
             self.create_service(SdoRead, '~/sdo_read', self._on_sdo_read,
                                 callback_group=services)
             self.create_service(SdoWrite, '~/sdo_write', self._on_sdo_write,
                                 callback_group=services)
+            self.create_service(Nmt, '~/nmt', self._on_nmt, callback_group=services)
             self.add_on_set_parameters_callback(self._on_set_parameters)
             # The transitions wait on the control cycle: run them once the node is spun.
             self._autostart = self.create_timer(

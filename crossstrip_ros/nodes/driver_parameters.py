@@ -34,6 +34,8 @@ TOPICS = (
     "service    ~/sdo_read (crossstrip_interfaces/SdoRead), ~/sdo_write (SdoWrite): a drive's",
     '           dictionary by joint name, typed by its EDS; a write to what the driver',
     '           configures, or while the axis is powered, is refused with the reason',
+    'service    ~/nmt (crossstrip_interfaces/Nmt): start, stop, pre-operational, reset-node,',
+    '           reset-communication to one drive while disabled; a reset boots it again',
     'service    ~/change_state, ~/get_state, ... (lifecycle_msgs): a managed (lifecycle) node',
 )
 PARAMETERS = (
