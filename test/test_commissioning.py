@@ -222,3 +222,47 @@ def test_a_vendor_drive_with_an_absolute_encoder_keeps_its_position_through_a_re
     # Nothing to home (homing_method 0): the drive's absolute reading is the joint, as before.
     assert bench.master.state is DriverState.READY
     assert [axis.position_counts for axis in bench.master.axes] == before
+
+
+def test_an_enable_waits_for_a_write_in_flight_before_it_powers_the_axis(rig):
+    from crossstrip_interfaces.srv import SdoWrite
+    bench = disable(rig('driver').ready())
+    bench.set_fault(0, 'dropped_sdo_answers', 1)        # this write waits its whole timeout
+    writes = bench.client.service(SdoWrite, 'crossstrip_driver/sdo_write')
+    enables = bench.client.service(SetBool, 'crossstrip_driver/enable')
+    assert bench.until(lambda: writes.service_is_ready() and enables.service_is_ready())
+    written = writes.call_async(SdoWrite.Request(joint='q1', index=0x6065, subindex=0,
+                                                 value='6000'))
+
+    def requests():
+        return [t for t, _, d in bench.recorder.snapshot(0x601)
+                if d[0] & 0xE0 == 0x20 and struct.unpack_from('<H', d, 1)[0] == 0x6065]
+    assert bench.until(requests)
+    enabled = enables.call_async(SetBool.Request(data=True))
+    assert bench.until(lambda: written.done() and enabled.done(), 15.0)
+    assert not written.result().success and 'the drive did not answer (No SDO response ' \
+        'received; sdo_timeout 0.25 s)' in written.result().message, written.result().message
+    assert enabled.result().success, enabled.result().message
+    # On the bus: no controlword toward operation enabled (shutdown, switch on, enable)
+    # went to node 1 before the write had ended (its timeout, sdo_timeout after its request).
+    powering = [t for t, _, d in bench.recorder.snapshot(0x201, since=requests()[0])
+                if struct.unpack_from('<H', d)[0] & 0x8F in (0x06, 0x07, 0x0F)]
+    timeout = bench.master.config.sdo_timeout
+    assert powering and powering[0] - requests()[0] >= timeout - 0.01, \
+        (powering[0] - requests()[0], timeout)
+
+
+def test_a_write_still_waiting_when_a_stop_comes_is_dropped_and_answered_so(rig):
+    from crossstrip_interfaces.srv import SdoWrite
+    bench = disable(rig('driver').ready())
+    bench.set_fault(0, 'dropped_sdo_answers', 1)        # the first write holds the worker
+    writes = bench.client.service(SdoWrite, 'crossstrip_driver/sdo_write')
+    assert bench.until(writes.service_is_ready)
+    first, second = (writes.call_async(SdoWrite.Request(joint='q1', index=0x6065, subindex=0,
+                                                        value=value))
+                     for value in ('6000', '6001'))
+    assert bench.until(lambda: sdo_writes(bench.recorder, 1)[-1:] == [(0x6065, 0, 6000)])
+    assert call(bench, Trigger, 'crossstrip_driver/halt', Trigger.Request()).success
+    assert bench.until(lambda: first.done() and second.done(), 15.0)
+    assert 'dropped before it reached the drive' in second.result().message
+    assert (0x6065, 0, 6001) not in sdo_writes(bench.recorder, 1)

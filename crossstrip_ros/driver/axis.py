@@ -93,6 +93,7 @@ class Axis:
         self._last_arrival = None
         self._velocity = VelocityEstimate()     # counts/s, from the TPDOs' bus times
         self._restarted = False        # a boot-up came that was not our reset's
+        self._hand_writes = []         # commissioning SDO writes in flight: power waits for them
         # Its parts.
         self.supervision = AxisSupervision(self)
         self.stops = AxisStops(self)
@@ -278,6 +279,17 @@ class Axis:
         """Return True while a boot or a mode switch runs."""
         return self.jobs.busy
 
+    def write_by_hand(self, index, subindex, data):
+        """
+        Write an object for commissioning on the worker; return the Future of the transfer.
+
+        Judged with the axis unpowered, and kept so: no controlword toward operation enabled
+        goes out until the transfer is over (an enable meanwhile waits for it).
+        """
+        future = self.jobs.run(self.node.sdo.download, index, subindex, data)
+        self._hand_writes.append(future)
+        return future
+
     def read_object(self, index, subindex=0):
         """Read an object over SDO on the axis's worker; return a Future of its bytes."""
         return self.jobs.run(self.node.sdo.upload, index, subindex)
@@ -456,6 +468,10 @@ class Axis:
         self.supervision.judge_fault_resets(now, state, controlword)
         if controlword is None:
             return
+        if self._hand_writes and self.power_target is State.OPERATION_ENABLED:
+            self._hand_writes = [job for job in self._hand_writes if not job.done()]
+            if self._hand_writes:
+                return              # a commissioning write is in flight: not onto power
         if controlword == sm.FAULT_RESET and (self.controlword or 0) & sm.CW_FAULT_RESET:
             controlword = sm.DISABLE_VOLTAGE        # fault reset acts on a rising edge
         if controlword == sm.ENABLE_OPERATION:

@@ -17,11 +17,13 @@ from crossstrip_ros.driver import commissioning
 from crossstrip_ros.driver.commissioning import CommissioningError, POWERED
 
 
-def _transfer_error(error):
-    from canopen import SdoAbortedError
+def _transfer_error(error, timeout):
+    from canopen import SdoAbortedError, SdoCommunicationError
 
     if isinstance(error, SdoAbortedError):
         return sdo_abort_text(error.code)
+    if isinstance(error, SdoCommunicationError):
+        return f'the drive did not answer ({error}; sdo_timeout {timeout:g} s)'
     return f'{type(error).__name__}: {error}'
 
 
@@ -42,10 +44,13 @@ class Commissioning:
         Judge on the cycle, transfer on the axis's worker, answer; return (success, message).
 
         ``judge()`` (on the cycle) returns the axis or raises CommissioningError;
-        ``transfer(axis)`` runs on its SDO worker; ``done(result)`` makes the answer.
+        ``transfer(axis)`` (on the cycle) puts the transfer on its SDO worker and returns its
+        Future; ``done(result)`` makes the answer.
         """
         if self.master is None or not self.master.axes:
             return False, f'{verb}: the driver is not configured: no drives yet'
+
+        timeout = self.master.config.sdo_timeout
 
         def work():
             try:
@@ -53,15 +58,19 @@ class Commissioning:
             except CommissioningError as refused:
                 return False, f'{verb}: {refused}'
             answer = Future()
-            job = axis.jobs.run(transfer, axis)
+            job = transfer(axis)
 
             def finished(job):
+                if job.cancelled():
+                    answer.set_result((False, f'{verb}: dropped before it reached the drive '
+                                              f'(a stop cancels the SDO work that waits)'))
+                    return
                 error = job.exception()
-                answer.set_result((False, f'{verb}: {_transfer_error(error)}') if error
+                answer.set_result((False, f'{verb}: {_transfer_error(error, timeout)}') if error
                                   else done(job.result()))
             job.add_done_callback(finished)
             return answer
-        return self._ask(work, self.master.config.sdo_timeout * 2.0, verb=verb)
+        return self._ask(work, timeout * 2.0, verb=verb)
 
     def _on_sdo_read(self, request, response):
         joint, index, subindex = request.joint, request.index, request.subindex
@@ -82,7 +91,7 @@ class Commissioning:
             name, _ = commissioning.describe(entry)
             return True, f'{verb} ({name or "not in the EDS"}) = {found["value"]}'
         response.success, response.message = self._answer(verb, lambda: self._sdo(
-            verb, judge, lambda axis: axis.node.sdo.upload(index, subindex), done))
+            verb, judge, lambda axis: axis.read_object(index, subindex), done))
         response.name, response.data_type = commissioning.describe(found.get('entry'))
         response.value = found.get('value', '') if response.success else ''
         response.raw = list(found.get('raw', b'')) if response.success else []
@@ -108,8 +117,7 @@ class Commissioning:
         def done(_):
             return True, f'{verb}: written ({data["bytes"].hex(" ")})'
         response.success, response.message = self._answer(verb, lambda: self._sdo(
-            verb, judge, lambda axis: axis.node.sdo.download(index, subindex, data['bytes']),
-            done))
+            verb, judge, lambda axis: axis.write_by_hand(index, subindex, data['bytes']), done))
         return response
 
     def _on_nmt(self, request, response):
