@@ -211,6 +211,11 @@ class Rig:
         assert self.until(lambda: self.master is not None
                           and self.master.state is DriverState.READY, timeout), \
             self.master.reason if self.master is not None else 'the driver never configured'
+        started = getattr(self.node, '_started', None)     # a driver node's autostart
+        if started is not None:
+            # driver_state says ready before autostart's activate has returned: until then the
+            # lifecycle is still activating (a deactivate would be refused as 'try again').
+            assert self.until(started.is_set, timeout), 'autostart never finished'
         if self.testbed is not None:
             # The trajectory node takes goals once it has the driver's state and its joints.
             goals = self.testbed.trajectory.goals
