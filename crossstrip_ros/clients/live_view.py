@@ -15,8 +15,10 @@ import argparse
 import sys
 import time
 
+from crossstrip_ros.clients.observer import add_observer_arguments, check_observer_arguments, \
+    ending_on_sigterm, observe
 from crossstrip_ros.clients.ros import check_ros_args, split_ros_args
-from crossstrip_ros.interpreter import OBSERVER_NICENESS, yield_to_the_robot
+from crossstrip_ros.interpreter import yield_to_the_robot
 from crossstrip_ros.recording.topics import LATCHED, TOPICS
 
 NODE_NAME = 'crossstrip_live_view'
@@ -35,11 +37,7 @@ def build_parser():
                         help='the address to listen on (default 127.0.0.1: this machine only)')
     parser.add_argument('--port', type=int, default=8765,
                         help="the TCP port (default 8765, Foxglove's; 0: any free one)")
-    parser.add_argument('--topics', nargs='+', default=list(TOPICS), metavar='TOPIC',
-                        help='the topics to serve (default: all of the list below)')
-    parser.add_argument('--nice', type=int, default=OBSERVER_NICENESS, metavar='N',
-                        help="lower this process's CPU priority by N, 0 ... 19 (default "
-                             f'{OBSERVER_NICENESS})')
+    add_observer_arguments(parser, 'serve')
     return parser
 
 
@@ -65,17 +63,11 @@ def main(argv=None):
     ours, ros_args = split_ros_args(argv)
     parser = build_parser()
     args = parser.parse_args(ours)
-    unknown = [topic for topic in args.topics if topic not in TOPICS]
-    if unknown:
-        parser.exit(2, f'live_view: error: unknown topics {unknown} (known: '
-                       f'{", ".join(TOPICS)})\n')
+    check_observer_arguments(parser, 'live_view', args)
     if not 0 <= args.port <= 65535:
         parser.exit(2, f'live_view: error: --port must be 0 ... 65535, got {args.port}\n')
-    if not 0 <= args.nice <= 19:
-        parser.exit(2, f'live_view: error: --nice must be 0 ... 19, got {args.nice}\n')
     check_ros_args('live_view', ros_args)
     yield_to_the_robot(args.nice)
-    from crossstrip_ros.clients.observer import ending_on_sigterm, observe
     from crossstrip_ros.visualization.foxglove_server import LiveView, LiveViewError
 
     start = time.monotonic()

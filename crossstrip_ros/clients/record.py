@@ -18,8 +18,10 @@ import os
 import sys
 import time
 
+from crossstrip_ros.clients.observer import add_observer_arguments, check_observer_arguments, \
+    ending_on_sigterm, observe
 from crossstrip_ros.clients.ros import check_ros_args, split_ros_args
-from crossstrip_ros.interpreter import OBSERVER_NICENESS, yield_to_the_robot
+from crossstrip_ros.interpreter import yield_to_the_robot
 from crossstrip_ros.recording.topics import offered_qos_yaml, TOPICS
 
 NODE_NAME = 'crossstrip_record'
@@ -34,16 +36,12 @@ def build_parser():
                     '--duration. ROS arguments follow --ros-args (e.g. -r __ns:=/robot).',
         epilog='Topics (default all): ' + ', '.join(TOPICS))
     parser.add_argument('--out', required=True, help='the MCAP file to write')
-    parser.add_argument('--topics', nargs='+', default=list(TOPICS), metavar='TOPIC',
-                        help='the topics to record (default: all of the list below)')
     parser.add_argument('--duration', type=float, default=0.0,
                         help='s to record, then end the file (default 0: until Ctrl-C)')
     parser.add_argument('--can-log', default='', metavar='FILE',
                         help="at the end, the frames of the driver's can_log FILE into the "
                              'recording too (/can/frames, can_msgs/msg/Frame)')
-    parser.add_argument('--nice', type=int, default=OBSERVER_NICENESS, metavar='N',
-                        help="lower this process's CPU priority by N, 0 ... 19 (default "
-                             f'{OBSERVER_NICENESS})')
+    add_observer_arguments(parser, 'record')
     return parser
 
 
@@ -92,16 +90,11 @@ def main(argv=None):
     ours, ros_args = split_ros_args(argv)
     parser = build_parser()
     args = parser.parse_args(ours)
-    unknown = [topic for topic in args.topics if topic not in TOPICS]
-    if unknown:
-        parser.exit(2, f'record: error: unknown topics {unknown} (known: {", ".join(TOPICS)})\n')
+    check_observer_arguments(parser, 'record', args)
     if not args.duration >= 0.0:
         parser.exit(2, f'record: error: --duration must be >= 0, got {args.duration}\n')
-    if not 0 <= args.nice <= 19:
-        parser.exit(2, f'record: error: --nice must be 0 ... 19, got {args.nice}\n')
     check_ros_args('record', ros_args)
     yield_to_the_robot(args.nice)
-    from crossstrip_ros.clients.observer import ending_on_sigterm, observe
     from crossstrip_ros.recording.mcap_file import McapRecording
 
     start = time.monotonic()
