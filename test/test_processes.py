@@ -315,9 +315,30 @@ def moving_goal(lab, q1, q2):
     return goal
 
 
+def dds_threads(pid):
+    """Return the names of a process's Fast DDS threads (dds.shm.*: shared memory)."""
+    from pathlib import Path
+    names = []
+    for task in Path(f'/proc/{pid}/task').iterdir():
+        try:
+            names.append((task / 'comm').read_text().strip())
+        except OSError:             # a thread that ended meanwhile
+            pass
+    return [name for name in names if name.startswith('dds.')]
+
+
 def test_a_stalled_trajectory_node_or_driver_keeps_its_goal(production_lab):
     lab = production_lab
     lab.ready()
+    # The driver and the trajectory node talk UDP only (config/fastdds_driver_loopback.xml):
+    # no reader of theirs is in shared memory, where a stopped process can hold a publish.
+    # This process (plain LOCALHOST) has the shared-memory transport: the check sees it.
+    import os
+    assert any(name.startswith('dds.shm') for name in dds_threads(os.getpid()))
+    for process in (lab.driver, lab.trajectory):
+        threads = dds_threads(process.pid)
+        assert any(name.startswith('dds.udp') for name in threads), threads
+        assert not any(name.startswith('dds.shm') for name in threads), threads
     # The trajectory node's own process stalls for 1 s mid-goal (a busy lab PC): when it runs
     # again its joint states are 1 s old. Before, the goal was lost ("joint states lost");
     # now it pauses, the slides hold, and it goes on from where they stand.
