@@ -226,8 +226,10 @@ def test_a_vendor_drive_with_an_absolute_encoder_keeps_its_position_through_a_re
 
 def test_an_enable_waits_for_a_write_in_flight_before_it_powers_the_axis(rig):
     from crossstrip_interfaces.srv import SdoWrite
-    bench = disable(rig('driver').ready())
-    bench.set_fault(0, 'dropped_sdo_answers', 1)        # this write waits its whole timeout
+    # This write waits its whole timeout (its answer is lost): 3 s, in which the enable comes,
+    # on a busy machine too.
+    bench = disable(rig('driver', parameters={'sdo_timeout': 3.0}).ready())
+    bench.set_fault(0, 'dropped_sdo_answers', 1)
     writes = bench.client.service(SdoWrite, 'crossstrip_driver/sdo_write')
     enables = bench.client.service(SetBool, 'crossstrip_driver/enable')
     assert bench.until(lambda: writes.service_is_ready() and enables.service_is_ready())
@@ -239,9 +241,10 @@ def test_an_enable_waits_for_a_write_in_flight_before_it_powers_the_axis(rig):
                 if d[0] & 0xE0 == 0x20 and struct.unpack_from('<H', d, 1)[0] == 0x6065]
     assert bench.until(requests)
     enabled = enables.call_async(SetBool.Request(data=True))
+    assert not written.done()                           # the enable comes while it is in flight
     assert bench.until(lambda: written.done() and enabled.done(), 15.0)
     assert not written.result().success and 'the drive did not answer (No SDO response ' \
-        'received; sdo_timeout 0.25 s)' in written.result().message, written.result().message
+        'received; sdo_timeout 3 s)' in written.result().message, written.result().message
     assert enabled.result().success, enabled.result().message
     # On the bus: no controlword toward operation enabled (shutdown, switch on, enable)
     # went to node 1 before the write had ended (its timeout, sdo_timeout after its request).
@@ -254,14 +257,21 @@ def test_an_enable_waits_for_a_write_in_flight_before_it_powers_the_axis(rig):
 
 def test_a_write_still_waiting_when_a_stop_comes_is_dropped_and_answered_so(rig):
     from crossstrip_interfaces.srv import SdoWrite
-    bench = disable(rig('driver').ready())
-    bench.set_fault(0, 'dropped_sdo_answers', 1)        # the first write holds the worker
+    # The first write holds the worker for its whole timeout (its answer is lost): 3 s, time
+    # for the second to queue behind it and the halt to come, on a busy machine too.
+    bench = disable(rig('driver', parameters={'sdo_timeout': 3.0}).ready())
+    bench.set_fault(0, 'dropped_sdo_answers', 1)
     writes = bench.client.service(SdoWrite, 'crossstrip_driver/sdo_write')
     assert bench.until(writes.service_is_ready)
-    first, second = (writes.call_async(SdoWrite.Request(joint='q1', index=0x6065, subindex=0,
-                                                        value=value))
-                     for value in ('6000', '6001'))
+
+    def write_q1(value):
+        return writes.call_async(SdoWrite.Request(joint='q1', index=0x6065, subindex=0,
+                                                  value=value))
+    first = write_q1('6000')
     assert bench.until(lambda: sdo_writes(bench.recorder, 1)[-1:] == [(0x6065, 0, 6000)])
+    second = write_q1('6001')
+    jobs = bench.master.axes[0].jobs
+    assert bench.until(lambda: jobs.waiting == 1)       # queued behind the first
     assert call(bench, Trigger, 'crossstrip_driver/halt', Trigger.Request()).success
     assert bench.until(lambda: first.done() and second.done(), 15.0)
     assert 'dropped before it reached the drive' in second.result().message

@@ -183,11 +183,14 @@ def test_sigint_ends_the_file_cleanly_and_sigkill_leaves_its_chunks(
                 numbers.append(decoded.header.stamp.sec)    # the publisher's count
         except Exception:                   # noqa: B902 - the torn end: whatever mcap raises
             pass
-    # Nothing missing between the first it took (discovery, as above) and the last whole
-    # chunk; what is lost at the end is the chunk it was filling (256 kB: 32 of these).
+    # Nothing of what it wrote is missing up to the last whole chunk (the file's own sequence
+    # numbers), in the publisher's order; what is lost at the end is the chunk it was filling
+    # (256 kB: 32 of these). A recorder starved beside busy processes may not have taken every
+    # one at 500 Hz (its subscription keeps the last 10, as a ROS subscriber does): the
+    # publisher's numbers rise, not necessarily by one (seen: 16 to 115 beside two busy ones).
     assert sequences == list(range(len(sequences))) and numbers, numbers[:3]
-    assert numbers == list(range(numbers[0], numbers[0] + len(numbers))) and \
-        len(numbers) >= 200, (numbers[0], numbers[-1])
+    assert all(a < b for a, b in zip(numbers, numbers[1:])) and len(numbers) >= 200, \
+        (numbers[0], numbers[-1], len(numbers))
     assert 599 - numbers[-1] <= 256 * 1024 // 8000 + 1, (numbers[0], numbers[-1])
     # The report reads the cut file up to its last whole chunk, and says so.
     capsys.readouterr()

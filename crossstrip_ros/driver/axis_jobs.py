@@ -69,6 +69,12 @@ class SdoJobs:
         """Return True while the job the axis waits for runs."""
         return self._job is not None
 
+    @property
+    def waiting(self):
+        """Return how many jobs of :meth:`run` wait for the worker (not yet started)."""
+        with self._lock:
+            return sum(1 for future in self._queued if not future.running() and not future.done())
+
     def run(self, function, *args):
         """Run other work (a profile write, a read); return its Future (a stop may cancel it)."""
         future = self._worker.submit(function, *args)
