@@ -31,6 +31,7 @@ os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 import _source_tree  # noqa: E402, F401 - the package and test/ on sys.path
 from crossstrip_testing.isolation import claim_domain  # noqa: E402
+from crossstrip_testing.processes import dds_threads  # noqa: E402
 from crossstrip_testing.verdicts import add_quick_option, report, Table, verdict  # noqa: E402
 
 TOPICS = 4
@@ -106,18 +107,8 @@ def publisher(stops, seed):
         peer.wait()
     print(json.dumps({'calls': len(calls), 'blocked': sum(c >= BLOCKED for c in calls),
                       'longest': max(calls), 'main': longest,
-                      'shm': any(name.startswith('dds.shm') for name in _threads())}))
-
-
-def _threads():
-    names = []
-    for task in os.listdir('/proc/self/task'):
-        try:
-            with open(f'/proc/self/task/{task}/comm') as handle:
-                names.append(handle.read().strip())
-        except OSError:
-            pass
-    return names
+                      'shm': any(name.startswith('dds.shm')
+                                 for name in dds_threads(os.getpid()))}))
 
 
 def run(set_up, stops, seed):

@@ -18,8 +18,8 @@ import time
 from crossstrip_ros.kinematics import CrossStripModel
 from crossstrip_testing import FAST_MOTION, values
 from crossstrip_testing.client_lab import ClientLab
-from crossstrip_testing.processes import command, driver_on_hub, ros_args, start_node, \
-    start_slide_sim, stop
+from crossstrip_testing.processes import command, dds_threads, driver_on_hub, ros_args, \
+    start_node, start_slide_sim, stop
 import pytest
 from std_srvs.srv import SetBool, Trigger
 
@@ -313,18 +313,6 @@ def moving_goal(lab, q1, q2):
     assert lab.until(lambda: 'executing' in lab.client.states(goal))
     assert lab.until(lambda: abs(lab.client.joint_states[-1].velocity[1]) > 0.0, 10.0)
     return goal
-
-
-def dds_threads(pid):
-    """Return the names of a process's Fast DDS threads (dds.shm.*: shared memory)."""
-    from pathlib import Path
-    names = []
-    for task in Path(f'/proc/{pid}/task').iterdir():
-        try:
-            names.append((task / 'comm').read_text().strip())
-        except OSError:             # a thread that ended meanwhile
-            pass
-    return [name for name in names if name.startswith('dds.')]
 
 
 def test_a_stalled_trajectory_node_or_driver_keeps_its_goal(production_lab):

@@ -71,6 +71,9 @@ FAULT_RESET = State402.CW_SWITCH_ON_DISABLED          # 0x80
 # The statusword bits (of the state's mask) each state shows; the simulated drive writes these.
 STATE_BITS = {state: State402.SW_MASK[state.canopen_name][1] for state in State}
 
+# The states in which the power stage drives the slide (in the others it coasts).
+POWERED = (State.OPERATION_ENABLED, State.QUICK_STOP_ACTIVE, State.FAULT_REACTION_ACTIVE)
+
 # States the drive leaves by itself: the master sends nothing while it is in them.
 _AUTOMATIC = (State.NOT_READY_TO_SWITCH_ON, State.FAULT_REACTION_ACTIVE)
 

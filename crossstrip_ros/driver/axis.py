@@ -287,7 +287,7 @@ class Axis:
         goes out until the transfer is over (an enable meanwhile waits for it).
         """
         future = self.jobs.run(self.node.sdo.download, index, subindex, data)
-        self._hand_writes.append(future)
+        self._hand_writes = [job for job in self._hand_writes if not job.done()] + [future]
         return future
 
     def read_object(self, index, subindex=0):

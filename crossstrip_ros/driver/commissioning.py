@@ -13,11 +13,8 @@ dictionary (its EDS) types them, through canopen's own encoding.
 import struct
 
 from crossstrip_ros.cia402 import objects as od
-from crossstrip_ros.cia402.statemachine import State
+from crossstrip_ros.cia402.statemachine import POWERED
 from crossstrip_ros.cia402.words import data_type_name
-
-# The states whose power stage is on: no write or NMT command while a slide is driven or held.
-POWERED = (State.OPERATION_ENABLED, State.QUICK_STOP_ACTIVE, State.FAULT_REACTION_ACTIVE)
 
 # (first index, last index, who owns it): what boot.py writes, and what the cycle sends.
 OWNED = (
@@ -131,20 +128,26 @@ def encode(entry, text):
                                  f'({error})') from None
 
 
+def powered(state):
+    """Return ``state`` in words if its power stage is on (no write, no NMT then), else ''."""
+    return state.value if state in POWERED else ''
+
+
+def _powered_refusal(powered):
+    return f'the axis is powered ({powered}): disable it first (enable false)' if powered \
+        else ''
+
+
 def write_refusal(index, powered):
     """Return why a write to ``index`` is refused ('' if it may go); ``powered``: its state."""
     who = owner(index)
     if who:
         return f'0x{index:04X} is configured by the driver: set {who} instead'
-    if powered:
-        return f'the axis is powered ({powered}): disable it first (enable false)'
-    return ''
+    return _powered_refusal(powered)
 
 
 def nmt_refusal(command, powered):
     """Return why an NMT command is refused ('' if it may go); ``powered``: its state."""
     if command not in NMT_COMMANDS:
         return f'unknown NMT command {command!r} (known: {", ".join(NMT_COMMANDS)})'
-    if powered:
-        return f'the axis is powered ({powered}): disable it first (enable false)'
-    return ''
+    return _powered_refusal(powered)

@@ -401,16 +401,15 @@ class SlideMaster(MasterFaults, MasterNmt, MasterBus, MasterShutdown):
                 events += self._trip(str(error), True)
             except AxisError as error:
                 events += self._trip(str(error)) or self._report_in_fault(str(error))
-        if self._phase is MasterPhase.BOOTING and all(axis.operational and not axis.busy
-                                                      for axis in self.axes) \
-                and self._boot_returns_to is not None:
+        booted = self._phase is MasterPhase.BOOTING and all(
+            axis.operational and not axis.busy for axis in self.axes)
+        if booted and self._boot_returns_to is not None:
             # An NMT reset by ~/nmt is done: disabled (or configured) again, as before it.
             for axis in self.axes:
                 axis.power_target = State.SWITCH_ON_DISABLED
             self._phase, self._boot_returns_to = self._boot_returns_to, None
             events.append(('info', f'drives configured again; {self.reason}'))
-        elif self._phase is MasterPhase.BOOTING and all(axis.operational and not axis.busy
-                                                        for axis in self.axes):
+        elif booted:
             target = State.OPERATION_ENABLED if self.enable_after_boot else \
                 State.SWITCH_ON_DISABLED
             for axis in self.axes:

@@ -32,9 +32,7 @@ class MasterNmt:
 
     def nmt_refusal(self, axis, command):
         """Return why ``command`` may not go to ``axis`` now ('' if it may)."""
-        state = axis.state
-        refusal = commissioning.nmt_refusal(
-            command, state.value if state in commissioning.POWERED else '')
+        refusal = commissioning.nmt_refusal(command, commissioning.powered(axis.state))
         if refusal:
             return refusal
         if self._phase not in NMT_PHASES:

@@ -14,7 +14,7 @@ from concurrent.futures import Future
 
 from crossstrip_ros.cia402.codes import sdo_abort_text
 from crossstrip_ros.driver import commissioning
-from crossstrip_ros.driver.commissioning import CommissioningError, POWERED
+from crossstrip_ros.driver.commissioning import CommissioningError
 
 
 def _transfer_error(error, timeout):
@@ -39,6 +39,12 @@ class Commissioning:
         raise CommissioningError(f'unknown joint {joint!r} (joints: '
                                  f'{", ".join(a.config.joint for a in axes)})')
 
+    def _unconfigured(self, verb):
+        """Return the answer to a call before the drives exist, or None once they do."""
+        if self.master is None or not self.master.axes:
+            return False, f'{verb}: the driver is not configured: no drives yet'
+        return None
+
     def _sdo(self, verb, judge, transfer, done):
         """
         Judge on the cycle, transfer on the axis's worker, answer; return (success, message).
@@ -47,9 +53,9 @@ class Commissioning:
         ``transfer(axis)`` (on the cycle) puts the transfer on its SDO worker and returns its
         Future; ``done(result)`` makes the answer.
         """
-        if self.master is None or not self.master.axes:
-            return False, f'{verb}: the driver is not configured: no drives yet'
-
+        unconfigured = self._unconfigured(verb)
+        if unconfigured:
+            return unconfigured
         timeout = self.master.config.sdo_timeout
 
         def work():
@@ -105,9 +111,7 @@ class Commissioning:
         def judge():
             commissioning.check_index(index, subindex)
             axis = self._axis_named(joint)
-            state = axis.state
-            refusal = commissioning.write_refusal(
-                index, state.value if state in POWERED else '')
+            refusal = commissioning.write_refusal(index, commissioning.powered(axis.state))
             if refusal:
                 raise CommissioningError(refusal)
             entry = commissioning.variable(axis.node.object_dictionary, index, subindex)
@@ -129,8 +133,9 @@ class Commissioning:
 
     def _nmt(self, verb, joint, command):
         """Judge and send on the cycle; a reset is answered once its boot is over."""
-        if self.master is None or not self.master.axes:
-            return False, f'{verb}: the driver is not configured: no drives yet'
+        unconfigured = self._unconfigured(verb)
+        if unconfigured:
+            return unconfigured
         master, timeout = self.master, self.values['service_timeout']
 
         def work():

@@ -23,7 +23,7 @@ import math
 
 from crossstrip_ros.cia402 import objects as od
 from crossstrip_ros.cia402 import statemachine as sm
-from crossstrip_ros.cia402.statemachine import State
+from crossstrip_ros.cia402.statemachine import POWERED, State
 from crossstrip_ros.slide_sim.motion import ProfileMotion
 
 EMCY_FOLLOWING_ERROR = 0x8611
@@ -32,8 +32,6 @@ SUPPORTED_HOMING = (od.HOMING_ON_CURRENT_POSITION, od.HOMING_ON_CURRENT_POSITION
                     od.HOMING_ON_NEGATIVE_LIMIT_SWITCH)
 ERROR_CODE = 0x603F
 COAST_DECELERATION = 20000.0     # counts/s^2: the slide's friction with the power stage off
-# States in which the power stage drives the slide (elsewhere it coasts).
-POWERED = (State.OPERATION_ENABLED, State.QUICK_STOP_ACTIVE, State.FAULT_REACTION_ACTIVE)
 
 _LOG = logging.getLogger(__name__)
 

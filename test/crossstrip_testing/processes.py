@@ -123,6 +123,18 @@ class Hub:
         self.close()
 
 
+def dds_threads(pid):
+    """Return the names of a process's Fast DDS threads (dds.shm.*: shared memory)."""
+    names = []
+    for task in os.listdir(f'/proc/{pid}/task'):
+        try:
+            with open(f'/proc/{pid}/task/{task}/comm') as handle:
+                names.append(handle.read().strip())
+        except OSError:             # a thread that ended meanwhile
+            pass
+    return [name for name in names if name.startswith('dds.')]
+
+
 def start_slide_sim(url, *arguments, stderr=subprocess.PIPE, commands=False):
     """
     Start ``slide_sim`` on the hub; return the Popen (its log on stderr).
